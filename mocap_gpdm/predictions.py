@@ -38,6 +38,8 @@ __all__ = [
     "mean_forecast",
     "nearest_neighbour_forecast",
     "root_relative_positions",
+    "mpjpe_per_frame",
+    "mpjpe",
     "forecast_errors",
     "rmse",
 ]
@@ -171,6 +173,42 @@ def root_relative_positions(clip: Clip) -> Array:
     """
     P = joint_positions(clip)
     return P - P[:, :1]
+
+
+def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
+    """Mean per-joint position error of every frame, millimetres (DESIGN.md §10).
+
+    For each frame, the Euclidean distance between predicted and true positions of
+    every joint except the root, both relative to the root joint of their own frame,
+    averaged over the joints. Not a per-coordinate RMSE (which counts the always-zero
+    root and is about 0.6× this on CMU walks).
+
+    Parameters
+    ----------
+    predicted_clip, observed_clip : Clip
+        The same frames of one skeleton (same joints; offsets may differ).
+
+    Returns
+    -------
+    ndarray, shape (frames,)
+        Millimetres, using the observed clip's length unit.
+    """
+    if predicted_clip.n_frames != observed_clip.n_frames:
+        raise ValueError(
+            f"mpjpe: {predicted_clip.n_frames} predicted frames against {observed_clip.n_frames} observed ones"
+        )
+    if predicted_clip.skeleton.joint_names != observed_clip.skeleton.joint_names:
+        raise ValueError("mpjpe: the predicted and observed clips have different joints")
+    if observed_clip.skeleton.n_joints < 2:
+        raise ValueError("mpjpe: needs a skeleton with joints besides the root")
+    mm = 1000.0 * observed_clip.skeleton.metres_per_unit
+    diff = root_relative_positions(predicted_clip)[:, 1:] - root_relative_positions(observed_clip)[:, 1:]
+    return np.linalg.norm(diff, axis=2).mean(axis=1) * mm
+
+
+def mpjpe(predicted_clip: Clip, observed_clip: Clip) -> float:
+    """:func:`mpjpe_per_frame` averaged over the frames, millimetres."""
+    return float(np.mean(mpjpe_per_frame(predicted_clip, observed_clip)))
 
 
 def forecast_errors(

@@ -184,7 +184,7 @@ def bvhio_positions(path, names, every: int) -> np.ndarray:
 @pytest.mark.parametrize(
     ("name", "every"),
     [("cmu_131_01_walk.bvh", 25), ("bandai1_walk_normal_002.bvh", 1), ("bandai2_run_normal_001.bvh", 1),
-     ("bvhtoolbox_walk01.bvh", 5)],
+     ("bvhtoolbox_walk01.bvh", 5), ("xia/neutral_16_000.bvh", 10)],
 )  # fmt: skip
 def test_positions_match_bvhio(mocap_data, name, every):
     """bvhio (PyPI) computes in float32 (PyGLM): agreement to ~1e-6 of the figure's size."""

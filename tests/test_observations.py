@@ -130,15 +130,24 @@ def angle_error(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs((a - b + 180.0) % 360.0 - 180.0), initial=0.0))
 
 
-def assert_same_motion(clip: Clip, back: Clip, *, euler_exact: bool = True, atol: float = 1e-9) -> None:
-    """Same forward kinematics (the contract), same positions; same angles mod 360° where asked."""
+def assert_same_motion(
+    clip: Clip, back: Clip, *, euler_exact: bool = True, atol: float = 1e-9, root_branch_free: bool = False
+) -> None:
+    """Same forward kinematics (the contract), same positions; same angles mod 360° where asked.
+
+    ``root_branch_free``: the root's Euler triple may be the other branch of the same
+    rotation (a heading-frame root is re-expressed and decoded continuously, which near
+    gimbal lock need not follow the file's own jump between branches).
+    """
     np.testing.assert_allclose(
         joint_positions(back, end_sites=True), joint_positions(clip, end_sites=True), rtol=0, atol=atol
     )
     pos = position_columns(clip.skeleton)
     np.testing.assert_allclose(back.values[:, pos], clip.values[:, pos], rtol=0, atol=atol)
     if euler_exact:
-        rot = rotation_columns(clip.skeleton)
+        sk = clip.skeleton
+        skip = set(sk.channel_columns(0, "rotation")) if root_branch_free else set()
+        rot = [c for c in rotation_columns(sk) if c not in skip]
         assert angle_error(back.values[:, rot], clip.values[:, rot]) < 1e-9
 
 
@@ -508,6 +517,12 @@ REAL_BVH = [
     "cmu_131_01_walk.bvh",
     "cmu_131_03_hop.bvh",
     "cmu_derived_iclone_002_03_run.bvh",
+    "xia/depressed_13_000.bvh",
+    "xia/depressed_18_000.bvh",
+    "xia/neutral_16_000.bvh",
+    "xia/sexy_01_000.bvh",
+    "xia/sexy_01_001.bvh",
+    "xia/strutting_01_000.bvh",
 ]
 REAL_AMC = ["02_01.amc", "07_01.amc", "07_02.amc", "backflip.amc", "pirouette.amc"]
 REAL_C3D = ["Dance.c3d", "Eb015pi.c3d", "Eb015pr.c3d", "ezc3d_Optotrak.c3d", "ezc3d_Qualisys.c3d", "golfswing.c3d"]
@@ -543,8 +558,9 @@ def test_real_round_trip(real_clips, name, root):
             clip, root=root, quaternion_features=quaternion_features, euler_features=euler_features
         )
         back = clip_from_observations(obs)
-        # From quaternions the Euler triple may be the other branch of the same rotation (CMU BVH files).
-        assert_same_motion(clip, back, euler_exact=euler_features)
+        # From quaternions the Euler triple may be the other branch of the same rotation (CMU BVH files);
+        # a heading-frame root near gimbal lock too (Xia walks: the file jumps branch at pitch 90°).
+        assert_same_motion(clip, back, euler_exact=euler_features, root_branch_free=root == "heading_velocity")
 
 
 @pytest.mark.parametrize("name", [f"c3d/{n}" for n in REAL_C3D])

@@ -353,6 +353,13 @@ REAL = {
     "bandai1_run_normal_001.bvh": (24, 22, 132, 5, 0.0333333, "cm", "y"),
     "bandai2_run_normal_001.bvh": (68, 22, 132, 5, 0.0333333, "cm", "y"),
     "bvhtoolbox_walk01.bvh": (101, 19, 60, 5, 0.0416667, "cm", "y"),
+    # Xia et al. style walks, retargeted to the CMU skeleton (one subject, one skeleton)
+    "xia/depressed_13_000.bvh": (189, 31, 96, 7, 0.008333, "in/0.45", "y"),
+    "xia/depressed_18_000.bvh": (105, 31, 96, 7, 0.008333, "in/0.45", "y"),
+    "xia/neutral_16_000.bvh": (150, 31, 96, 7, 0.008333, "in/0.45", "y"),
+    "xia/sexy_01_000.bvh": (258, 31, 96, 7, 0.008333, "in/0.45", "y"),
+    "xia/sexy_01_001.bvh": (249, 31, 96, 7, 0.008333, "in/0.45", "y"),
+    "xia/strutting_01_000.bvh": (297, 31, 96, 7, 0.008333, "in/0.45", "y"),
 }
 
 
@@ -362,7 +369,8 @@ def real_clips(mocap_data):
 
 
 def test_every_real_bvh_is_listed(mocap_data):
-    assert sorted(p.name for p in (mocap_data / "bvh").glob("*.bvh")) == sorted(REAL)
+    folder = mocap_data / "bvh"
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*.bvh")) == sorted(REAL)
 
 
 @pytest.mark.parametrize("name", sorted(REAL))
@@ -378,7 +386,7 @@ def test_real_file_layout(real_clips, name):
 @pytest.mark.parametrize("name", sorted(REAL))
 def test_real_file_round_trip(real_clips, tmp_path, name):
     clip = real_clips[name]
-    out = tmp_path / name
+    out = tmp_path / Path(name).name
     save_bvh(clip, out)
     back = read_bvh(out)
     assert_same_clip(clip, back)
@@ -402,6 +410,17 @@ def test_bvhtoolbox_root_offset_is_replaced_not_added(real_clips):
     clip = real_clips["bvhtoolbox_walk01.bvh"]
     hips_y = joint_positions(clip)[:, 0, 1]
     assert np.all(np.abs(hips_y - 103.5) < 10)
+
+
+def test_xia_walks_share_one_skeleton(real_clips):
+    """SOURCES.md: one subject on the CMU layout, so the walks train one model together."""
+    xia = [real_clips[n] for n in sorted(REAL) if n.startswith("xia/")]
+    first = xia[0].skeleton
+    for clip in xia[1:]:
+        sk = clip.skeleton
+        assert sk.joint_names == first.joint_names and np.array_equal(sk.parents, first.parents)
+        np.testing.assert_allclose(sk.offsets, first.offsets, atol=1e-6)
+    assert set(first.euler_sequences) == {"ZYX"}
 
 
 def test_bandai2_hips_carry_the_travel(real_clips):
