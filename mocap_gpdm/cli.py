@@ -66,9 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     demo = _sub(
-        sub, "demo", "train on the bundled sample walk and write a recording",
-        "Train an SE(3) GPDM on the sample walk that ships with mocap_gpdm (every 2nd frame, last 20 %\n"
-        "forecast) and write DIR/model.npz, DIR/recording.rrd and DIR/report.json.\n\n"
+        sub, "demo", "train on the bundled CMU walk and write a recording",
+        "Train an SE(3) GPDM on the CMU walk 07_01 that ships with mocap_gpdm (120 Hz, every 2nd frame,\n"
+        "last 20 % forecast) and write DIR/model.npz, DIR/recording.rrd and DIR/report.json.\n"
+        "(CMU data: mocap.cs.cmu.edu, created with funding from NSF EIA-0196217.)\n\n"
         "example:\n  mocap-gpdm demo && rerun runs/demo/recording.rrd",
     )  # fmt: skip
     _add_training_options(demo, every=2, holdout=0.2, out="runs/demo")
@@ -195,9 +196,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .io import load_clip, sample_clip_path
+    from .io import demo_clip_path, load_clip
 
-    return _run_training([load_clip(sample_clip_path())], args)
+    return _run_training([load_clip(demo_clip_path())], args)
 
 
 def _view(args: argparse.Namespace) -> int:

@@ -185,8 +185,24 @@ def test_rotation_features_are_unwrapped_radians(rng):
     assert np.abs(np.diff(yaw)).max() < 0.2  # ... the feature does not
     np.testing.assert_allclose(yaw[0], np.radians(clip.values[0, 3]))
     back = clip_from_observations(obs)
-    assert np.abs(back.values[:, 3] - clip.values[:, 3]).max() == pytest.approx(360.0)  # unwrapped values
-    assert angle_error(back.values[:, 3], clip.values[:, 3]) < 1e-12
+    # decoded angles are wrapped again to (-180, 180], like the file's: the same values
+    assert np.all((back.values[:, 3] > -180.0) & (back.values[:, 3] <= 180.0))
+    assert np.all((clip.values[:, 3] > -180.0) & (clip.values[:, 3] <= 180.0))
+    np.testing.assert_allclose(back.values[:, 3], clip.values[:, 3], rtol=0, atol=1e-9)
+
+
+def test_decoded_angles_are_wrapped(rng):
+    """A prediction that keeps turning (unwrapped features of many turns) decodes to (-180°, 180°]."""
+    clip = bvh_like(rng)
+    obs = observations_from_clip(clip, drop_constant=False, center=False)
+    rot = rotation_columns(clip.skeleton)
+    Y = obs.Y.copy()
+    turns = np.linspace(0.0, 8 * np.pi, Y.shape[0])  # up to four extra turns on every angle feature
+    rot_features = [i for i, k in enumerate(obs.spec.kinds) if k == "rotation"]
+    Y[:, rot_features] += turns[:, None]
+    back = clip_from_observations(Y, obs.spec)
+    assert np.all((back.values[:, rot] > -180.0) & (back.values[:, rot] <= 180.0))
+    assert angle_error(back.values[:, rot], clip.values[:, rot] + np.degrees(turns)[:, None]) < 1e-9
 
 
 def test_quaternion_features_are_sign_continuous(rng):

@@ -4,7 +4,9 @@ Undoes the scaling, centring and dropping of constant columns, then rebuilds the
 channel values: positions and Euler angles (degrees) directly, rotations from
 quaternion features when the spec has no Euler features, and in heading mode the
 root by integrating its heading and velocity from an initial state (the stored one
-or one the caller gives).
+or one the caller gives). Decoded Euler angles are wrapped to (-180°, 180°], as in
+files: the observations carry them unwrapped (continuous), so a long prediction would
+otherwise drift to many turns.
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ def clip_from_observations(
     Returns
     -------
     clip : Clip
-        ``spec.skeleton``, channel values in file units (degrees, length unit),
-        ``frame_time = spec.frame_time``.
+        ``spec.skeleton``, channel values in file units (degrees in (-180, 180],
+        length unit), ``frame_time = spec.frame_time``.
 
     Raises
     ------
@@ -71,7 +73,14 @@ def clip_from_observations(
     """
     rows, spec, seq = _rows_and_spec(obs_or_Y, spec, sequence)
     values, _, _ = _decode(rows, spec, seq, initial_position, initial_heading)
+    rot = _rotation_channel_columns(spec.skeleton)
+    values[:, rot] = _wrapped_degrees(values[:, rot])
     return Clip(spec.skeleton, values, spec.frame_time, spec.sources[seq])
+
+
+def _wrapped_degrees(angles: Array) -> Array:
+    """Angles (degrees) mapped to (-180, 180]: the same rotation about a channel's axis."""
+    return 180.0 - np.mod(180.0 - angles, 360.0)
 
 
 def clips_from_observations(obs: Observations) -> list[Clip]:
