@@ -8,7 +8,10 @@ kernel's length scale):
 * ``latent/pose``: the frame of the state at every frame (learned, then predicted): three
   :class:`rerun.Arrows3D`, its rotated x (red), y (green) and z (blue) axes;
 * ``latent/uncertainty/translation``: :class:`rerun.Ellipsoids3D` per frame, the 2σ ball of
-  the dynamics GP's prediction of the next translation (se3) or next state (euclidean);
+  the dynamics GP's prediction of the next translation (se3) or next state (euclidean),
+  drawn no larger than ``max_radius`` times the extent of the learned trajectory (the
+  largest side of its bounding box), so that the trajectory stays visible when the
+  variance of a long forecast grows; a clipped ball is labelled with its true 2σ;
 * ``latent/uncertainty/rotation``: per frame, samples of the projected Gaussian of the next
   rotation (so3, se3; seed eqs. 6, 20) drawn as the tips of the rotated frame axes
   (red x, green y, blue z) around the predicted next position.
@@ -25,7 +28,7 @@ import numpy.typing as npt
 from ..geometry import rotate_vectors, rotation_translation_from_dual_quaternion, rotation_vector_from_quaternion
 from ..model.gpdm import GPDM
 
-__all__ = ["latent_frames", "log_latent"]
+__all__ = ["latent_frames", "latent_states", "log_latent", "clipped_radii"]
 
 Array = npt.NDArray[np.float64]
 _AXIS_COLORS = np.array([[230, 60, 60], [60, 200, 60], [60, 110, 240]], dtype=np.uint8)
@@ -45,6 +48,60 @@ def latent_frames(model: GPDM, X: npt.ArrayLike | None = None) -> tuple[Array, A
     return pos, None
 
 
+def latent_states(model: GPDM, rows: int | None = None, n_forecast: int = 0) -> tuple[Array, int]:
+    """The latent states on the ``frame`` timeline: learned ones, then the mean prediction.
+
+    Parameters
+    ----------
+    model : GPDM
+    rows : int, optional
+        Number of learned states of the first sequence shown (default: the whole sequence).
+    n_forecast : int
+        Steps of mean prediction (:meth:`GPDM.simulate`) from the last of them.
+
+    Returns
+    -------
+    X : ndarray, shape (rows + n_forecast, point_dim)
+        Latent points (dual quaternions, quaternions or coordinates, see
+        :func:`latent_frames`).
+    rows : int
+        How many of them are learned.
+    """
+    X_all = model.latent_points
+    starts = list(model.sequence_starts_) + [X_all.shape[0]]
+    rows = starts[1] if rows is None else int(rows)
+    X = X_all[:rows]
+    if n_forecast > 0:
+        X = np.concatenate([X, model.simulate(X[-1], int(n_forecast))[1:]], axis=0)
+    return X, rows
+
+
+def clipped_radii(radii: npt.ArrayLike, extent: float, max_radius: float = 0.2) -> tuple[Array, np.ndarray]:
+    """Radii to draw: ``radii`` capped at ``max_radius * extent``.
+
+    Parameters
+    ----------
+    radii : array_like, shape (n,)
+        True radii (e.g. 2σ), latent units.
+    extent : float
+        Size of what must stay visible (the learned trajectory's largest bounding-box side).
+    max_radius : float
+        Largest drawn radius, as a fraction of ``extent``.
+
+    Returns
+    -------
+    drawn : ndarray, shape (n,)
+    clipped : ndarray of bool, shape (n,)
+        Where ``drawn < radii``.
+    """
+    radii = np.asarray(radii, dtype=np.float64)
+    cap = float(max_radius) * float(extent)
+    if not (np.isfinite(cap) and cap > 0):
+        return radii.copy(), np.zeros(radii.shape, dtype=bool)
+    clipped = ~(radii <= cap)  # NaN and inf count as clipped
+    return np.where(clipped, cap, radii), clipped
+
+
 def _next_positions(model: GPDM, X: Array, mean: Array) -> Array:
     """Positions of the mean next states ``h_x(μ_v(x))``."""
     return latent_frames(model, model.latent.step(X, mean))[0]
@@ -59,6 +116,8 @@ def log_latent(
     samples: int = 24,
     seed: int = 0,
     axis_length: float = 0.15,
+    max_radius: float = 0.2,
+    states: tuple[Array, int] | None = None,
 ) -> None:
     """Log the latent space of a fitted ``model`` (see the module docstring).
 
@@ -77,25 +136,27 @@ def log_latent(
         Seed of those samples.
     axis_length : float
         Length of the pose axes, latent units.
+    max_radius : float
+        Largest drawn 2σ radius, as a fraction of the learned trajectory's extent
+        (:func:`clipped_radii`).
+    states : tuple, optional
+        :func:`latent_states` of ``model``, ``rows`` and ``n_forecast``, if already computed.
     """
     import rerun as rr
 
     X_all = model.latent_points
     starts = list(model.sequence_starts_) + [X_all.shape[0]]
-    rows = starts[1] if rows is None else int(rows)
     pos_all, _ = latent_frames(model, X_all)
     strips = [pos_all[a:b].astype(np.float32) for a, b in zip(starts[:-1], starts[1:], strict=True)]
     rec.log("latent/trajectory", rr.LineStrips3D(strips, radii=0.004, colors=(150, 150, 150)), static=True)
 
-    X = X_all[:rows]
-    if n_forecast > 0:
-        predicted = model.simulate(X[-1], int(n_forecast))
-        strip = latent_frames(model, predicted)[0].astype(np.float32)
-        rec.log("latent/prediction", rr.LineStrips3D([strip], radii=0.006, colors=(255, 150, 40)), static=True)
-        X = np.concatenate([X, predicted[1:]], axis=0)
+    X, rows = latent_states(model, rows, n_forecast) if states is None else states
     n = X.shape[0]
     frames = rr.TimeColumn("frame", sequence=np.arange(n))
     pos, q = latent_frames(model, X)
+    if n > rows:  # the prediction starts at the last learned state
+        strip = pos[rows - 1 :].astype(np.float32)
+        rec.log("latent/prediction", rr.LineStrips3D([strip], radii=0.006, colors=(255, 150, 40)), static=True)
     axes = np.eye(3)
     if q is None:
         vectors = np.broadcast_to(axis_length * axes, (n, 3, 3))
@@ -115,13 +176,19 @@ def log_latent(
     sigma = np.sqrt(var)
     nxt = _next_positions(model, X, mean)
     if model.latent.name != "so3":
+        extent = float(np.max(np.ptp(pos_all, axis=0))) if len(pos_all) else 0.0
+        drawn, clipped = clipped_radii(2.0 * sigma, extent, max_radius)
+        labels = [f"2σ = {r:.3g} (clipped to {max_radius * extent:.2g})" for r in (2.0 * sigma)[clipped]]
         rec.log("latent/uncertainty/translation", rr.Ellipsoids3D.from_fields(colors=(255, 150, 40)), static=True)
         rec.send_columns(
             "latent/uncertainty/translation",
             indexes=[frames],
-            columns=rr.Ellipsoids3D.columns(
-                centers=nxt.astype(np.float32), half_sizes=np.repeat(2.0 * sigma[:, None], 3, axis=1).astype(np.float32)
-            ),
+            columns=[
+                *rr.Ellipsoids3D.columns(
+                    centers=nxt.astype(np.float32), half_sizes=np.repeat(drawn[:, None], 3, axis=1).astype(np.float32)
+                ),
+                *rr.Ellipsoids3D.columns(labels=labels).partition(clipped.astype(np.int64)),
+            ],
         )
     if model.latent.name != "euclidean" and samples > 0:
         draws = model.step_distribution(X).sample(np.random.default_rng(seed), int(samples))  # (S, n, 4|8)

@@ -3,14 +3,19 @@
 Entity tree (lengths in metres, view coordinates of the file's up axis on ``world``):
 
 * ``world/observed``: the clip (:func:`~mocap_gpdm.viz.skeleton.log_clip`): for a model,
-  its first training clip followed by its held-out frames;
-* ``world/reconstructed``: the model's reconstruction of the training frames;
+  its first training clip followed by its held-out frames; ``world/observed/root`` is the
+  point its view follows;
+* ``world/reconstructed``: the model's reconstruction of the training frames, cleared
+  (:class:`rerun.Clear`) at the first forecast frame;
 * ``world/forecast``: its mean prediction of the frames after the training window;
+* ``world/model/root``: the reconstructed root over the training frames, then the forecast
+  root: the point the model view follows;
 * ``latent/...``: the latent trajectory, poses and uncertainty (:mod:`~mocap_gpdm.viz.latent`);
-* ``metrics/error_mm/{reconstruction,forecast}``: root-relative joint-position RMSE per frame;
+* ``metrics/mpjpe_mm/{reconstruction,forecast}``: the mean per-joint position error of every
+  frame, root-relative, mm (:func:`~mocap_gpdm.predictions.mpjpe_per_frame`, DESIGN.md §10);
 * ``train/objective``: the training objective over the ``iteration`` timeline, and the
   same curve as a static bar chart (``train/objective_curve``) that shows on any timeline;
-* ``settings``: a Markdown panel with the model settings and the report.
+* ``settings``: a Markdown panel with the forecast errors of ``report.json`` and the settings.
 
 Static data (topology, colours, axes) is logged once; everything per frame goes in with
 ``send_columns``. A layout (:mod:`~mocap_gpdm.viz.blueprint`) is embedded. The file is
@@ -20,6 +25,7 @@ written atomically.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,10 +33,10 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..io.skeleton import Clip
-from ..predictions import root_relative_positions
-from .blueprint import clip_blueprint, eye_for, model_blueprint
-from .latent import log_latent
-from .skeleton import log_clip, metres
+from ..predictions import mpjpe_per_frame
+from .blueprint import MODEL_ROOT, OBSERVED_ROOT, clip_blueprint, eye_for, model_blueprint, overview_eye
+from .latent import latent_frames, latent_states, log_latent
+from .skeleton import log_clip, log_root, metres, root_positions
 
 if TYPE_CHECKING:
     from ..training import TrainingResult
@@ -39,6 +45,9 @@ __all__ = ["write_recording"]
 
 _VIEW = {"y": "RIGHT_HAND_Y_UP", "z": "RIGHT_HAND_Z_UP", "x": "RIGHT_HAND_X_UP"}
 OBSERVED, RECONSTRUCTED, FORECAST = (200, 200, 200), (80, 160, 255), (255, 150, 40)
+#: Names of the forecasting baselines in the settings table.
+_BASELINE_TITLES = {"freeze": "freeze", "constant_velocity": "constant velocity",
+                    "nearest_neighbour": "nearest neighbour", "mean": "mean pose"}  # fmt: skip
 
 
 def write_recording(
@@ -69,37 +78,57 @@ def write_recording(
     Returns
     -------
     Path
+
+    Raises
+    ------
+    ValueError
+        Without a clip and a model, or for a clip without frames (nothing is written).
     """
     import rerun as rr
 
     if clip is None and result is None:
         raise ValueError("write_recording: give a clip, a trained model (result), or both")
+    if clip is not None and clip.n_frames == 0:
+        raise ValueError(f"{clip.source or 'clip'}: the clip has no frames, so there is nothing to record")
     path = Path(path)
-    observed = clip if clip is not None or result is None else _observed_clip(result)
-    skeleton = observed.skeleton if observed is not None else result.reconstructed.skeleton
-    shown = observed if observed is not None else result.reconstructed
-    tracked = f"world/{name}/joints" if result is None else "world/observed/joints"
-    eye = eye_for(metres(shown.subsample(1, 0, 1)), skeleton.up_axis, tracked if observed is not None else None)
-    errors = {} if result is None or observed is None else _frame_errors(result, observed)
+    observed = clip if clip is not None else _observed_clip(result)
+    skeleton = observed.skeleton
     if result is None:
-        blueprint, text = clip_blueprint(name, eye), text or _clip_text(observed)
+        root = f"world/{name}/root"
+        blueprint, text = clip_blueprint(name, _eye(observed, root)), text or _clip_text(observed)
+        errors: dict[str, tuple[int, np.ndarray]] = {}
+        states = None
     else:
-        top = max((float(np.max(e)) for _, e in errors.values()), default=0.0)
-        error_range = (0.0, 1.1 * top) if top > 0 else None
-        blueprint = model_blueprint(result.model.latent.name, eye, error_range)
-        text = text or _model_text(result)
+        n_ahead = result.forecast.n_frames if result.forecast is not None else 0
+        states = latent_states(result.model, result.reconstructed.n_frames, n_ahead)
+        in_view = np.concatenate([latent_frames(result.model)[0], latent_frames(result.model, states[0])[0]])
+        errors = _frame_errors(result, observed)
+        top = max((float(np.max(e)) for _, e in errors.values() if e.size), default=0.0)
+        error_range = (0.0, 1.1 * top) if np.isfinite(top) and top > 0 else None
+        blueprint = model_blueprint(
+            result.model.latent.name, observed_eye=_eye(observed, OBSERVED_ROOT),
+            model_eye=_eye(result.reconstructed, MODEL_ROOT), error_range=error_range,
+            latent_eye=overview_eye(in_view),
+        )  # fmt: skip
+        text = text or _model_text(result.report)
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(application_id)
         rec.save(str(tmp), default_blueprint=blueprint)
         rec.log("world", getattr(rr.ViewCoordinates, _VIEW.get(skeleton.up_axis, "RIGHT_HAND_Y_UP")), static=True)
-        if observed is not None:
-            log_clip(rec, f"world/{name if result is None else 'observed'}", observed, color=OBSERVED)
+        log_clip(rec, f"world/{name if result is None else 'observed'}", observed, color=OBSERVED)
         if result is not None:
-            _log_model(rec, result, errors)
+            _log_model(rec, result, errors, states)
         rec.log("settings", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
         rec.flush()
         rec.disconnect()
     return path
+
+
+def _eye(clip: Clip, tracking_entity: str):
+    """A camera on the first frame of ``clip`` that follows ``tracking_entity`` (its root)."""
+    first = metres(clip.subsample(1, 0, 1))
+    target = root_positions(first, clip.skeleton.parents)[0]
+    return eye_for(first, clip.skeleton.up_axis, tracking_entity, target=target)
 
 
 def _observed_clip(result: TrainingResult) -> Clip:
@@ -110,31 +139,42 @@ def _observed_clip(result: TrainingResult) -> Clip:
 
 
 def _frame_errors(result: TrainingResult, observed: Clip) -> dict[str, tuple[int, np.ndarray]]:
-    """Root-relative joint-position RMSE (mm) per frame of the reconstruction and the forecast."""
-    if observed.skeleton.n_joints != result.reconstructed.skeleton.n_joints:
+    """MPJPE (mm, root-relative, DESIGN.md §10) of every frame of the reconstruction and the forecast.
+
+    Returns ``{label: (first frame, errors of shape (frames,))}``, without the parts whose
+    observed frames are not there (a model file stores no held-out frames).
+    """
+    sk = observed.skeleton
+    if sk.joint_names != result.reconstructed.skeleton.joint_names or sk.n_joints < 2:
         return {}
-    mm = 1000.0 * observed.skeleton.metres_per_unit
-    truth = root_relative_positions(observed)
     out = {}
     n_train = result.reconstructed.n_frames
     for label, part, first in (("reconstruction", result.reconstructed, 0), ("forecast", result.forecast, n_train)):
-        if part is None or first + part.n_frames > truth.shape[0]:
+        if part is None or part.n_frames == 0 or first + part.n_frames > observed.n_frames:
             continue
-        diff = root_relative_positions(part) - truth[first : first + part.n_frames]
-        out[label] = (first, np.sqrt(np.mean(diff**2, axis=(1, 2))) * mm)
+        out[label] = (first, mpjpe_per_frame(part, observed.subsample(1, first, first + part.n_frames)))
     return out
 
 
-def _log_model(rec, result: TrainingResult, errors: dict[str, tuple[int, np.ndarray]]) -> None:
+def _log_model(rec, result: TrainingResult, errors: dict[str, tuple[int, np.ndarray]], states) -> None:
     import rerun as rr
 
     n_train = result.reconstructed.n_frames
-    log_clip(rec, "world/reconstructed", result.reconstructed, color=RECONSTRUCTED)
+    xyz = log_clip(rec, "world/reconstructed", result.reconstructed, color=RECONSTRUCTED, root=False)
+    roots = [root_positions(xyz, result.reconstructed.skeleton.parents)]
     n_forecast = 0
-    if result.forecast is not None:
+    if result.forecast is not None and result.forecast.n_frames:
         n_forecast = result.forecast.n_frames
-        log_clip(rec, "world/forecast", result.forecast, first_frame=n_train, color=FORECAST)
-    log_latent(rec, result.model, rows=n_train, n_forecast=n_forecast)
+        xyz = log_clip(rec, "world/forecast", result.forecast, first_frame=n_train, color=FORECAST, root=False)
+        roots.append(root_positions(xyz, result.forecast.skeleton.parents))
+        # latest-at would keep showing the last reconstructed pose next to the forecast
+        rec.send_columns(
+            "world/reconstructed",
+            indexes=[rr.TimeColumn("frame", sequence=[n_train])],
+            columns=rr.Clear.columns(is_recursive=[True]),
+        )
+    log_root(rec, MODEL_ROOT, np.concatenate(roots), color=(255, 255, 255), radius=0.015)
+    log_latent(rec, result.model, rows=n_train, n_forecast=n_forecast, states=states)
     history = np.asarray(result.model.report_.history, dtype=np.float64)
     if history.size:
         rec.send_columns(
@@ -145,8 +185,8 @@ def _log_model(rec, result: TrainingResult, errors: dict[str, tuple[int, np.ndar
         rec.log("train/objective_curve", rr.BarChart(history), static=True)  # visible on every timeline
     colors = {"reconstruction": RECONSTRUCTED, "forecast": FORECAST}
     for label, (first, err) in errors.items():
-        entity = f"metrics/error_mm/{label}"
-        rec.log(entity, rr.SeriesLines(names=label, colors=colors[label]), static=True)
+        entity = f"metrics/mpjpe_mm/{label}"
+        rec.log(entity, rr.SeriesLines(names=f"{label} MPJPE", colors=colors[label]), static=True)
         rec.send_columns(
             entity,
             indexes=[rr.TimeColumn("frame", sequence=first + np.arange(err.size))],
@@ -164,18 +204,71 @@ def _clip_text(clip: Clip) -> str:
     )
 
 
-def _model_text(result: TrainingResult) -> str:
-    report: dict[str, Any] = dict(result.report)
-    baselines = report.pop("baselines", None)
-    lines = ["# mocap_gpdm model", "", "| setting | value |", "| --- | --- |"]
-    lines += [f"| {k} | {_fmt(v)} |" for k, v in report.items()]
-    if baselines:
-        lines += ["", "## forecast baselines", "", "| baseline | RMSE | RMSE (mm) |", "| --- | ---: | ---: |"]
-        lines += [f"| {k} | {_fmt(b.get('rmse'))} | {_fmt(b.get('rmse_mm'))} |" for k, b in baselines.items()]
+def _model_text(report: Mapping[str, Any]) -> str:
+    """Markdown of a ``report.json``: forecast errors first, then the scalar settings.
+
+    ``report["forecast"]`` (rows ``{"clip", "horizon_s", "frames", "mpjpe_mm", "baselines":
+    {name: mm}, "best"}``) becomes the table "forecast error (MPJPE, mm)", the model first and
+    the lowest error of each row in bold. Reports of older model files, with a ``"baselines"``
+    dict of ``{name: {"rmse": ..., "rmse_mm": ...}}`` instead, get that as a table. Lists and
+    dicts are left out of the settings table.
+    """
+    lines = ["# mocap_gpdm model", ""]
+    rows = report.get("forecast")
+    if isinstance(rows, list) and rows:
+        lines += _forecast_table([r for r in rows if isinstance(r, Mapping)])
+    baselines = report.get("baselines")
+    if isinstance(baselines, Mapping) and baselines and not (isinstance(rows, list) and rows):
+        lines += _old_baseline_table(baselines)
+    settings = [(k, v) for k, v in report.items() if not isinstance(v, (list, tuple, dict, Mapping))]
+    lines += ["## settings", "", "| setting | value |", "| --- | --- |"]
+    lines += [f"| {_cell(k)} | {_fmt(v)} |" for k, v in settings]
     return "\n".join(lines) + "\n"
 
 
-def _fmt(v: Any) -> str:
+def _forecast_table(rows: list[Mapping[str, Any]]) -> list[str]:
+    names: list[str] = []
+    for row in rows:
+        names += [n for n in (row.get("baselines") or {}) if n not in names]
+    header = ["clip", "horizon", "frames", "GPDM", *(_BASELINE_TITLES.get(n, n) for n in names)]
+    lines = ["## forecast error (MPJPE, mm)", "", "| " + " | ".join(header) + " |",
+             "| --- | ---: | ---: |" + " ---: |" * (1 + len(names))]  # fmt: skip
+    for row in rows:
+        errors = {"gpdm": row.get("mpjpe_mm"), **{n: (row.get("baselines") or {}).get(n) for n in names}}
+        best = row.get("best")
+        if best not in errors:
+            finite = {k: v for k, v in errors.items() if isinstance(v, (int, float)) and np.isfinite(v)}
+            best = min(finite, key=finite.get) if finite else None
+        horizon = row.get("horizon_s")
+        horizon = f"{horizon:g} s" if isinstance(horizon, (int, float)) else _fmt(horizon)
+        cells = [_cell(Path(str(row.get("clip", ""))).name), horizon, _fmt(row.get("frames"))]
+        cells += [f"**{_fmt(v, 1)}**" if k == best and v is not None else _fmt(v, 1) for k, v in errors.items()]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "GPDM: the mean prediction; the baselines continue from the same training frames; "
+              "the lowest error of each row in bold.", ""]  # fmt: skip
+    return lines
+
+
+def _old_baseline_table(baselines: Mapping[str, Any]) -> list[str]:
+    """The ``"baselines"`` dict of reports written before the MPJPE rows (``{name: {key: value}}``)."""
+    keys: list[str] = []
+    for b in baselines.values():
+        keys += [k for k in (b if isinstance(b, Mapping) else {}) if k not in keys]
+    lines = ["## forecast baselines", "", "| baseline | " + " | ".join(keys) + " |", "| --- |" + " ---: |" * len(keys)]
+    for name, b in baselines.items():
+        b = b if isinstance(b, Mapping) else {}
+        cells = [_cell(_BASELINE_TITLES.get(name, name)), *(_fmt(b.get(k)) for k in keys)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _fmt(v: Any, decimals: int | None = None) -> str:
+    if v is None:
+        return "n/a"
     if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v).replace("|", "\\|")
+        return f"{v:.{decimals}f}" if decimals is not None and np.isfinite(v) else f"{v:.4g}"
+    return _cell(v)
+
+
+def _cell(v: Any) -> str:
+    return str(v).replace("|", "\\|").replace("\n", " ")

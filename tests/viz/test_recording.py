@@ -9,12 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocap_gpdm.io import load_clip
+from mocap_gpdm.io import Clip, load_clip
 from mocap_gpdm.kinematics import joint_positions
+from mocap_gpdm.predictions import mpjpe_per_frame
 from mocap_gpdm.training import result_from_model_file, save_training, train_on_clips
 from mocap_gpdm.viz import write_recording
+from mocap_gpdm.viz.blueprint import MODEL_ROOT, OBSERVED_ROOT
+from mocap_gpdm.viz.latent import clipped_radii, latent_frames
+from mocap_gpdm.viz.recording import _model_text
 
-SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
+ROOT = Path(__file__).resolve().parents[2]
+
+SAMPLE = ROOT / "data" / "sample_walk.bvh"
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +56,8 @@ def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
     for entity in (
         "/world/observed/joints", "/world/reconstructed/joints", "/world/forecast/joints", "/latent/trajectory",
         "/latent/prediction", "/latent/pose", "/latent/uncertainty/translation", "/latent/uncertainty/rotation",
-        "/metrics/error_mm/reconstruction", "/metrics/error_mm/forecast", "/train/objective", "/settings",
+        "/metrics/mpjpe_mm/reconstruction", "/metrics/mpjpe_mm/forecast", "/train/objective", "/settings",
+        f"/{OBSERVED_ROOT}", f"/{MODEL_ROOT}",
     ):  # fmt: skip
         assert entity in data, entity
 
@@ -69,10 +76,150 @@ def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
     assert len(rows("/latent/uncertainty/rotation", "Points3D:positions")) == n_train + n_ahead
     objective = [v for r in data["/train/objective"]["Scalars:scalars"] if r is not None for v in r]
     np.testing.assert_allclose(objective, result.model.report_.history)
-    errors = [v for r in data["/metrics/error_mm/forecast"]["Scalars:scalars"] if r is not None for v in r]
-    assert len(errors) == n_ahead and np.sqrt(np.mean(np.square(errors))) == pytest.approx(
-        result.report["forecast_rmse_mm"], rel=1e-6
-    )
+    # the model's root: the reconstructed root, then the forecast root, one point per frame
+    roots = np.array([r for r in data[f"/{MODEL_ROOT}"]["Points3D:positions"] if r is not None and len(r) == 1])[:, 0]
+    assert roots.shape == (n_train + n_ahead, 3)
+    np.testing.assert_allclose(roots[n_train:], expected[:, 0], rtol=1e-6, atol=1e-6)
+
+
+def test_per_frame_errors_are_mpjpe(result, tmp_path, rrd_reader):
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    n_train, n_ahead = result.reconstructed.n_frames, result.forecast.n_frames
+    errors = [v for r in data["/metrics/mpjpe_mm/forecast"]["Scalars:scalars"] if r is not None for v in r]
+    np.testing.assert_allclose(errors, mpjpe_per_frame(result.forecast, result.heldout_clips[0]), rtol=1e-6)
+    recon = [v for r in data["/metrics/mpjpe_mm/reconstruction"]["Scalars:scalars"] if r is not None for v in r]
+    np.testing.assert_allclose(recon, mpjpe_per_frame(result.reconstructed, result.train_clips[0]), rtol=1e-6)
+    assert len(errors) == n_ahead and len(recon) == n_train
+
+
+def test_forecast_errors_match_the_report(result, tmp_path, rrd_reader):
+    """The mean of the plotted forecast MPJPE is the report's error of the whole forecast (``report["forecast"]``)."""
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    errors = [v for r in data["/metrics/mpjpe_mm/forecast"]["Scalars:scalars"] if r is not None for v in r]
+    n_ahead = result.forecast.n_frames
+    assert len(errors) == n_ahead
+    rows = [r for r in result.report.get("forecast", []) if r["frames"] == n_ahead]
+    assert rows, f"report['forecast'] has no row over the whole forecast ({n_ahead} frames)"
+    assert np.mean(errors) == pytest.approx(rows[0]["mpjpe_mm"], rel=1e-6)
+
+
+def test_the_reconstruction_disappears_when_the_forecast_starts(result, tmp_path, rrd_rows):
+    """Latest-at at the first forecast frame finds a recursive clear of ``world/reconstructed``, newer than its data."""
+    rows = rrd_rows(write_recording(tmp_path / "model.rrd", result=result))
+    n_train = result.reconstructed.n_frames
+    clears = [f for f, r in rows["/world/reconstructed"] if r.get("Clear:is_recursive") == [True]]
+    assert clears == [n_train]
+    for part in ("joints", "bones", "capsules"):
+        frames = [f for f, r in rows[f"/world/reconstructed/{part}"] if f is not None]
+        assert frames and max(frames) == n_train - 1, part
+    assert min(f for f, _ in rows["/world/forecast/joints"] if f is not None) == n_train
+
+
+def test_latent_uncertainty_is_drawn_bounded(result, tmp_path, rrd_reader):
+    """The drawn 2σ balls are at most 0.2 of the trajectory's extent; the clipped ones say so."""
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    entity = data["/latent/uncertainty/translation"]
+    half = np.array([r for r in entity["Ellipsoids3D:half_sizes"] if r is not None])[:, 0]
+    pos = latent_frames(result.model)[0]
+    cap = 0.2 * np.max(np.ptp(pos, axis=0))
+    assert half.shape == (result.reconstructed.n_frames + result.forecast.n_frames, 3)
+    assert np.all(half <= cap * (1 + 1e-6))
+    labels = [r for r in entity["Ellipsoids3D:labels"] if r is not None]
+    assert len(labels) == len(half)
+    clipped = np.array([bool(r) for r in labels])
+    assert clipped.any(), "the forecast's 2σ ball should outgrow the cap"
+    np.testing.assert_allclose(half[clipped, 0], cap, rtol=1e-6)
+    for r in filter(None, labels):
+        assert "clipped" in r[0] and float(r[0].split("=")[1].split()[0]) > cap
+
+
+def test_clipped_radii():
+    drawn, clipped = clipped_radii([0.1, 0.5, np.inf, np.nan], extent=2.0, max_radius=0.2)
+    np.testing.assert_array_equal(drawn, [0.1, 0.4, 0.4, 0.4])
+    np.testing.assert_array_equal(clipped, [False, True, True, True])
+    drawn, clipped = clipped_radii([0.1, 0.5], extent=0.0)  # nothing to compare with: drawn as they are
+    np.testing.assert_array_equal(drawn, [0.1, 0.5])
+    assert not clipped.any()
+
+
+def test_each_3d_view_follows_an_entity_of_its_own(result, clip, tmp_path, rrd_views, rrd_rows, view_query_matches):
+    """The demo's layout: every skeleton view's camera tracks an entity in its own contents, present at every frame."""
+    paths = save_training(result, tmp_path / "demo")  # what mocap-gpdm demo writes
+    recordings = {"model": paths["recording"], "clip": write_recording(tmp_path / "clip.rrd", clip)}
+    n_frames = {"model": result.reconstructed.n_frames + result.forecast.n_frames, "clip": clip.n_frames}
+    for kind, path in recordings.items():
+        views = rrd_views(path)
+        rows = rrd_rows(path)
+        tracked = {n: v for n, v in views.items() if v["class"] == "3D" and v["origin"].strip("/") == "world"}
+        assert len(tracked) == (2 if kind == "model" else 1), views
+        for name, view in tracked.items():
+            entity = view.get("tracking_entity")
+            assert entity, f"{kind}: view {name!r} follows nothing"
+            assert view_query_matches(view["contents"], entity, view["origin"]), (name, entity, view["contents"])
+            points = [(f, r.get("Points3D:positions", [])) for f, r in rows["/" + entity.strip("/")]]
+            frames = [f for f, p in points if f is not None and len(p) == 1]
+            assert frames == list(range(n_frames[kind])), (name, entity)
+    model = rrd_views(recordings["model"])
+    assert model["observed"]["tracking_entity"] == OBSERVED_ROOT
+    assert model["model: reconstruction, then forecast"]["tracking_entity"] == MODEL_ROOT
+    assert not view_query_matches(model["observed"]["contents"], MODEL_ROOT)
+    assert not view_query_matches(model["model: reconstruction, then forecast"]["contents"], OBSERVED_ROOT)
+
+
+@pytest.mark.parametrize("name", ["clip.rbl", "model_se3.rbl", "model_so3.rbl", "model_euclidean.rbl"])
+def test_committed_layouts_follow_their_skeletons(name, rrd_views, view_query_matches):
+    views = rrd_views(ROOT / "viewers" / name)
+    skeleton_views = [v for v in views.values() if v["class"] == "3D" and v["origin"].strip("/") == "world"]
+    assert skeleton_views
+    for view in skeleton_views:
+        assert view_query_matches(view["contents"], view["tracking_entity"], view["origin"]), view
+
+
+def test_query_matching(view_query_matches):
+    rules = ["+ world/reconstructed/**", "+ world/model/**", "- world/model/hidden"]
+    assert view_query_matches(rules, "world/model/root")
+    assert view_query_matches(rules, "/world/reconstructed")
+    assert not view_query_matches(rules, "world/model/hidden")
+    assert not view_query_matches(rules, "world/observed/root")
+    assert view_query_matches(["$origin/**"], "world/a", origin="/world")
+
+
+def test_settings_panel_shows_the_forecast_table():
+    report = {
+        "latent": "se3", "iterations": 12, "converged": True, "reconstruction_rmse_mm": 3.25, "seconds": None,
+        "forecast": [
+            {"clip": "data/07_01.amc", "horizon_s": 0.5, "frames": 30, "mpjpe_mm": 41.25,
+             "baselines": {"freeze": 55.0, "constant_velocity": 61.5, "nearest_neighbour": 38.75, "mean": 90.0},
+             "best": "nearest_neighbour"},
+            {"clip": "data/07_01.amc", "horizon_s": 1.0, "frames": 60, "mpjpe_mm": 50.0,
+             "baselines": {"freeze": 70.0, "constant_velocity": 80.0, "nearest_neighbour": 52.0, "mean": 90.0},
+             "best": "gpdm"},
+        ],
+        "shape": [1, 2], "kernel_params": {"a": 1},
+    }  # fmt: skip
+    text = _model_text(report)
+    assert "forecast error (MPJPE, mm)" in text
+    header = next(line for line in text.splitlines() if line.startswith("| clip"))
+    assert header.index("GPDM") < header.index("freeze") < header.index("nearest neighbour")
+    assert "| 07_01.amc | 0.5 s | 30 | 41.2 | 55.0 | 61.5 | **38.8** | 90.0 |" in text  # fmt: skip
+    assert "| 07_01.amc | 1 s | 60 | **50.0** | 70.0 | 80.0 | 52.0 | 90.0 |" in text
+    assert "| iterations | 12 |" in text and "| seconds | n/a |" in text
+    assert "shape" not in text and "kernel_params" not in text and "baselines |" not in text
+
+
+def test_settings_panel_of_an_old_model_file():
+    baselines = {"freeze": {"rmse": 0.28, "rmse_mm": 102.9}, "mean": {"rmse": 0.18, "rmse_mm": 71.3}}
+    text = _model_text({"latent": "se3", "forecast_rmse_mm": 92.0, "baselines": baselines})
+    assert "forecast baselines" in text and "| freeze | 0.28 | 102.9 |" in text
+    assert "| mean pose | 0.18 | 71.3 |" in text
+    assert "| forecast_rmse_mm | 92 |" in text and "MPJPE" not in text
+
+
+def test_a_clip_without_frames_is_refused(clip, tmp_path):
+    empty = Clip(clip.skeleton, np.zeros((0, clip.skeleton.n_channels)), clip.frame_time, "clips/empty.bvh")
+    with pytest.raises(ValueError, match=r"clips/empty\.bvh: the clip has no frames"):
+        write_recording(tmp_path / "x.rrd", empty)
+    assert not any(tmp_path.iterdir())
 
 
 def test_recording_from_a_model_file(result, tmp_path, rrd_reader):
