@@ -86,7 +86,9 @@ def _depth_levels(parents: np.ndarray) -> list[np.ndarray]:
     for j, p in enumerate(parents):  # parents precede children
         if p >= 0:
             depth[j] = depth[p] + 1
-    return [np.flatnonzero(depth == d) for d in range(int(depth.max(initial=-1)) + 1)]
+    # One stable sort instead of a scan per depth level, which is quadratic for deep chains.
+    order = np.argsort(depth, kind="stable")
+    return np.split(order, np.cumsum(np.bincount(depth))[:-1]) if depth.size else []
 
 
 def _forward(skeleton: Skeleton, values: Array) -> tuple[Array, Array]:

@@ -35,7 +35,6 @@ every float) and atomically; :func:`bvh_clip_from_clip` first turns ASF/AMC clip
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -47,7 +46,8 @@ from ..atomic import atomic_write_text
 from ..geometry.euler import euler_sequence_from_bvh_channels
 from ._bvh_convert import bvh_clip_from_clip, is_bvh_skeleton
 from ._bvh_units import figure_extent, infer_length_unit, infer_up_axis
-from ._text import read_text
+from ._checks import check_finite_positions, check_frame_time
+from ._text import plain_float, plain_floats, plain_int, read_text
 from .errors import MocapFormatError
 from .skeleton import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
@@ -109,12 +109,9 @@ class _Tokens:
 
     def number(self, tok: str, what: str, line: int) -> float:
         try:
-            value = float(tok)
-        except ValueError:
-            raise self.error(f"{what}: {tok!r} is not a number", line) from None
-        if not math.isfinite(value):
-            raise self.error(f"{what}: {tok!r} is not a finite number", line)
-        return value
+            return plain_float(tok)
+        except ValueError as exc:
+            raise self.error(f"{what}: {exc}", line) from None
 
 
 def _parse_offset(tokens: _Tokens, node: _Node, line: int) -> None:
@@ -133,7 +130,7 @@ def _parse_channels(tokens: _Tokens, node: _Node, line: int) -> None:
         raise tokens.error(f"joint {node.name!r} has a second CHANNELS line", line)
     count_tok, count_line = tokens.next("the channel count")
     try:
-        count = int(count_tok)
+        count = plain_int(count_tok)
     except ValueError:
         raise tokens.error(f"CHANNELS: the channel count {count_tok!r} is not an integer", count_line) from None
     if not 0 <= count <= 6:
@@ -267,28 +264,49 @@ def _parse_motion_header(path: str, lines: Sequence[str], i: int) -> tuple[int, 
     try:
         if len(rest) != 1:
             raise ValueError
-        n_frames = int(rest[0])
+        n_frames = plain_int(rest[0])
     except ValueError:
-        raise MocapFormatError(path, f"expected one integer after 'Frames:', got {lines[i].strip()!r}", i + 1) from None
-    if n_frames < 0:
-        raise MocapFormatError(path, f"negative frame count {n_frames}", i + 1)
+        raise MocapFormatError(
+            path, f"expected one non-negative integer after 'Frames:', got {lines[i].strip()!r}", i + 1
+        ) from None
     i = _next_content_line(lines, i + 1)
     if i >= len(lines):
         raise MocapFormatError(path, "file ends after 'Frames:', expected 'Frame Time:' (truncated file?)", len(lines))
     text = lines[i].strip()
     if not text.startswith("Frame Time:"):
         raise MocapFormatError(path, f"expected 'Frame Time: <seconds>' after 'Frames:', got {text!r}", i + 1)
+    words = text[len("Frame Time:") :].split()
     try:
-        frame_time = float(text[len("Frame Time:") :])
-    except ValueError:
-        raise MocapFormatError(path, f"'Frame Time:' is not followed by a number: {text!r}", i + 1) from None
-    if not (math.isfinite(frame_time) and frame_time > 0):
-        raise MocapFormatError(path, f"'Frame Time:' must be a positive number of seconds, got {frame_time!r}", i + 1)
+        if len(words) != 1:
+            raise ValueError(f"expected one number, got {len(words)} tokens")
+        frame_time = plain_float(words[0])
+    except ValueError as exc:
+        raise MocapFormatError(path, f"'Frame Time:' is not followed by a number of seconds ({exc})", i + 1) from None
+    check_frame_time(path, frame_time, "'Frame Time:'", i + 1)
     return n_frames, frame_time, i + 1
 
 
-def _parse_values(path: str, lines: Sequence[str], start: int, n_frames: int, n_channels: int) -> np.ndarray:
-    """Channel values of the motion lines from ``start``: shape (n_frames, n_channels)."""
+def _parse_values(
+    path: str, lines: Sequence[str], start: int, n_frames: int, n_channels: int
+) -> tuple[np.ndarray, list[int]]:
+    """Channel values of the motion lines from ``start``, shape (n_frames, n_channels), and each frame's line.
+
+    Nothing is allocated from the ``Frames:`` count: the frames are the lines the
+    file holds, and their number must match it. A skeleton without channels has
+    an empty line per frame, so the count cannot exceed the lines that follow.
+    """
+    if n_channels == 0:
+        if n_frames > len(lines) - start:
+            raise MocapFormatError(
+                path,
+                f"'Frames: {n_frames}' but only {len(lines) - start} motion lines follow "
+                "(a skeleton without channels has one empty line per frame)",
+                len(lines),
+            )
+        for i in range(start, len(lines)):
+            if lines[i].split():
+                raise MocapFormatError(path, "expected no values (the skeleton has no channels)", i + 1)
+        return np.zeros((n_frames, 0)), list(range(start + 1, start + 1 + n_frames))
     flat: list[str] = []
     rows = 0
     line_of_row: list[int] = []
@@ -307,27 +325,15 @@ def _parse_values(path: str, lines: Sequence[str], start: int, n_frames: int, n_
         flat.extend(toks)
         line_of_row.append(i + 1)
         rows += 1
-    if rows < n_frames and n_channels > 0:
+    if rows < n_frames:
         raise MocapFormatError(
             path, f"'Frames: {n_frames}' but the file has only {rows} motion lines (truncated file?)", len(lines)
         )
-    try:
-        values = np.array(flat, dtype=np.float64)
-    except ValueError:
-        values = None
-    if values is None or not np.all(np.isfinite(values)):
-        for k, tok in enumerate(flat):
-            try:
-                ok = math.isfinite(float(tok))
-            except ValueError:
-                ok = False
-            if not ok:
-                row, col = divmod(k, n_channels)
-                raise MocapFormatError(
-                    path, f"frame {row}, value {col + 1}: {tok!r} is not a finite number", line_of_row[row]
-                ) from None
-        raise MocapFormatError(path, "motion data could not be read as numbers")  # pragma: no cover
-    return values.reshape(n_frames, n_channels)
+    values, bad, reason = plain_floats(flat)
+    if bad is not None:
+        row, col = divmod(bad, n_channels)
+        raise MocapFormatError(path, f"frame {row}, value {col + 1}: {reason}", line_of_row[row])
+    return values.reshape(n_frames, n_channels), line_of_row
 
 
 # --------------------------------------------------------------------------- #
@@ -394,7 +400,7 @@ def read_bvh(
     parts = _skeleton_parts(spath, nodes)
     n_channels = sum(len(c) for c in parts["channels"])
     n_frames, frame_time, start = _parse_motion_header(spath, lines, motion + 1)
-    values = _parse_values(spath, lines, start, n_frames, n_channels)
+    values, frame_lines = _parse_values(spath, lines, start, n_frames, n_channels)
 
     skeleton = Skeleton(**parts, offset_frame="parent", name=Path(spath).stem)
     if length_unit is None or up_axis is None:
@@ -410,7 +416,9 @@ def read_bvh(
     skeleton = Skeleton(
         **parts, offset_frame="parent", length_unit=unit, metres_per_unit=factor, up_axis=up, name=skeleton.name
     )
-    return Clip(skeleton, values, frame_time, source=spath)
+    clip = Clip(skeleton, values, frame_time, source=spath)
+    check_finite_positions(clip, spath, frame_lines)
+    return clip
 
 
 # --------------------------------------------------------------------------- #

@@ -33,6 +33,7 @@ JSON-able values and numpy arrays (the form model files store, through
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -115,7 +116,7 @@ class Skeleton:
         names = tuple(str(n) for n in self.joint_names)
         n = len(names)
         if len(set(names)) != n:
-            dup = sorted({x for x in names if names.count(x) > 1})
+            dup = sorted(x for x, k in Counter(names).items() if k > 1)
             raise ValueError(f"joint_names: duplicate joint names {dup}")
         parents = np.asarray(self.parents, dtype=np.intp).reshape(-1)
         offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3) if n else np.zeros((0, 3))
@@ -127,9 +128,10 @@ class Skeleton:
                             ("axis_rotations", axis.shape[0])):  # fmt: skip
             if size != n:
                 raise ValueError(f"{label}: expected one entry per joint ({n}), got {size}")
-        for j, p in enumerate(parents):
-            if not (p == -1 or 0 <= p < j):
-                raise ValueError(f"parents: joint {names[j]!r} has parent index {p}; parents must precede children")
+        wrong = np.flatnonzero((parents != -1) & ((parents < 0) | (parents >= np.arange(n))))
+        if wrong.size:
+            j = int(wrong[0])
+            raise ValueError(f"parents: joint {names[j]!r} has parent index {parents[j]}; parents must precede children")
         for j, ch in enumerate(channels):
             unknown = [c for c in ch if c not in _KNOWN_CHANNELS]
             if unknown:
@@ -154,6 +156,12 @@ class Skeleton:
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
             object.__setattr__(self, attr, value)
+        # Computed once: channel_columns() is called per joint, so recomputing would be O(J²).
+        sizes = np.array([len(c) for c in channels], dtype=np.intp)
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp) if n else sizes
+        starts.setflags(write=False)
+        object.__setattr__(self, "_channel_starts", starts)
+        object.__setattr__(self, "_n_channels", int(sizes.sum()))
 
     # ------------------------------------------------------------------ layout
     @property
@@ -164,13 +172,12 @@ class Skeleton:
     @property
     def n_channels(self) -> int:
         """Number of values per frame."""
-        return sum(len(c) for c in self.channels)
+        return self._n_channels  # type: ignore[attr-defined]
 
     @property
     def channel_starts(self) -> np.ndarray:
-        """Column of each joint's first channel in a frame, shape (J,)."""
-        sizes = np.array([len(c) for c in self.channels], dtype=np.intp)
-        return np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp) if sizes.size else sizes
+        """Column of each joint's first channel in a frame, shape (J,) (read-only)."""
+        return self._channel_starts  # type: ignore[attr-defined]
 
     def joint_index(self, name: str) -> int:
         """Index of the joint called ``name``; ``KeyError`` naming the known joints if absent."""
@@ -182,7 +189,7 @@ class Skeleton:
     def channel_columns(self, joint: int, kind: Literal["position", "rotation"]) -> list[int]:
         """Columns of ``joint``'s position or rotation channels, in channel order."""
         names = POSITION_CHANNELS if kind == "position" else ROTATION_CHANNELS
-        start = int(self.channel_starts[joint])
+        start = int(self._channel_starts[joint])  # type: ignore[attr-defined]
         return [start + i for i, c in enumerate(self.channels[joint]) if c in names]
 
     @property

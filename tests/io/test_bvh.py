@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,11 +120,16 @@ ERRORS = [
     ("HIERARCHY", "HIERARCH", 1, "expected 'HIERARCHY'"),
     ("OFFSET 0 10 0", "OFFSET 0 10", 8, "expected 3 OFFSET values, got 2"),
     ("OFFSET 0 10 0", "OFFSET 0 10 0 4", 8, "expected 3 OFFSET values, got 4"),
-    ("OFFSET 0 10 0", "OFFSET 0 1o 0", 8, "'1o' is not a number"),
-    ("OFFSET 0 10 0", "OFFSET 0 nan 0", 8, "not a finite number"),
+    ("OFFSET 0 10 0", "OFFSET 0 1o 0", 8, "'1o' is not a plain decimal number"),
+    ("OFFSET 0 10 0", "OFFSET 0 nan 0", 8, "'nan' is not a plain decimal number"),
+    ("OFFSET 0 10 0", "OFFSET 0 1_0 0", 8, "'1_0' is not a plain decimal number"),
+    ("OFFSET 0 10 0", "OFFSET 0 Infinity 0", 8, "'Infinity' is not a plain decimal number"),
+    ("OFFSET 0 10 0", "OFFSET 0 1e999 0", 8, "'1e999' is too large"),
+    ("OFFSET 0 10 0", "OFFSET 0 \u0661\u0660 0", 8, "is not a plain decimal number"),  # Arabic-Indic digits
     ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation Wrotation", 9, "unknown channel"),
     ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation", 9, "expected 3 channel names"),
     ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS x Zrotation", 9, "not an integer"),
+    ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS +3 Zrotation Yrotation Xrotation", 9, "not an integer"),
     ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Zrotation Xrotation", 9, "listed twice"),
     ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 7 Zrotation", 9, "0 to 6 channels"),
     ("JOINT Leg", "JOINT Spine", 15, "used twice"),
@@ -132,16 +138,25 @@ ERRORS = [
     ("\t\t\tOFFSET 0 60 0\n", "\t\t\tOFFSET 0 60 0\n\t\t\tCHANNELS 1 Xrotation\n", 13, "End Site cannot have"),
     ("MOTION", "MOTIONS", 25, "unexpected 'MOTIONS'"),
     ("Frames: 2", "Frames: two", 26, "integer after 'Frames:'"),
-    ("Frames: 2", "Frames: -2", 26, "negative frame count"),
+    ("Frames: 2", "Frames: -2", 26, "non-negative integer after 'Frames:'"),
+    ("Frames: 2", "Frames: 0_2", 26, "non-negative integer after 'Frames:'"),
     ("Frames: 2", "Frame: 2", 26, "expected 'Frames: <count>'"),
-    ("Frame Time: 0.0333333", "Frame Time: 0", 27, "positive number of seconds"),
+    ("Frame Time: 0.0333333", "Frame Time: 0", 27, "expected a frame time in (0, 60] seconds, got 0.0"),
+    ("Frame Time: 0.0333333", "Frame Time: -0.1", 27, "expected a frame time in (0, 60] seconds"),
+    ("Frame Time: 0.0333333", "Frame Time: 1e300", 27, "expected a frame time in (0, 60] seconds, got 1e+300"),
+    ("Frame Time: 0.0333333", "Frame Time: 60.5", 27, "expected a frame time in (0, 60] seconds"),
+    ("Frame Time: 0.0333333", "Frame Time: 1_000", 27, "'1_000' is not a plain decimal number"),
+    ("Frame Time: 0.0333333", "Frame Time: 0.1 0.2", 27, "expected one number, got 2 tokens"),
     ("Frame Time: 0.0333333", "Frame Time: fast", 27, "not followed by a number"),
     ("Frame Time: 0.0333333", "FrameTime: 0.1", 27, "expected 'Frame Time:"),
     ("Frames: 2", "Frames: 3", 29, "only 2 motion lines"),
     ("Frames: 2", "Frames: 1", 29, "more motion lines"),
     ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5", 28, "expected 13 values"),
     ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 x", 28, "value 13: 'x' is not"),
-    ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 inf", 28, "not a finite number"),
+    ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 inf", 28, "'inf' is not a plain decimal"),
+    ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 NaN", 28, "'NaN' is not a plain decimal"),
+    ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 1_5", 28, "value 13: '1_5' is not a plain"),
+    ("1 90 2 0 0 0 10 20 30 -6 4 5 1", "1 90 2 0 0 0 10 20 30 -6 4 5 1e400", 28, "value 13: '1e400' is too large"),
 ]
 
 
@@ -430,3 +445,53 @@ def test_bandai2_hips_carry_the_travel(real_clips):
     root, hips = sk.joint_index("joint_Root"), sk.joint_index("Hips")
     assert np.ptp(p[:, root], axis=0).max() < 1e-6
     assert np.linalg.norm(p[-1, hips] - p[0, hips]) > 400  # SOURCES.md: 463 cm of travel
+
+
+# --------------------------------------------------------------------------- hostile files
+def test_overflowing_positions_are_an_error(tmp_path):
+    """Values that are each finite but whose forward kinematics overflows name frame, joint and line."""
+    text = SMALL.replace("OFFSET 10 -5 0", "OFFSET 1e308 -5 0").replace("\n1 90 2 ", "\n1.7e308 90 2 ")
+    path = write(tmp_path, text)
+    with pytest.raises(MocapFormatError, match=r"frame 0: the position of 'Leg' is not finite") as info:
+        read_bvh(path)
+    assert info.value.line == 28 and info.value.path == str(path)
+
+
+def test_huge_but_finite_positions_load(tmp_path):
+    """Beyond the cheap bound the clip is posed; finite positions are accepted."""
+    clip = read_bvh(write(tmp_path, SMALL.replace("\n1 90 2 ", "\n1e301 90 2 ")))
+    assert clip.values[0, 0] == 1e301 and np.isfinite(joint_positions(clip, end_sites=True)).all()
+
+
+def test_frame_count_is_checked_against_the_lines_without_channels(tmp_path):
+    head = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 0\n End Site\n {\n OFFSET 0 1 0\n }\n}\nMOTION\n"
+    bomb = write(tmp_path, head + "Frames: 20000000\nFrame Time: 0.01\n")
+    assert bomb.stat().st_size < 150
+    with pytest.raises(MocapFormatError, match=r"'Frames: 20000000' but only 0 motion lines follow"):
+        read_bvh(bomb)
+    clip = read_bvh(write(tmp_path, head + "Frames: 3\nFrame Time: 0.01\n\n\n\n", "three.bvh"))
+    assert clip.n_frames == 3 and clip.values.shape == (3, 0)
+    write_bvh(clip, tmp_path / "back.bvh")
+    assert read_bvh(tmp_path / "back.bvh").n_frames == 3
+
+
+def _many_joints(n: int, chain: bool) -> str:
+    lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for i in range(1, n):
+        lines += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+        if not chain:
+            lines.append("}")
+    lines += ["}"] * (n if chain else 1)
+    values = " ".join(["1"] * (3 * n + 3))
+    return "\n".join([*lines, "MOTION", "Frames: 2", "Frame Time: 0.01", values, values]) + "\n"
+
+
+@pytest.mark.parametrize("chain", [False, True], ids=["wide", "chain"])
+def test_many_joints_load_in_near_linear_time(tmp_path, chain):
+    """8,000 joints: the quadratic skeleton layout took about a minute, a linear one takes about a second."""
+    path = write(tmp_path, _many_joints(8000, chain))
+    start = time.perf_counter()
+    clip = read_bvh(path)
+    joint_positions(clip)
+    assert time.perf_counter() - start < 10.0
+    assert clip.skeleton.n_joints == 8000 and clip.skeleton.channel_starts[-1] == 3 * 8000
