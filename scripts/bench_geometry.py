@@ -2,22 +2,28 @@
 
 Each row times one batch of ``--n`` elements (default 10⁶) with mocap_gpdm and,
 in the same process on the same data, with the scipy call a user would make
-instead, and prints the ratio (scipy time / ours: above 1 means we are faster).
-Both sides start from plain arrays, as a user's data does: the scipy column
+instead. Both sides start from plain arrays, as a user's data does: the scipy column
 includes building the ``Rotation``/``RigidTransform`` from the array (which
 normalises it), ours includes validating it.
-The best of ``--repeat`` runs is reported, so a busy machine hurts both sides
-alike. Run ``python scripts/bench_geometry.py``; ``--quick`` uses 10⁵ elements.
+
+Timing (``scripts/_timing.py``): both sides are warmed up, then timed in interleaved
+rounds (ours, scipy | scipy, ours | ...) under the same BLAS thread limits; the table gives
+per side the min and the median over the rounds, and the ratio **scipy time / ours**
+(above 1: we are faster) as the min and the median of the per-round ratios.
+
+Run ``python scripts/bench_geometry.py`` (writes ``data/results/bench_geometry.md`` and
+``.json``, about 2 minutes on 2 cores); ``--quick`` uses 10⁵ elements and 3 rounds.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
+import _timing as T
 import numpy as np
 import scipy
-from _timing import best_time
 from scipy.spatial.transform import Rotation
 
 from mocap_gpdm.geometry import (
@@ -41,13 +47,14 @@ except ImportError:  # pragma: no cover
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n", type=int, default=1_000_000, help="batch size (default 10^6)")
-    parser.add_argument("--repeat", type=int, default=5, help="runs per timing, best kept (default 5)")
-    parser.add_argument("--quick", action="store_true", help="10^5 elements, 3 repeats")
-    parser.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
-    parser.add_argument("--markdown", metavar="FILE", help="also write the table as Markdown")
-    args = parser.parse_args(argv)
-    n, repeat = (100_000, 3) if args.quick else (args.n, args.repeat)
+    parser.add_argument("--n", type=int, default=1_000_000, help="batch size (default 10^6; --quick 10^5)")
+    parser.add_argument("--json", type=Path, help="also write the rows as JSON (default beside the Markdown table)")
+    T.add_timing_args(parser, "geometry", rounds=7)
+    args = T.finish_args(parser.parse_args(argv))
+    n = 100_000 if args.quick else args.n
+    if args.json is None and args.markdown is not None:
+        args.json = args.markdown.with_suffix(".json")
+    threads = T.resolve_threads(args.blas_threads)
 
     rng = np.random.default_rng(0)
     q1, q2 = random_quaternions(rng, (2, n))
@@ -108,28 +115,49 @@ def main(argv: list[str] | None = None) -> int:
             ),
         )
 
-    header = f"mocap_gpdm geometry vs scipy {scipy.__version__}, numpy {np.__version__}; n = {n:,}, best of {repeat}"
-    print(header)
-    print(f"{'operation':<28} {'ours [ms]':>10} {'scipy [ms]':>11} {'scipy/ours':>11}")
+    title = f"mocap_gpdm geometry vs scipy {scipy.__version__}, numpy {np.__version__}; n = {n:,}"
     results = []
-    for name, ours, theirs in rows:
-        ours(), theirs()  # warm up
-        t_ours, t_scipy = best_time(ours, repeat), best_time(theirs, repeat)
-        ratio = t_scipy / t_ours
-        results.append({"operation": name, "n": n, "ours_s": t_ours, "scipy_s": t_scipy, "ratio": ratio})
-        flag = "" if ratio >= 1.0 else "  <- slower than scipy"
-        print(f"{name:<28} {1e3 * t_ours:10.1f} {1e3 * t_scipy:11.1f} {ratio:11.2f}{flag}")
+    with T.blas_limits(threads), T.MachineLoad() as load:
+        blas = T.blas_description()
+        T.print_header(title, blas)
+        print(f"per side: min / median over {args.rounds} interleaved rounds after {args.warmup} warm-up call(s); "
+              "ratio = scipy time / ours (above 1: ours faster), min / median of the per-round ratios")  # fmt: skip
+        print(f"{'operation':<28} {'ours min/med ms':>15} {'scipy min/med ms':>17} {'scipy/ours min/med':>19}")
+        for name, ours, theirs in rows:
+            t = T.interleaved({"ours": ours, "scipy": theirs}, args.rounds, args.warmup, number=1)
+            ratio = t.ratio("scipy", "ours")
+            results.append({
+                "operation": name, "n": n, "rounds": t.rounds,
+                "ours_min_s": t.min("ours"), "ours_median_s": t.median("ours"),
+                "scipy_min_s": t.min("scipy"), "scipy_median_s": t.median("scipy"),
+                "ratio_min": ratio.min, "ratio_median": ratio.median, "ratio_per_round": ratio.per_round.tolist(),
+            })  # fmt: skip
+            flag = "" if ratio.median >= 1.0 else "  <- slower than scipy"
+            print(f"{name:<28} {1e3 * t.min('ours'):7.1f} / {1e3 * t.median('ours'):5.1f} "
+                  f"{1e3 * t.min('scipy'):8.1f} / {1e3 * t.median('scipy'):6.1f} "
+                  f"{ratio.min:11.2f} / {ratio.median:5.2f}{flag}")  # fmt: skip
+    print(load.note())
+    for r in results:
+        r["ratio_meaning"] = "scipy time / mocap_gpdm time, per round (above 1: mocap_gpdm faster)"
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(results, fh, indent=2)
+        args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
     if args.markdown:
-        lines = [header, "", "| operation | ours [ms] | scipy [ms] | scipy / ours |", "| --- | ---: | ---: | ---: |"]
+        lines = T.markdown_header(title, T.command_line("bench_geometry.py", argv), blas, load, args.warmup)
         lines += [
-            f"| {r['operation']} | {1e3 * r['ours_s']:.1f} | {1e3 * r['scipy_s']:.1f} | {r['ratio']:.2f} |"
+            f"{args.rounds} rounds. Ratio = **scipy time / mocap_gpdm time** per round (above 1: mocap_gpdm faster).",
+            "",
+            "| operation | ours min [ms] | ours median [ms] | scipy min [ms] | scipy median [ms] "
+            "| scipy / ours, min | scipy / ours, median |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        ]
+        lines += [
+            f"| {r['operation']} | {1e3 * r['ours_min_s']:.1f} | {1e3 * r['ours_median_s']:.1f} "
+            f"| {1e3 * r['scipy_min_s']:.1f} | {1e3 * r['scipy_median_s']:.1f} "
+            f"| {r['ratio_min']:.2f} | {r['ratio_median']:.2f} |"
             for r in results
         ]
-        with open(args.markdown, "w", encoding="utf-8") as fh:
-            fh.write("\n".join(lines) + "\n")
+        T.write_markdown(args.markdown, lines)
     return 0
 
 

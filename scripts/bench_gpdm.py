@@ -1,139 +1,172 @@
 """Cost of the GPDM objective with its gradient, and the wall time of a real fit.
 
 1. For N ∈ {130, 1000} frames (``--sizes``) and D = 60 observation columns, the time of
-   one objective with its full gradient (latents and hyperparameters) divided by the
-   time of the two Cholesky factorisations it needs (an N×N and an (N-1)×(N-1) numpy
-   Cholesky, in the same process). Target ≤ 5. Next to it, the same ratio for the bare
-   LAPACK work that any exact gradient needs: per GP term a factorisation, the solve
-   for α, the inverse ``K⁻¹`` (potri) and ``W = ααᵀ - c K⁻¹`` (the "floor"); at small N
-   that floor alone exceeds 5, since the inverse and the solves cost more than the
-   factorisations.
+   one objective with its full gradient (latents and hyperparameters) against the time of
+   the two Cholesky factorisations it needs (an N×N and an (N-1)×(N-1) numpy Cholesky, in
+   the same process). Target ≤ 5. Next to it, the same ratio for the bare LAPACK work that
+   any exact gradient needs: per GP term a factorisation, the solve for α, the inverse
+   ``K⁻¹`` (potri) and ``W = ααᵀ - c K⁻¹`` (the "floor"); at small N that floor alone
+   exceeds 5, since the inverse and the solves cost more than the factorisations.
 2. The wall time to train on CMU 07_01 in Wang's setting (frames 1:2:260, 80 % for
-   training) for the ``euclidean`` and ``se3`` latents (target: under a minute), read
-   from ``--data`` (default ``$MOCAP_GPDM_DATA``).
+   training) for the ``euclidean``, ``so3`` and ``se3`` latents (target: under a minute),
+   read from ``--data`` (default ``$MOCAP_GPDM_DATA``).
 
-Run ``python scripts/bench_gpdm.py`` (``--markdown FILE`` also writes a table).
+Timing (``scripts/_timing.py``): every side is warmed up, then the sides are timed in
+interleaved rounds (A, B | B, A | ...) under the same BLAS thread limits (default: what the
+fit uses, one thread below 2048 frames); per side the min and the median over the rounds,
+and the ratio **objective time / two-Cholesky time** (and floor / two Choleskys) as the min
+and the median of the per-round ratios.
+
+Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 2 minutes
+on 2 cores); ``--quick`` uses N = 130 only, 3 rounds and one fit round.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import platform
-import sys
-import time
 from pathlib import Path
 
+import _timing as T
 import numpy as np
 import scipy.linalg as sla
-from _timing import best_time
 
 from mocap_gpdm.model.gpdm import GPDM
 from mocap_gpdm.model.gpdm_objective import GPDMObjective
-from mocap_gpdm.model.linalg import blas_threads_for
 
 
 def lapack_floor(Ka: np.ndarray, Kb: np.ndarray, Ta: np.ndarray, Tb: np.ndarray) -> None:
     """Factorisation, solve, inverse and W of both GP terms: the LAPACK work of one exact gradient."""
-    for K, T in ((Ka, Ta), (Kb, Tb)):
+    for K, targets in ((Ka, Ta), (Kb, Tb)):
         L = sla.cholesky(K, lower=True, check_finite=False)
-        alpha = sla.cho_solve((L, True), T, check_finite=False)
+        alpha = sla.cho_solve((L, True), targets, check_finite=False)
         inv, _ = sla.lapack.dpotri(L, lower=1)
         W = inv + inv.T
-        W *= -T.shape[1]
+        W *= -targets.shape[1]
         W += alpha @ alpha.T
 
 
-def objective_ratio(n: int, d: int, repeat: int) -> list[dict]:
+def objective_ratio(n: int, d: int, args) -> list[dict]:
     rng = np.random.default_rng(0)
     t = np.linspace(0, 8 * np.pi, n)
     Y = np.sin(t[:, None] * rng.uniform(0.5, 2, d) + rng.uniform(0, 6, d)) + 0.05 * rng.normal(size=(n, d))
     A, B = rng.normal(size=(n, n)), rng.normal(size=(n - 1, n - 1))
     Ka, Kb = A @ A.T / n + np.eye(n), B @ B.T / n + np.eye(n - 1)
-    rows = []
+    Yn = (Y - Y.mean(0)) / Y.std(0)
+    sides = {"two Choleskys": lambda: (np.linalg.cholesky(Ka), np.linalg.cholesky(Kb))}
     for latent in ("euclidean", "se3"):
         model = GPDM(latent)
-        Yn = (Y - Y.mean(0)) / Y.std(0)
         obj = GPDMObjective(model.latent, Yn, [0], model.observation_kernel, model.dynamics_kernel)
         x = obj.pack(model.initial_params(Y))
-        V = rng.normal(size=(n - 1, model.latent.dof))
-        with blas_threads_for(n):  # the same BLAS setting the fit uses, for every side
-            t_chol = best_time(lambda: (np.linalg.cholesky(Ka), np.linalg.cholesky(Kb)), repeat)
-            t_obj = best_time(lambda obj=obj, x=x: obj(x), repeat)
-            t_floor = best_time(lambda V=V, Yn=Yn: lapack_floor(Ka, Kb, Yn, V), repeat)
-        row = {"n": n, "d": d, "latent": latent, "objective_ms": 1e3 * t_obj, "cholesky_ms": 1e3 * t_chol,
-               "ratio": t_obj / t_chol, "floor_ratio": t_floor / t_chol}  # fmt: skip
-        rows.append(row)
-        print(
-            f"N = {n}, D = {d}, {latent:<9}: objective + gradient {1e3 * t_obj:8.2f} ms = {t_obj / t_chol:5.2f} × "
-            f"two Choleskys ({1e3 * t_chol:.2f} ms); LAPACK floor {t_floor / t_chol:4.2f} ×"
-        )
+        sides[f"objective {latent}"] = lambda obj=obj, x=x: obj(x)
+        if latent == "euclidean":
+            V = rng.normal(size=(n - 1, model.latent.dof))
+            sides["LAPACK floor"] = lambda V=V: lapack_floor(Ka, Kb, Yn, V)
+    threads = T.resolve_threads(args.blas_threads, n)
+    with T.blas_limits(threads):  # the same BLAS setting the fit uses, for every side
+        blas = T.blas_description()
+        tm = T.interleaved(sides, args.rounds, args.warmup)
+    floor = tm.ratio("LAPACK floor", "two Choleskys")
+    print(f"N = {n}, D = {d} (BLAS: {blas}); ratios = side time / two-Cholesky time")
+    print(f"  {tm.side_line('two Choleskys')}")
+    print(f"  {tm.side_line('LAPACK floor')}\n    {floor.line()}")
+    rows = []
+    for latent in ("euclidean", "se3"):
+        name = f"objective {latent}"
+        r = tm.ratio(name, "two Choleskys")
+        print(f"  {tm.side_line(name, name + ' + gradient')}\n    {r.line()}")
+        rows.append({"n": n, "d": d, "latent": latent, "threads": threads, "blas": blas,
+                     "objective": (tm.min(name), tm.median(name)),
+                     "cholesky": (tm.min("two Choleskys"), tm.median("two Choleskys")),
+                     "ratio": r, "floor": floor, "rounds": tm.rounds})  # fmt: skip
     return rows
 
 
-def train_07_01(data: Path) -> list[dict]:
+def train_07_01(data: Path, args) -> tuple[list[dict], str]:
     from mocap_gpdm.io import load_clip
     from mocap_gpdm.observations import observations_from_clip
 
     amc = data / "asfamc" / "07_01.amc"
     if not amc.exists():
         print(f"{amc} not found: skipping the 07_01 fit (set MOCAP_GPDM_DATA or --data)")
-        return []
+        return [], ""
     clip = load_clip(amc).subsample(2, 0, 260)
     Y = observations_from_clip(clip, root="heading_velocity").Y
     n_train = int(0.8 * len(Y))
+    models = {}
+
+    def fit(latent):
+        models[latent] = GPDM(latent).fit(Y[:n_train])
+
+    latents = ("euclidean", "so3", "se3")
+    # GPDM.fit sets its own BLAS threads (one below 2048 frames), as a user's fit does
+    tm = T.interleaved({lat: (lambda lat=lat: fit(lat)) for lat in latents}, args.fit_rounds, args.warmup, number=1)
     rows = []
-    for latent in ("euclidean", "so3", "se3"):
-        start = time.perf_counter()
-        model = GPDM(latent).fit(Y[:n_train])
-        seconds = time.perf_counter() - start
-        r = model.report_
-        rows.append({"latent": latent, "seconds": seconds, "iterations": r.iterations, "converged": r.converged})
-        print(
-            f"07_01 ({n_train} of {len(Y)} frames, D = {Y.shape[1]}), {latent:<9}: {seconds:5.1f} s, "
-            f"{r.iterations} iterations, converged {r.converged}"
-        )
-    return rows
+    for latent in latents:
+        r = models[latent].report_
+        rows.append({"latent": latent, "min": tm.min(latent), "median": tm.median(latent),
+                     "iterations": r.iterations, "converged": r.converged})  # fmt: skip
+        print(f"07_01 ({n_train} of {len(Y)} frames, D = {Y.shape[1]}), {tm.side_line(latent)}, "
+              f"{r.iterations} iterations, converged {r.converged}")  # fmt: skip
+    return rows, f"CMU 07_01, {n_train} training frames, D = {Y.shape[1]}"
 
 
-def markdown(ratios: list[dict], fits: list[dict], command: str) -> str:
-    out = ["# GPDM objective and training time", "", f"Command: `{command}`", "",
-           f"Machine: {platform.machine()}, {os.cpu_count()} cores, numpy {np.__version__}", "",
-           "| N | D | latent | objective + gradient (ms) | ÷ two Choleskys | LAPACK floor ÷ two Choleskys |",
-           "| ---: | ---: | --- | ---: | ---: | ---: |"]  # fmt: skip
+def markdown(ratios: list[dict], fits: list[dict], fit_title: str, args, argv, load) -> list[str]:
+    blas = "; ".join(sorted({f"N = {r['n']}: {r['blas']}" for r in ratios}))
+    lines = T.markdown_header("GPDM objective and training time", T.command_line("bench_gpdm.py", argv), blas,
+                              load, args.warmup)  # fmt: skip
+    lines += [
+        f"{args.rounds} rounds. Ratios = **side time / time of the two numpy Choleskys** (N×N and "
+        "(N-1)×(N-1)) of the same round; target for the objective ≤ 5.",
+        "",
+        "| N | D | BLAS threads | latent | objective + gradient, min / median | two Choleskys, min / median "
+        "| objective ÷ Choleskys, min | median | LAPACK floor ÷ Choleskys, min | median |",
+        "| ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for r in ratios:
-        out.append(f"| {r['n']} | {r['d']} | {r['latent']} | {r['objective_ms']:.2f} | {r['ratio']:.2f} "
-                   f"| {r['floor_ratio']:.2f} |")  # fmt: skip
+        lines.append(
+            f"| {r['n']} | {r['d']} | {r['threads']} | {r['latent']} "
+            f"| {T.fmt_seconds(r['objective'][0])} / {T.fmt_seconds(r['objective'][1])} "
+            f"| {T.fmt_seconds(r['cholesky'][0])} / {T.fmt_seconds(r['cholesky'][1])} "
+            f"| {r['ratio'].min:.2f} | {r['ratio'].median:.2f} | {r['floor'].min:.2f} | {r['floor'].median:.2f} |"
+        )
     if fits:
-        out += [
+        lines += [
             "",
-            "| CMU 07_01, 104 training frames | seconds | iterations | converged |",
-            "| --- | ---: | ---: | --- |",
+            f"Training wall time ({args.fit_rounds} interleaved round{'s' if args.fit_rounds != 1 else ''} of the three "
+            "latents after a warm-up fit of each; no ratio):",
+            "",
+            f"| {fit_title} | seconds, min | seconds, median | iterations | converged |",
+            "| --- | ---: | ---: | ---: | --- |",
         ]
-        out += [f"| {r['latent']} | {r['seconds']:.1f} | {r['iterations']} | {r['converged']} |" for r in fits]
-    return "\n".join(out) + "\n"
+        lines += [f"| {r['latent']} | {r['min']:.2f} | {r['median']:.2f} | {r['iterations']} | {r['converged']} |"
+                  for r in fits]  # fmt: skip
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", default="130,1000")
+    p.add_argument("--sizes", default="130,1000", help="comma-separated N (default 130,1000; quick 130)")
     p.add_argument("--dims", type=int, default=60)
-    p.add_argument("--repeat", type=int, default=5)
-    p.add_argument("--markdown", type=Path, help="also write the results as a Markdown table")
+    p.add_argument("--fit-rounds", type=int, help="rounds of the 07_01 fits (default 3, quick 1)")
     default_data = os.environ.get(
         "MOCAP_GPDM_DATA", str(Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap")
     )
     p.add_argument("--data", type=Path, default=Path(default_data))
-    args = p.parse_args(argv)
+    T.add_timing_args(p, "gpdm", rounds=9)
+    args = T.finish_args(p.parse_args(argv))
+    if args.fit_rounds is None:
+        args.fit_rounds = 1 if args.quick else 3
+    sizes = [130] if args.quick else [int(s) for s in args.sizes.split(",")]
+    T.print_header("mocap_gpdm GPDM: objective + gradient vs two Choleskys; 07_01 training time",
+                   "per size, below (--blas-threads " + args.blas_threads + ")")  # fmt: skip
     ratios = []
-    for n in (int(s) for s in args.sizes.split(",")):
-        ratios += objective_ratio(n, args.dims, args.repeat)
-    fits = train_07_01(args.data)
-    if args.markdown:
-        from mocap_gpdm.atomic import atomic_write_text
-
-        command = "python scripts/bench_gpdm.py " + " ".join(sys.argv[1:] if argv is None else argv)
-        atomic_write_text(args.markdown, markdown(ratios, fits, command))
+    with T.MachineLoad() as load:
+        for n in sizes:
+            ratios += objective_ratio(n, args.dims, args)
+        fits, fit_title = train_07_01(args.data, args)
+    print(load.note())
+    T.write_markdown(args.markdown, markdown(ratios, fits, fit_title, args, argv, load))
     return 0
 
 
