@@ -2,20 +2,44 @@
 
 An interrupted write (error, Ctrl-C, power loss after the rename is durable) leaves
 the old file, or none, and never a half-written one; no temporary file is left
-behind. Every writer of the project (BVH, results, and later models and recordings)
-goes through :func:`atomic_path`.
+behind. Every writer of the project (BVH, MCAP, models, recordings, results) goes
+through :func:`atomic_path`.
+
+A process killed outright (SIGKILL, power loss) cannot clean up, so temporaries carry
+the writer's process id in their names (``.NAME.mocap-gpdm-PID.RANDOM.tmp``) and
+:func:`remove_stale_temporaries` deletes those whose process is gone; the commands that
+write into a folder (``train``, ``convert``) call it on start.
+
+A write that fails (permission, disk full, a folder where the file should be) raises
+:class:`OutputError`, an ``OSError`` whose message names the target path.
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+__all__ = [
+    "OutputError",
+    "atomic_path",
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "check_writable",
+    "remove_stale_temporaries",
+]
+
+_TAG = "mocap-gpdm"
+_TEMPORARY = re.compile(rf"^\..+\.{_TAG}-(\d+)\.[^.]+\.tmp$")
+
+
+class OutputError(OSError):
+    """A file could not be written; the message names it and says why."""
 
 
 def _new_file_mode(path: Path) -> int:
@@ -28,9 +52,19 @@ def _new_file_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is fsynced and renamed over ``path``.
+
+    Raises
+    ------
+    OutputError
+        When the temporary file cannot be created, written or renamed (the message
+        names ``path``); the old file, if any, is left as it was.
 
     Examples
     --------
@@ -38,8 +72,13 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     ...     np.savez(tmp, **arrays)
     """
     path = Path(path)
+    if path.is_dir():
+        raise OutputError(errno.EISDIR, f"{path}: cannot write this file: a folder of that name exists")
     folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.{_TAG}-{os.getpid()}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise OutputError(exc.errno, f"{path}: cannot write ({_reason(exc)})") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -48,11 +87,13 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             tmp.unlink()
         except OSError:
             pass
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(exc.errno, f"{path}: cannot write ({_reason(exc)})") from exc
         raise
 
 
@@ -66,3 +107,78 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         f.write(data)
+
+
+def check_writable(folder: str | os.PathLike[str], files: tuple[str, ...] = ()) -> Path:
+    """Create ``folder`` if needed and check that files can be written in it, before long work.
+
+    Parameters
+    ----------
+    folder : path
+    files : tuple of str
+        Names of the files that will be written there; none may be a folder.
+
+    Raises
+    ------
+    OutputError
+        Naming the folder or file and the reason (permission, read-only file system, a
+        file where the folder should be, a folder where a file should be).
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(exc.errno, f"{folder}: cannot create the output folder ({_reason(exc)})") from None
+    if not folder.is_dir():
+        raise OutputError(errno.ENOTDIR, f"{folder}: not a folder")
+    for name in files:
+        if (folder / name).is_dir():
+            raise OutputError(errno.EISDIR, f"{folder / name}: cannot write this file: a folder of that name exists")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".probe.{_TAG}-{os.getpid()}.", suffix=".tmp", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(exc.errno, f"{folder}: cannot write in this folder ({_reason(exc)})") from None
+    return folder
+
+
+def _process_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
+    """Delete this tool's temporaries in ``folder`` whose writing process no longer runs.
+
+    Only files named like :func:`atomic_path`'s temporaries
+    (``.NAME.mocap-gpdm-PID.RANDOM.tmp``) are touched, and only when no process ``PID``
+    exists, so a concurrent writer's temporaries survive.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    candidates = folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp")
+    for path in candidates:
+        match = _TEMPORARY.match(path.name)
+        if match is None or not path.is_file() or _process_alive(int(match.group(1))):
+            continue
+        try:
+            path.unlink()
+        except OSError:
+            continue
+        removed.append(path)
+    return removed

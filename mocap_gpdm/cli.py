@@ -9,6 +9,7 @@ atomically, so a failure or Ctrl-C never leaves half-written files.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -53,6 +54,10 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
     p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")
     p.add_argument("--out", type=Path, default=Path(out), metavar="DIR", help=f"output folder (default {out})")
+    p.add_argument(
+        "--resume", action="store_true",
+        help="continue an interrupted run from DIR/checkpoint.npz (same clips and options)",
+    )  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -76,14 +81,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = _sub(
         sub, "train", "train a GPDM on clips",
-        "Train a GPDM on one or more clips of one skeleton; writes DIR/model.npz (checkpointed while it\n"
-        "trains), DIR/recording.rrd and DIR/report.json. Ctrl-C stops training and keeps the best state.\n\n"
+        "Train a GPDM on one or more clips of one skeleton; writes DIR/model.npz, DIR/recording.rrd and\n"
+        "DIR/report.json. While it trains, DIR/checkpoint.npz holds the best state so far (every 10\n"
+        "iterations; predict and view read it, --resume continues from it). Ctrl-C or SIGTERM stops\n"
+        "training, keeps the best state and still writes every output (exit code 130 / 143).\n"
+        "Marker clips (C3D) are modelled as absolute marker positions; --max-gap fills short gaps.\n\n"
         "examples:\n  mocap-gpdm train walk.bvh --every 2 --holdout 0.2 --out runs/walk\n"
-        "  mocap-gpdm train 07_01.amc --skeleton 07.asf --latent euclidean --out runs/07",
+        "  mocap-gpdm train 07_01.amc 07_02.amc --every 2 --holdout 0.2 --out runs/07\n"
+        "  mocap-gpdm train 07_01.amc --skeleton 07.asf --latent euclidean --out runs/07e\n"
+        "  mocap-gpdm train gait.c3d --every 2 --max-gap 1 --out runs/gait\n"
+        "  mocap-gpdm train walk.bvh --every 2 --out runs/walk --resume   # after an interruption",
     )  # fmt: skip
     train.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH, AMC, C3D or mocap_gpdm MCAP files")
     train.add_argument("--skeleton", type=Path, help="ASF skeleton for AMC clips (default: found next to the AMC)")
     train.add_argument("--frame-rate", type=float, help="frame rate of AMC clips (default 120 Hz)")
+    train.add_argument(
+        "--max-gap", type=float, default=0.0, metavar="SECONDS",
+        help="marker clips: fill gaps of missing samples up to this long by linear interpolation (default 0)",
+    )  # fmt: skip
     _add_training_options(train, every=1, holdout=0.0, out="runs/train")
 
     predict = _sub(
@@ -131,6 +146,10 @@ class _UserError(Exception):
     """A problem with the user's input, reported as one line."""
 
 
+class _WriteFailed(Exception):
+    """An output could not be written after training (exit code 1); the message says what was saved."""
+
+
 def _load_clips(paths: Sequence[Path], skeleton: Path | None, frame_rate: float | None):
     from .io import load_clip
 
@@ -142,53 +161,209 @@ def _load_clips(paths: Sequence[Path], skeleton: Path | None, frame_rate: float 
     return clips
 
 
-def _check_writable(folder: Path) -> None:
+def _check_writable(folder: Path, files: tuple[str, ...] = ()) -> None:
+    from .atomic import OutputError, check_writable
+
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _UserError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
-    if not folder.is_dir():
-        raise _UserError(f"{folder}: not a folder")
+        check_writable(folder, files)
+    except OutputError as exc:
+        raise _UserError(str(exc)) from None
+
+
+class _TrainingProgress:
+    """A progress line for L-BFGS-B: iterations, objective and its relative change, elapsed time.
+
+    No bar towards the iteration cap: a fit stops at convergence (relative change below
+    1e-6), usually long before the cap, so an estimate from the cap would be wrong.
+    """
+
+    def __init__(self, cap: int) -> None:
+        from tqdm import tqdm
+
+        self.cap = cap
+        self.bar = tqdm(total=None, desc="training", unit="it", file=sys.stderr, disable=None, leave=False,
+                        dynamic_ncols=True, bar_format="{desc}: {n_fmt} it [{elapsed}, {rate_fmt}] {postfix}")  # fmt: skip
+        self.last: float | None = None
+
+    def __call__(self, iteration: int, value: float) -> None:
+        change = abs(value - self.last) / max(abs(value), abs(self.last), 1.0) if self.last is not None else None
+        self.last = value
+        self.bar.update(iteration - self.bar.n)
+        postfix = f"objective {value:.6g}"
+        if change is not None:
+            postfix += f", change {change:.1e} (stops below 1e-6 or at {self.cap} it)"
+        self.bar.set_postfix_str(postfix, refresh=False)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class _Interrupts:
+    """SIGINT and SIGTERM while training: stop the fit, keep the best state, write every output.
+
+    The handler only sets a flag, which the fit checks before each objective evaluation
+    (:meth:`~mocap_gpdm.model.gpdm.GPDM.fit`'s ``should_stop``), so a signal never lands in
+    the middle of writing a file; further signals while the outputs are written are
+    acknowledged and ignored. ``exit_code`` is 130 (SIGINT) or 143 (SIGTERM) after one.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> _Interrupts:
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum: int, frame) -> None:
+        import signal
+
+        name = signal.Signals(signum).name
+        if self.received is None:
+            self.received = signum
+            print(f"\n{name}: stopping training; keeping the best state and writing the outputs", file=sys.stderr)
+        else:
+            print(f"\n{name}: still writing the outputs; they are kept", file=sys.stderr)
+
+    def should_stop(self) -> bool:
+        return self.received is not None
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.received is None else 128 + int(self.received)
 
 
 def _progress_bar(total: int, desc: str):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="it", file=sys.stderr, disable=None, leave=False, dynamic_ncols=True)
+    return tqdm(total=total, desc=desc, unit="file", file=sys.stderr, disable=None, leave=False, dynamic_ncols=True)
 
 
 def _run_training(clips, args: argparse.Namespace) -> int:
-    from .training import check_training_options, save_training, train_on_clips
+    from .atomic import remove_stale_temporaries
+    from .runlock import FolderLock
+    from .training import (
+        check_training_options,
+        estimate_fit_seconds,
+        evaluate_fit,
+        fit_gpdm,
+        load_checkpoint,
+        make_gpdm,
+        prepare_training,
+        save_checkpoint,
+    )
 
     check_training_options(args.latent, args.kernel, args.every, args.holdout)
     if args.iters < 1:
         raise _UserError(f"--iters: expected a positive number of iterations, got {args.iters}")
-    _check_writable(args.out)
-    print(f"training a {args.latent} GPDM on {len(clips)} clip(s)...", file=sys.stderr, flush=True)
-    with _progress_bar(args.iters, "training") as bar:
+    data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0))
+    out: Path = args.out
+    _check_writable(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
+    checkpoint = out / "checkpoint.npz"
+    settings = {"latent": args.latent, "kernel": args.kernel, "seed": args.seed}
+    with FolderLock(out, f"mocap-gpdm {args.command}"):
+        remove_stale_temporaries(out)
+        resume = None
+        if args.resume:
+            if not checkpoint.is_file():
+                raise _UserError(f"--resume: no checkpoint to resume from at {checkpoint}")
+            resume = load_checkpoint(checkpoint, data, settings)
+        model = make_gpdm(args.latent, args.kernel)
+        per_eval, expected = estimate_fit_seconds(data, model, args.iters)
+        what = f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"
+        print(f"training {what}" + (f", resuming at iteration {resume.report_.iterations}" if resume else "") + "...",
+              file=sys.stderr, flush=True)  # fmt: skip
+        if expected > 60.0:
+            print(
+                f"note: this fit may take about {_duration(expected)} ({1000 * per_eval:.0f} ms per evaluation "
+                f"measured on this machine, ~1200 evaluations to convergence); {checkpoint} is updated every "
+                "10 iterations, Ctrl-C stops and keeps the best state, --resume continues. Fewer frames "
+                "(--every) train faster.", file=sys.stderr, flush=True,
+            )  # fmt: skip
+        progress = _TrainingProgress(args.iters)
+        with _Interrupts() as interrupts:
+            try:
+                seconds = fit_gpdm(
+                    data, model, iters=args.iters, seed=args.seed, callback=progress, resume=resume,
+                    checkpoint=lambda m: save_checkpoint(m, data, settings, checkpoint),
+                    should_stop=interrupts.should_stop,
+                )  # fmt: skip
+            finally:
+                progress.close()
+            result = evaluate_fit(data, model, settings, seconds)
+            paths = _write_training(result, out, checkpoint)
+        if interrupts.received is not None:  # keep the state for --resume
+            save_checkpoint(model, data, settings, checkpoint)
+        else:
+            try:
+                checkpoint.unlink()  # the finished model supersedes it
+            except OSError:
+                pass
+    for line in _summary(result.report, paths):
+        print(line)
+    if interrupts.exit_code:
+        print(f"mocap-gpdm {args.command}: interrupted; wrote the outputs of the best state so far", file=sys.stderr)
+    return interrupts.exit_code
 
-        def progress(iteration: int, value: float) -> None:
-            bar.update(iteration - bar.n)
-            bar.set_postfix(objective=f"{value:.6g}", refresh=False)
 
-        options = {"latent": args.latent, "kernel": args.kernel, "every": args.every, "holdout": args.holdout}
-        options.update(iters=args.iters, seed=args.seed, callback=progress, checkpoint=args.out / "model.npz")
-        result = train_on_clips(clips, **options)
-    paths = save_training(result, args.out)
-    r = result.report
-    line = f"wrote {paths['model']}, {paths['recording']}, {paths['report']}: "
-    line += f"{r['n_frames']} frames × {r['n_dims']} dims, "
-    line += (
-        f"{r['iterations']} iterations in {r['seconds']:.1f} s ({'converged' if r['converged'] else 'not converged'}), "
-    )
-    line += f"reconstruction RMSE {r['reconstruction_rmse']:.4g}"
-    if "forecast_rmse" in r:
-        nn = r["baselines"]["nearest_neighbour"]["rmse_mm"]
-        line += f", forecast RMSE {r['forecast_rmse']:.4g} ({r['forecast_rmse_mm']:.1f} mm root-relative;"
-        line += f" nearest-neighbour replay {nn:.1f} mm)"
-    print(line)
-    print(f"open the recording with: rerun {paths['recording']}")
-    return 0
+def _write_training(result, out: Path, checkpoint: Path) -> dict[str, Path]:
+    """Write the outputs; if one fails, keep the model (model.recovered.npz or a temporary folder)."""
+    import tempfile
+
+    from .atomic import OutputError
+    from .training import save_model_file, save_training
+
+    try:
+        return save_training(result, out)
+    except OutputError as exc:
+        extra = {"last_root": result.last_root, "report": result.report}
+        fallbacks = [out / "model.recovered.npz", Path(tempfile.gettempdir()) / f"mocap-gpdm-{os.getpid()}-model.npz"]
+        for target in fallbacks:
+            try:
+                save_model_file(result.model, result.spec, extra, target)
+            except OutputError:
+                continue
+            raise _WriteFailed(f"{exc}; the trained model was saved to {target} (predict and view read it)") from None
+        kept = f"; the last checkpoint is {checkpoint}" if checkpoint.is_file() else ""
+        raise _WriteFailed(f"{exc}; the model could not be saved anywhere else either{kept}") from None
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def _summary(report: dict, paths: dict[str, Path]) -> list[str]:
+    """The lines ``train`` prints: outputs, fit, and every clip's forecast error next to the baselines."""
+    names = {"nearest_neighbour": "nearest-neighbour replay", "constant_velocity": "constant velocity",
+             "freeze": "freeze", "mean": "mean pose", "gpdm": "GPDM"}  # fmt: skip
+    status = "converged" if report["converged"] else "not converged"
+    lines = [
+        f"wrote {paths['model']}, {paths['recording']}, {paths['report']}",
+        f"{report['n_frames']} frames × {report['n_dims']} dims, {report['iterations']} iterations in "
+        f"{report['seconds']:.1f} s ({status}); reconstruction {report['reconstruction_mpjpe_mm']:.1f} mm MPJPE",
+    ]
+    for row in report.get("forecast", []):
+        if not row["whole"]:
+            continue
+        ranked = sorted(row["baselines"].items(), key=lambda kv: kv[1])
+        best = row["best"]
+        parts = [f"{names[k]} {v:.1f}" + (" (best)" if k == best else "") for k, v in ranked]
+        gpdm = f"GPDM {row['mpjpe_mm']:.1f} mm" + (" (best)" if best == "gpdm" else "")
+        lines.append(
+            f"forecast of {row['clip']}, {row['frames']} frames ({row['horizon_s']:.2f} s), MPJPE: {gpdm}; "
+            + ", ".join(parts) + f" [observation RMSE {row['rmse']:.3g}, angles wrapped]"
+        )  # fmt: skip
+    lines.append(f"open the recording with: rerun {paths['recording']}")
+    return lines
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -302,13 +477,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    from .atomic import OutputError
     from .io.errors import MocapFormatError
     from .model.persistence import ModelFileError
+    from .runlock import FolderBusyError
 
     try:
         commands = {"demo": _demo, "train": _train, "predict": _predict, "view": _view, "convert": _convert}
         return commands[args.command](args)
-    except (_UserError, MocapFormatError, ModelFileError, ValueError, FileNotFoundError) as exc:
+    except (_WriteFailed, OutputError) as exc:  # the environment, after the input was accepted
+        print(f"mocap-gpdm {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except (_UserError, MocapFormatError, ModelFileError, FolderBusyError, ValueError, FileNotFoundError) as exc:
         print(f"mocap-gpdm {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

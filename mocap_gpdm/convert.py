@@ -4,7 +4,9 @@
 ``(input, output)`` pairs below an output folder, keeping the folders' relative layout;
 :func:`convert_files` converts them on several processes. Outputs are written
 atomically, outputs newer than their inputs (and the ASF of an AMC) are skipped, and a
-file that fails is reported with its error while the others go on.
+file that fails is reported with its error while the others go on. Temporaries that a
+killed run left in the output folders are removed on start, and the worker processes
+exit when the converting process dies (they are never left converting as orphans).
 
 Formats (``to``):
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -97,6 +100,35 @@ def _up_to_date(c: Conversion, skeleton: Path | None) -> bool:
     return c.target.stat().st_mtime >= newest
 
 
+def _worker_init() -> None:
+    """In each worker process: exit when the parent does, instead of converting on as an orphan.
+
+    Linux delivers SIGTERM to the worker when its parent dies (``PR_SET_PDEATHSIG``);
+    elsewhere, and if the parent died before this ran, a daemon thread polls the parent.
+    """
+    import signal
+    import threading
+    import time
+
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="mocap-gpdm-parent-watch", daemon=True).start()
+
+
 def _convert_one(source: str, target: str, to: str, skeleton: str | None) -> tuple[str, str]:
     """Worker: convert one file; returns ``(status, message)`` and never raises."""
     import warnings
@@ -167,6 +199,10 @@ def convert_files(
     """
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     skel = Path(skeleton) if skeleton is not None else None
+    from .atomic import remove_stale_temporaries
+
+    for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
+        remove_stale_temporaries(folder)
     done: dict[int, Conversion] = {}
     todo = []
     for i, c in enumerate(pairs):
@@ -187,7 +223,7 @@ def convert_files(
         for i, a in zip(todo, args, strict=True):
             finish(i, *_convert_one(*a))
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=_worker_init) as pool:
             futures = {pool.submit(_convert_one, *a): i for i, a in zip(todo, args, strict=True)}
             for future in as_completed(futures):
                 finish(futures[future], *future.result())

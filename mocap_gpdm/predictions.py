@@ -10,12 +10,15 @@ The baselines forecast from the training rows alone, in the same observation uni
 that a forecast can be judged against what a model-free method achieves:
 
 * :func:`freeze_forecast` repeats the last training frame;
+* :func:`constant_velocity_forecast` continues the last step of every channel;
 * :func:`mean_forecast` repeats the mean training frame;
-* :func:`nearest_neighbour_forecast` replays the frames that followed the training frame
-  closest to the last one (DESIGN.md errata 3), a strong baseline for periodic motion.
+* :func:`nearest_neighbour_forecast` replays the frames that followed the training
+  window closest to the last one (DESIGN.md errata 3 and §10: matched on root-relative
+  joint positions over a context window), a strong baseline for periodic motion.
 
-:func:`forecast_errors` measures a forecast in observation units and in root-relative
-joint-position millimetres, over all forecast frames and over the first ten.
+:func:`mpjpe` is the error papers report (DESIGN.md §10): mean per-joint position error
+in millimetres, root-relative. :func:`observation_rmse` is the RMSE in observation units
+with angle differences wrapped, and :func:`forecast_errors` gives both.
 """
 
 from __future__ import annotations
@@ -35,12 +38,14 @@ __all__ = [
     "forecast_observations",
     "forecast_clip",
     "freeze_forecast",
+    "constant_velocity_forecast",
     "mean_forecast",
     "nearest_neighbour_forecast",
     "root_relative_positions",
     "mpjpe_per_frame",
     "mpjpe",
     "forecast_errors",
+    "observation_rmse",
     "rmse",
 ]
 
@@ -103,19 +108,57 @@ def freeze_forecast(Y: npt.ArrayLike, n_steps: int) -> Array:
     return np.repeat(Y[-1:], _check_steps(n_steps), axis=0)
 
 
+def constant_velocity_forecast(Y: npt.ArrayLike, n_steps: int, rates: npt.ArrayLike | None = None) -> Array:
+    """Continue the last step of every column: ``y_{T+k} = y_T + k (y_T - y_{T-1})``.
+
+    Parameters
+    ----------
+    Y : array_like, shape (T, D)
+        Training rows; the forecast continues the last one (one row: freezes it).
+    n_steps : int
+    rates : array_like of bool, shape (D,), optional
+        Columns that already are rates (e.g. a heading-frame root's velocity features):
+        those are held at their last value, which is constant velocity of the channel
+        they integrate to.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, D)
+    """
+    Y = _check_rows(Y)
+    n_steps = _check_steps(n_steps)
+    step = Y[-1] - Y[-2] if Y.shape[0] > 1 else np.zeros(Y.shape[1])
+    if rates is not None:
+        rates = np.asarray(rates, dtype=bool)
+        if rates.shape != (Y.shape[1],):
+            raise ValueError(f"rates: expected {Y.shape[1]} flags, one per column, got shape {rates.shape}")
+        step = np.where(rates, 0.0, step)
+    return Y[-1] + np.arange(1, n_steps + 1)[:, None] * step
+
+
 def mean_forecast(Y: npt.ArrayLike, n_steps: int) -> Array:
     """The mean row of ``Y`` (T, D) repeated ``n_steps`` times; shape (n_steps, D)."""
     Y = _check_rows(Y)
     return np.repeat(Y.mean(axis=0, keepdims=True), _check_steps(n_steps), axis=0)
 
 
-def nearest_neighbour_forecast(Y: npt.ArrayLike, n_steps: int, sequence_starts: npt.ArrayLike = (0,)) -> Array:
-    """Replay what followed the training frame closest to the last one.
+def nearest_neighbour_forecast(
+    Y: npt.ArrayLike,
+    n_steps: int,
+    sequence_starts: npt.ArrayLike = (0,),
+    *,
+    features: npt.ArrayLike | None = None,
+    context: int = 1,
+) -> Array:
+    """Replay what followed the training window closest to the last one.
 
-    The distance is Euclidean over columns scaled to unit spread. Candidates are the
-    frames (of any sequence, the last frame excepted) followed by ``n_steps`` frames of
-    their own sequence; when none is, the replay is chained: it takes what follows the
-    nearest frame with a successor, then searches again from the last replayed frame.
+    The last ``context`` rows (of the last sequence) are matched against every window of
+    ``context`` consecutive rows inside one sequence, by the summed squared Euclidean
+    distance of ``features`` (DESIGN.md §10: root-relative joint positions; default: the
+    columns of ``Y`` scaled to unit spread). Candidates are windows whose last row is
+    followed by ``n_steps`` rows of its own sequence; when none is, the replay is
+    chained: it takes what follows the nearest window with a successor, then searches
+    again from the window that ends at the last replayed row.
 
     Parameters
     ----------
@@ -124,6 +167,10 @@ def nearest_neighbour_forecast(Y: npt.ArrayLike, n_steps: int, sequence_starts: 
     n_steps : int
     sequence_starts : array_like of int
         First row of every sequence.
+    features : array_like, shape (T, F), optional
+        What the match compares, one row per row of ``Y``.
+    context : int
+        Rows in a window (shortened to the last sequence's length if longer).
 
     Returns
     -------
@@ -135,33 +182,53 @@ def nearest_neighbour_forecast(Y: npt.ArrayLike, n_steps: int, sequence_starts: 
     starts = np.unique(np.asarray(sequence_starts, dtype=np.intp))
     if starts.size == 0 or starts[0] != 0 or starts[-1] >= T:
         raise ValueError(f"sequence_starts: expected increasing starts from 0 below {T}, got {list(starts)}")
+    if isinstance(context, bool) or int(context) != context or context < 1:
+        raise ValueError(f"context: expected a positive number of rows, got {context!r}")
+    if features is None:
+        std = Y.std(axis=0)
+        Z = Y / np.where(std > 0, std, 1.0)
+    else:
+        Z = np.asarray(features, dtype=np.float64)
+        if Z.ndim < 2 or Z.shape[0] != T or not np.all(np.isfinite(Z)):
+            raise ValueError(f"features: expected finite rows, one per row of Y ({T}), got shape {Z.shape}")
+        Z = Z.reshape(T, -1)
     ends = np.append(starts[1:], T)
     rows = np.arange(T)
-    successors = ends[np.searchsorted(starts, rows, side="right") - 1] - 1 - rows
-    candidates = (successors >= 1) & (rows != T - 1)
+    seq = np.searchsorted(starts, rows, side="right") - 1
+    successors = ends[seq] - 1 - rows
+    before = rows - starts[seq]  # rows of the same sequence before each row
+    c = int(min(context, before[-1] + 1))
+    candidates = (successors >= 1) & (before >= c - 1)
     if not candidates.any():
-        raise ValueError("nearest_neighbour_forecast: no training frame other than the last has a successor")
-    std = Y.std(axis=0)
-    Z = Y / np.where(std > 0, std, 1.0)
+        raise ValueError("nearest_neighbour_forecast: no training window other than the last has a successor")
+    # squared distance of every window ending at row t to the window ending at row q:
+    # sum over lags k < c of |Z[t-k] - Z[q-k]|², from one matrix of row-to-row distances
     out: list[Array] = []
-    current = Z[-1]
+    query = T - 1
     while len(out) < n_steps:
         need = n_steps - len(out)
         pool = candidates & (successors >= need)
         pool = pool if pool.any() else candidates
         index = np.flatnonzero(pool)
-        t = int(index[np.argmin(np.sum((Z[index] - current) ** 2, axis=1))])
+        lag = np.arange(c)
+        d = np.sum((Z[index[:, None] - lag] - Z[query - lag]) ** 2, axis=(1, 2))
+        t = int(index[np.argmin(d)])
         take = min(need, int(successors[t]))
         out.extend(Y[t + 1 : t + 1 + take])
-        current = Z[t + take]
+        query = t + take
     return np.array(out)
 
 
-#: Baselines by name: ``f(Y_train, n_steps, sequence_starts) -> (n_steps, D)``.
+#: Baselines by name: ``f(Y_train, n_steps, sequence_starts, **options) -> (n_steps, D)``;
+#: ``options`` are ``rates`` (constant velocity), ``features`` and ``context`` (nearest
+#: neighbour); each baseline ignores the others.
 BASELINES = {
-    "freeze": lambda Y, n, starts=(0,): freeze_forecast(Y, n),
-    "mean": lambda Y, n, starts=(0,): mean_forecast(Y, n),
-    "nearest_neighbour": nearest_neighbour_forecast,
+    "freeze": lambda Y, n, starts=(0,), **_: freeze_forecast(Y, n),
+    "constant_velocity": lambda Y, n, starts=(0,), rates=None, **_: constant_velocity_forecast(Y, n, rates),
+    "nearest_neighbour": lambda Y, n, starts=(0,), features=None, context=1, **_: nearest_neighbour_forecast(
+        Y, n, starts, features=features, context=context
+    ),
+    "mean": lambda Y, n, starts=(0,), **_: mean_forecast(Y, n),
 }
 
 
@@ -181,7 +248,9 @@ def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
     For each frame, the Euclidean distance between predicted and true positions of
     every joint except the root, both relative to the root joint of their own frame,
     averaged over the joints. Not a per-coordinate RMSE (which counts the always-zero
-    root and is about 0.6× this on CMU walks).
+    root and is about 0.6× this on CMU walks). Marker clips (C3D) have no root: there
+    every marker counts, at its absolute position, and markers missing (NaN) in the
+    observed clip are left out of a frame's mean.
 
     Parameters
     ----------
@@ -191,7 +260,8 @@ def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
     Returns
     -------
     ndarray, shape (frames,)
-        Millimetres, using the observed clip's length unit.
+        Millimetres, using the observed clip's length unit; NaN for a frame of a marker
+        clip with no observed marker.
     """
     if predicted_clip.n_frames != observed_clip.n_frames:
         raise ValueError(
@@ -199,16 +269,46 @@ def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
         )
     if predicted_clip.skeleton.joint_names != observed_clip.skeleton.joint_names:
         raise ValueError("mpjpe: the predicted and observed clips have different joints")
+    mm = 1000.0 * observed_clip.skeleton.metres_per_unit
+    if observed_clip.skeleton.is_marker_set:
+        dist = np.linalg.norm(joint_positions(predicted_clip) - joint_positions(observed_clip), axis=2)
+        seen = np.isfinite(dist)
+        total = np.where(seen, dist, 0.0).sum(axis=1)
+        count = seen.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, total / np.maximum(count, 1), np.nan) * mm
     if observed_clip.skeleton.n_joints < 2:
         raise ValueError("mpjpe: needs a skeleton with joints besides the root")
-    mm = 1000.0 * observed_clip.skeleton.metres_per_unit
     diff = root_relative_positions(predicted_clip)[:, 1:] - root_relative_positions(observed_clip)[:, 1:]
     return np.linalg.norm(diff, axis=2).mean(axis=1) * mm
 
 
 def mpjpe(predicted_clip: Clip, observed_clip: Clip) -> float:
     """:func:`mpjpe_per_frame` averaged over the frames, millimetres."""
-    return float(np.mean(mpjpe_per_frame(predicted_clip, observed_clip)))
+    return float(np.nanmean(mpjpe_per_frame(predicted_clip, observed_clip)))
+
+
+def observation_rmse(
+    predicted: npt.ArrayLike, observed: npt.ArrayLike, angle_columns: npt.ArrayLike | None = None
+) -> float:
+    """RMSE over all elements of observation rows, angle differences wrapped to [-π, π).
+
+    Parameters
+    ----------
+    predicted, observed : array_like, shape (n, D)
+    angle_columns : array_like of bool, shape (D,), or of int, optional
+        Columns that hold angles in radians (e.g. Euler-angle features): 350° against
+        10° is an error of 20°, not 340°.
+    """
+    a, b = _check_rows(predicted), _check_rows(observed)
+    if a.shape != b.shape:
+        raise ValueError(f"predicted {a.shape} and observed {b.shape} rows differ in shape")
+    diff = a - b
+    if angle_columns is not None:
+        cols = np.asarray(angle_columns)
+        cols = np.flatnonzero(cols) if cols.dtype == bool else cols.astype(np.intp)
+        diff[:, cols] = np.mod(diff[:, cols] + np.pi, 2.0 * np.pi) - np.pi
+    return float(np.sqrt(np.mean(diff**2)))
 
 
 def forecast_errors(
@@ -216,8 +316,10 @@ def forecast_errors(
     observed: npt.ArrayLike,
     predicted_clip: Clip | None = None,
     observed_clip: Clip | None = None,
+    *,
+    angle_columns: npt.ArrayLike | None = None,
 ) -> dict[str, Any]:
-    """RMSE of a forecast in observation units and root-relative millimetres.
+    """A forecast's errors in observation units and, given the clips, in millimetres.
 
     Parameters
     ----------
@@ -225,23 +327,27 @@ def forecast_errors(
         Forecast and true observation rows.
     predicted_clip, observed_clip : Clip, optional
         The same frames decoded; with them the joint-position errors are reported too.
+    angle_columns : array_like, optional
+        Columns holding angles (radians), wrapped (:func:`observation_rmse`).
 
     Returns
     -------
     dict
-        ``rmse`` and ``rmse_first10`` (observation units), and with clips ``rmse_mm`` and
-        ``rmse_mm_first10`` (root-relative joint positions, millimetres).
+        ``rmse`` and ``rmse_first10`` (observation units, angles wrapped), and with clips
+        ``mpjpe_mm`` and ``mpjpe_mm_first10`` (:func:`mpjpe`).
     """
     predicted, observed = _check_rows(predicted), _check_rows(observed)
     if predicted.shape != observed.shape:
         raise ValueError(f"predicted {predicted.shape} and observed {observed.shape} rows differ in shape")
     k = min(FIRST_FRAMES, predicted.shape[0])
-    out: dict[str, Any] = {"rmse": rmse(predicted, observed), "rmse_first10": rmse(predicted[:k], observed[:k])}
+    out: dict[str, Any] = {
+        "rmse": observation_rmse(predicted, observed, angle_columns),
+        "rmse_first10": observation_rmse(predicted[:k], observed[:k], angle_columns),
+    }
     if predicted_clip is not None and observed_clip is not None:
-        mm = 1000.0 * observed_clip.skeleton.metres_per_unit
-        a, b = root_relative_positions(predicted_clip), root_relative_positions(observed_clip)
-        out["rmse_mm"] = rmse(a, b) * mm
-        out["rmse_mm_first10"] = rmse(a[:k], b[:k]) * mm
+        per_frame = mpjpe_per_frame(predicted_clip, observed_clip)
+        out["mpjpe_mm"] = float(np.nanmean(per_frame))
+        out["mpjpe_mm_first10"] = float(np.nanmean(per_frame[:k]))
     return out
 
 

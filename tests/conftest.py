@@ -25,6 +25,6 @@ def mocap_data() -> Path:
     if not value:
         pytest.skip(f"{DATA_ENV} is not set: real-data tests need the shared mocap folder")
     path = Path(value)
-    if not path.is_dir():
-        pytest.fail(f"{DATA_ENV}={value!r} is not a folder")
+    if not path.is_dir():  # e.g. the README's hint in a clone without ../shared beside it
+        pytest.skip(f"{DATA_ENV}={value!r} is not a folder: real-data tests need the shared mocap folder")
     return path

@@ -7,17 +7,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocap_gpdm.io import load_clip
+from mocap_gpdm.io import Clip, Skeleton, load_clip
 from mocap_gpdm.model.gpdm import GPDM
 from mocap_gpdm.observations import observations_from_clip, root_trajectory
 from mocap_gpdm.predictions import (
     BASELINES,
+    constant_velocity_forecast,
     forecast_clip,
     forecast_errors,
     forecast_observations,
     freeze_forecast,
     mean_forecast,
+    mpjpe,
+    mpjpe_per_frame,
     nearest_neighbour_forecast,
+    observation_rmse,
     root_relative_positions,
 )
 
@@ -63,7 +67,46 @@ def test_baselines_validate_their_input():
         nearest_neighbour_forecast(np.zeros((1, 2)), 2)
     with pytest.raises(ValueError, match="sequence_starts"):
         nearest_neighbour_forecast(np.zeros((5, 2)), 2, sequence_starts=[1])
-    assert set(BASELINES) == {"freeze", "mean", "nearest_neighbour"}
+    with pytest.raises(ValueError, match="context"):
+        nearest_neighbour_forecast(np.zeros((5, 2)), 2, context=0)
+    with pytest.raises(ValueError, match="features"):
+        nearest_neighbour_forecast(np.zeros((5, 2)), 2, features=np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="rates"):
+        constant_velocity_forecast(np.zeros((5, 2)), 2, rates=[True])
+    assert set(BASELINES) == {"freeze", "constant_velocity", "nearest_neighbour", "mean"}
+    Y = periodic(30)
+    for name, baseline in BASELINES.items():  # one calling convention for all
+        out = baseline(Y, 4, (0,), rates=np.zeros(3, bool), features=Y, context=3)
+        assert out.shape == (4, 3), name
+
+
+def test_constant_velocity_continues_the_last_step():
+    Y = np.array([[0.0, 5.0], [1.0, 7.0], [3.0, 8.0]])
+    np.testing.assert_allclose(constant_velocity_forecast(Y, 3), [[5, 9], [7, 10], [9, 11]])
+    # a column that is already a rate is held: constant velocity of what it integrates to
+    np.testing.assert_allclose(constant_velocity_forecast(Y, 2, rates=[False, True]), [[5, 8], [7, 8]])
+    np.testing.assert_allclose(constant_velocity_forecast(Y[:1], 2), [[0, 5], [0, 5]])
+
+
+def test_nearest_neighbour_matches_the_whole_context_window():
+    """One row alone is ambiguous (the crossing of a figure eight); the window is not."""
+    t = np.linspace(0, 2 * np.pi, 41)[:-1]
+    eight = np.round(np.stack([np.sin(t), np.sin(t) * np.cos(t)], axis=1), 12)  # (0, 0) at t = 0 and t = π
+    Y = np.concatenate([eight, eight, eight[:21]])  # ends at the crossing t = π
+    # one row matches both passes equally, and the first (t = 0) replays the wrong lobe ...
+    assert np.abs(nearest_neighbour_forecast(Y, 10, context=1) - eight[21:31]).max() > 0.5
+    # ... five rows see where the path came from
+    forecast = nearest_neighbour_forecast(Y, 10, context=5)
+    np.testing.assert_allclose(forecast, eight[21:31], atol=1e-12)
+    features = 3.0 * Y  # the match uses the given features, not the columns of Y
+    np.testing.assert_allclose(nearest_neighbour_forecast(Y, 10, features=features, context=5), eight[21:31])
+
+
+def test_observation_rmse_wraps_angles():
+    a, b = np.array([[np.radians(350.0), 1.0]]), np.array([[np.radians(10.0), 1.0]])
+    assert observation_rmse(a, b, angle_columns=[True, False]) == pytest.approx(np.radians(20.0) / np.sqrt(2))
+    assert observation_rmse(a, b, angle_columns=[0]) == pytest.approx(np.radians(20.0) / np.sqrt(2))
+    assert observation_rmse(a, b) == pytest.approx(np.radians(340.0) / np.sqrt(2))
 
 
 def test_forecast_errors():
@@ -74,6 +117,34 @@ def test_forecast_errors():
     assert errors["rmse"] == pytest.approx(np.sqrt((10 * 4 + 2 * 1) / 12))
     with pytest.raises(ValueError, match="differ in shape"):
         forecast_errors(a, b[:5])
+
+
+def _chain(n_frames: int, values: np.ndarray) -> Clip:
+    """Root + two joints in a line along x (unit offsets), rotation channels only below the root."""
+    six = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
+    sk = Skeleton(
+        ("root", "a", "b"), [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
+        (six, ("Zrotation",), ("Zrotation",)), ("ZYX", "Z", "Z"), np.tile([1.0, 0, 0, 0], (3, 1)),
+        metres_per_unit=0.01,
+    )  # fmt: skip
+    return Clip(sk, values.reshape(n_frames, 8), 0.1)
+
+
+def test_mpjpe_by_hand():
+    """Joint a turns 90° about z: b moves from (2,0,0) to (1,1,0), |Δ| = √2 units; a does not move."""
+    straight = _chain(2, np.zeros(16))
+    bent_values = np.zeros((2, 8))
+    bent_values[1, 6] = 90.0  # frame 1: joint a (b's parent) turns 90° about z
+    bent = _chain(2, bent_values)
+    per_frame = mpjpe_per_frame(bent, straight)
+    # frame 0 identical; frame 1: joints a (0 mm) and b (√2 units = 14.14 mm at 1 cm per unit), root excluded
+    np.testing.assert_allclose(per_frame, [0.0, np.sqrt(2) * 10.0 / 2], atol=1e-9)
+    assert mpjpe(bent, straight) == pytest.approx(np.sqrt(2) * 10.0 / 4)
+    moved = bent_values.copy()
+    moved[:, :3] += 50.0  # the root's place is not charged
+    np.testing.assert_allclose(mpjpe_per_frame(_chain(2, moved), straight), per_frame, atol=1e-9)
+    with pytest.raises(ValueError, match="frames"):
+        mpjpe_per_frame(bent.subsample(1, 0, 1), straight)
 
 
 @pytest.fixture(scope="module")
@@ -106,4 +177,4 @@ def test_root_relative_errors_ignore_a_shifted_root(fitted_sample):
     values[:, :3] += 100.0  # the whole body moved: no root-relative error
     moved = clip.with_values(values)
     errors = forecast_errors(np.zeros((12, 1)), np.zeros((12, 1)), moved, clip)
-    assert errors["rmse_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert errors["mpjpe_mm"] == pytest.approx(0.0, abs=1e-9)

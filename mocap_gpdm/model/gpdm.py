@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -201,9 +202,10 @@ class GPDM:
         tol: float = 1e-6,
         init: Array | None = None,
         callback=None,
-        checkpoint: str | os.PathLike[str] | None = None,
-        checkpoint_every: int = 50,
-        resume: str | os.PathLike[str] | None = None,
+        checkpoint: str | os.PathLike[str] | Callable[[GPDM], object] | None = None,
+        checkpoint_every: int = 10,
+        resume: str | os.PathLike[str] | GPDM | None = None,
+        should_stop: Callable[[], bool] | None = None,
     ) -> GPDM:
         """Learn latents and hyperparameters by MAP (L-BFGS-B) to convergence.
 
@@ -220,13 +222,24 @@ class GPDM:
         init : ndarray, optional
             Initial latent parameters (N, param_dim); default :meth:`initial_params`.
         callback : callable, optional
-            Called as ``callback(iteration, objective)`` after every iteration.
-        checkpoint : path, optional
-            Model file written atomically every ``checkpoint_every`` iterations with the
-            best state so far (:func:`~mocap_gpdm.model.persistence.save_gpdm`).
-        resume : path, optional
-            Start from the latents and hyperparameters of a model file (e.g. a checkpoint
-            of an interrupted fit on the same data).
+            Called as ``callback(iteration, objective)`` after every iteration (counted
+            on from the resumed fit's iterations).
+        checkpoint : path or callable, optional
+            Every ``checkpoint_every`` iterations the model takes the best state so far
+            (latents, hyperparameters, report; the GPs are not re-factorised) and is
+            written atomically to this model file
+            (:func:`~mocap_gpdm.model.persistence.save_gpdm`), or passed to this callable,
+            which may write it with whatever else it needs (e.g. a FeatureSpec).
+        checkpoint_every : int
+            Iterations between checkpoints (default 10: a killed fit loses at most ten).
+        resume : path or GPDM, optional
+            Start from the latents and hyperparameters of a model (file), e.g. a
+            checkpoint of an interrupted fit on the same data; its objective history
+            and iteration count are continued.
+
+        should_stop : callable, optional
+            Asked before every objective evaluation; when it returns True the fit stops
+            as on Ctrl-C (a signal handler can set a flag instead of raising anywhere).
 
         Ctrl-C (``KeyboardInterrupt``) stops the optimisation and keeps the best state seen:
         the model is fitted to it and ``report_.message`` says it was interrupted.
@@ -235,10 +248,16 @@ class GPDM:
         if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
             raise ValueError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
         start_params = None
+        previous_history: list[float] = []
         if resume is not None:
-            from .persistence import load_gpdm
+            if isinstance(resume, GPDM):
+                previous = resume
+            else:
+                from .persistence import load_gpdm
 
-            previous, _, _ = load_gpdm(resume)
+                previous, _, _ = load_gpdm(resume)
+            if previous.params_ is None:
+                raise ValueError("resume: the model to resume from is not fitted")
             if previous.latent != self.latent or previous.params_.shape[0] != Y.shape[0]:
                 raise ValueError(
                     f"resume: {resume} holds a {previous.latent.name} model of {previous.params_.shape[0]} frames, "
@@ -247,28 +266,23 @@ class GPDM:
             self.observation_kernel, self.dynamics_kernel = previous.observation_kernel, previous.dynamics_kernel
             self.observation_noise, self.dynamics_noise = previous.observation_noise, previous.dynamics_noise
             start_params, start_scales = previous.params_, previous.scales_
-        self.y_mean_ = Y.mean(axis=0)
-        std = Y.std(axis=0)
-        self.y_std_ = np.where(std > 0, std, 1.0)
-        Yn = (Y - self.y_mean_) / self.y_std_
-        self.sequence_starts_ = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
-        obj = GPDMObjective(
-            self.latent, Yn, self.sequence_starts_, self.observation_kernel, self.dynamics_kernel,
-            observation_noise=self.observation_noise, dynamics_noise=self.dynamics_noise,
-            learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced,
-        )  # fmt: skip
+            previous_history = list(previous.report_.history)
+        self.y_mean_, self.y_std_, Yn, self.sequence_starts_, obj = self._objective_for(Y, sequence_starts)
         if start_params is not None:
             obj.scales = start_scales.copy()
             P0 = start_params
         else:
             P0 = self.initial_params(Y) if init is None else np.asarray(init, dtype=np.float64)
         x0 = obj.pack(P0)
-        history: list[float] = []
+        history: list[float] = list(previous_history)
+        resumed_at = len(history)
         best = {"value": np.inf, "x": x0.copy()}
         last = {"x": None, "value": np.nan}
         started = time.perf_counter()
 
         def fun(x: Array) -> tuple[float, Array]:
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
             value, grad = obj(x)
             last["x"], last["value"] = x.copy(), value
             if value < best["value"]:
@@ -280,11 +294,15 @@ class GPDM:
             history.append(value)
             if callback is not None:
                 callback(len(history), value)
-            if checkpoint is not None and len(history) % max(1, int(checkpoint_every)) == 0:
-                self._finish(obj, Yn, best["x"], history, started, "checkpoint", int(len(history)), 0, False)
-                from .persistence import save_gpdm
+            if checkpoint is not None and (len(history) - resumed_at) % max(1, int(checkpoint_every)) == 0:
+                self._store(obj, Yn, best["x"], best["value"], None, history, started,
+                            "checkpoint of an unfinished fit", len(history), 0, False)  # fmt: skip
+                if callable(checkpoint):
+                    checkpoint(self)
+                else:
+                    from .persistence import save_gpdm
 
-                save_gpdm(self, checkpoint)
+                    save_gpdm(self, checkpoint)
 
         message, nit, nfev, success = "", 0, 0, False
         try:
@@ -294,18 +312,63 @@ class GPDM:
             with blas_threads_for(Y.shape[0]):  # small matrices: one BLAS thread is much faster
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)
             message, nit, nfev, success = str(res.message), int(res.nit), int(res.nfev), bool(res.success)
+            nit += resumed_at
             x_final = res.x if res.fun <= best["value"] else best["x"]
         except KeyboardInterrupt:
             message, nit, x_final = "interrupted by the user; kept the best state so far", len(history), best["x"]
         self._finish(obj, Yn, x_final, history, started, message, nit, nfev, success)
         return self
 
+    def _objective_for(self, Y: Array, sequence_starts) -> tuple[Array, Array, Array, npt.NDArray[np.intp],
+                                                                   GPDMObjective]:  # fmt: skip
+        """Standardise ``Y`` and build the objective: mean, std, Yn, sequence starts, objective."""
+        mean = Y.mean(axis=0)
+        std = Y.std(axis=0)
+        std = np.where(std > 0, std, 1.0)
+        Yn = (Y - mean) / std
+        starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
+        obj = GPDMObjective(
+            self.latent, Yn, starts, self.observation_kernel, self.dynamics_kernel,
+            observation_noise=self.observation_noise, dynamics_noise=self.dynamics_noise,
+            learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced,
+        )  # fmt: skip
+        return mean, std, Yn, starts, obj
+
+    def evaluation_seconds(self, Y: npt.ArrayLike, sequence_starts=(0,), *, repeat: int = 3) -> float:
+        """Wall time (s) of one objective-and-gradient evaluation on ``Y``, as a fit would run it.
+
+        The least of ``repeat`` evaluations at the initial state, on the BLAS threads a fit
+        of this size uses; a fit costs about this times its number of evaluations
+        (L-BFGS-B needs 1-1.2 per iteration). Does not change the model.
+        """
+        Y = np.asarray(Y, dtype=np.float64)
+        if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
+            raise ValueError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+        *_, obj = self._objective_for(Y, sequence_starts)
+        x0 = obj.pack(self.initial_params(Y))
+        best = np.inf
+        with blas_threads_for(Y.shape[0]):
+            for _ in range(max(1, int(repeat))):
+                start = time.perf_counter()
+                obj(x0)
+                best = min(best, time.perf_counter() - start)
+        return float(best)
+
     def _finish(self, obj: GPDMObjective, Yn: Array, x: Array, history: list[float], started: float,
                 message: str, nit: int, nfev: int, success: bool) -> None:  # fmt: skip
         """Store the state ``x`` in the model, condition the GPs on it and write the report."""
         obj.apply(x)
         value, _, parts = obj.evaluate(x)
+        self._store(obj, Yn, x, value, parts, history, started, message, nit, nfev, success)
+        self._condition(Yn)
+
+    def _store(self, obj: GPDMObjective, Yn: Array, x: Array, value: float, parts: ObjectiveParts | None,
+               history: list[float], started: float, message: str, nit: int, nfev: int,
+               success: bool) -> None:  # fmt: skip
+        """Take the state ``x`` (latents, hyperparameters, report) without factorising the GPs."""
+        obj.apply(x)
         self.objective_ = obj
+        self._Yn = Yn
         self.params_ = obj.unpack(x)["latent"].copy()
         self.observation_kernel, self.dynamics_kernel = obj.k_Y, obj.k_X
         self.observation_noise, self.dynamics_noise = obj.noise_Y, obj.noise_X
@@ -314,7 +377,6 @@ class GPDM:
             objective=float(value), parts=parts, iterations=nit, evaluations=nfev, converged=success,
             message=message, seconds=time.perf_counter() - started, history=list(history),
         )  # fmt: skip
-        self._condition(Yn)
 
     def _condition(self, Yn: Array) -> None:
         """Factorise both GPs at the learned state, for predictions (after fit or load)."""
