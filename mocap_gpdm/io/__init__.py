@@ -70,9 +70,10 @@ def load_clip(
     Raises
     ------
     MocapFormatError
-        For an unsupported suffix, a malformed file, or an AMC without a skeleton.
+        For an unsupported suffix, a folder, a malformed file (including one whose
+        joint positions are not finite), or an AMC without a skeleton.
     OSError
-        When a file cannot be read.
+        When a file cannot be read (e.g. ``FileNotFoundError``).
     ValueError
         For a non-positive ``frame_rate``, or ``skeleton=`` with a non-AMC file.
     """
@@ -82,6 +83,8 @@ def load_clip(
         raise ValueError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
     if skeleton is not None and suffix != ".amc":
         raise ValueError(f"skeleton= applies to .amc files only, not {suffix or 'a file without suffix'}")
+    if p.is_dir():
+        raise MocapFormatError(str(p), f"is a folder, not a {suffix or 'mocap'} file")
     if suffix == ".bvh":
         clip = read_bvh(p)
     elif suffix == ".amc":

@@ -9,15 +9,19 @@ value is not a finite number. The format is described in :mod:`mocap_gpdm.io.asf
 
 from __future__ import annotations
 
-import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._text import plain_floats
 from .errors import MocapFormatError
 from .skeleton import Skeleton
 
 __all__ = ["_amc_frames", "_amc_values"]
+
+#: A frame number: ASCII digits alone on a line (``str.isdigit`` also takes "²" and "٣").
+_FRAME_NUMBER = re.compile(r"[0-9]+")
 
 
 @dataclass
@@ -27,6 +31,7 @@ class _AmcFrames:
     tokens: list[list[list[str] | None]] = field(default_factory=list)
     lines: list[list[int]] = field(default_factory=list)
     start_lines: list[int] = field(default_factory=list)
+    start_ids: list[int] = field(default_factory=list)
     last_id: int | None = None
     angle: str | None = None
 
@@ -56,7 +61,7 @@ def _amc_frames(path: str, lines: list[str], skeleton: Skeleton) -> _AmcFrames:
                 raise MocapFormatError(path, f"header keyword {toks[0]!r} after the first frame", n)
             fr.angle = {":DEGREES": "deg", ":RADIANS": "rad"}.get(toks[0].upper(), fr.angle)
             continue
-        if len(toks) == 1 and toks[0].isdigit():
+        if len(toks) == 1 and _FRAME_NUMBER.fullmatch(toks[0]):
             fid = int(toks[0])
             if fr.last_id is not None and fid != fr.last_id + 1:
                 raise MocapFormatError(path, f"frame number {fid} follows {fr.last_id} (frames must be consecutive)", n)
@@ -65,6 +70,7 @@ def _amc_frames(path: str, lines: list[str], skeleton: Skeleton) -> _AmcFrames:
             fr.tokens.append([None] * skeleton.n_joints)
             fr.lines.append([0] * skeleton.n_joints)
             fr.start_lines.append(n)
+            fr.start_ids.append(fid)
             continue
         if not fr.tokens:
             raise MocapFormatError(path, f"expected a frame number before {toks[0]!r}", n)
@@ -87,25 +93,17 @@ def _amc_frames(path: str, lines: list[str], skeleton: Skeleton) -> _AmcFrames:
 
 
 def _amc_values(path: str, fr: _AmcFrames, skeleton: Skeleton) -> np.ndarray:
-    """The frames' values as floats, shape (F, C), in the skeleton's channel order."""
+    """The frames' values as floats, shape (F, C), in the skeleton's channel order.
+
+    Values must be plain finite decimal numbers (:func:`~mocap_gpdm.io._text.plain_floats`).
+    """
     needed = [j for j, c in enumerate(skeleton.channels) if c]
     # Joint order is the skeleton's channel order, so the tokens can be flattened as they are.
     flat = [tok for frame in fr.tokens for j in needed for tok in frame[j]]  # type: ignore[union-attr]
-    try:
-        values = np.array(flat, dtype=np.float64)
-        if np.all(np.isfinite(values)):
-            return values.reshape(len(fr.tokens), skeleton.n_channels)
-    except ValueError:
-        pass
-    for f, frame in enumerate(fr.tokens):  # slow path, errors only: find the first bad token
-        for j in needed:
-            for tok in frame[j]:  # type: ignore[union-attr]
-                try:
-                    ok = math.isfinite(float(tok))
-                except ValueError:
-                    ok = False
-                if not ok:
-                    raise MocapFormatError(
-                        path, f"bone {skeleton.joint_names[j]!r}: {tok!r} is not a finite number", fr.lines[f][j]
-                    )
-    raise AssertionError("unreachable: every token converted")  # pragma: no cover
+    values, bad, reason = plain_floats(flat)
+    if bad is None:
+        return values.reshape(len(fr.tokens), skeleton.n_channels)
+    f, k = divmod(bad, skeleton.n_channels)
+    ends = np.cumsum([len(skeleton.channels[j]) for j in needed])
+    j = needed[int(np.searchsorted(ends, k, side="right"))]
+    raise MocapFormatError(path, f"frame {fr.start_ids[f]}, bone {skeleton.joint_names[j]!r}: {reason}", fr.lines[f][j])

@@ -11,6 +11,7 @@ offsets ``direction * length``, extrinsic Euler sequences from the dofs and the
 
 from __future__ import annotations
 
+import heapq
 import math
 import os
 from dataclasses import dataclass, field
@@ -19,13 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry.euler import _parse_sequence, _quat_from_euler, euler_sequence_from_asf_order
-from ._text import read_text
+from ._text import plain_float, read_text
 from .errors import MocapFormatError
 from .skeleton import LENGTH_UNITS_TO_METRES, Skeleton
 
 __all__ = ["_read_asf"]
 
 _ROOT = "root"
+#: Accepted range of the ``:units`` ``mass`` and ``length`` factors (CMU: length 0.45).
+_MIN_UNIT, _MAX_UNIT = 1e-6, 1e6
 _ASF_SECTIONS = ("version", "name", "units", "documentation", "root", "bonedata", "hierarchy", "skin")
 _DOF_CHANNELS = {
     "rx": "Xrotation", "ry": "Yrotation", "rz": "Zrotation",
@@ -39,6 +42,7 @@ class _Bone:
     line: int
     name_line: int = 0
     direction: list[float] | None = None
+    direction_line: int = 0
     length: float | None = None
     axis: list[float] | None = None
     axis_order: str = "xyz"
@@ -82,12 +86,9 @@ def _floats(st: _AsfState, toks: list[str], n: int, what: str, line: int) -> lis
     out = []
     for t in toks:
         try:
-            v = float(t)
-        except ValueError:
-            raise st.error(f"{what}: {t!r} is not a number", line) from None
-        if not math.isfinite(v):
-            raise st.error(f"{what}: {t!r} is not a finite number", line)
-        out.append(v)
+            out.append(plain_float(t))
+        except ValueError as exc:
+            raise st.error(f"{what}: {exc}", line) from None
     return out
 
 
@@ -108,8 +109,10 @@ def _parse_units(st: _AsfState, toks: list[str], line: int) -> None:
     st.units_seen.add(key)
     if key in ("mass", "length"):
         (value,) = _floats(st, toks[1:], 1, f":units {key}", line)
-        if value <= 0:
-            raise st.error(f":units {key} must be positive, got {value}", line)
+        if not _MIN_UNIT <= value <= _MAX_UNIT:
+            raise st.error(
+                f":units {key}: expected a positive factor in [{_MIN_UNIT:g}, {_MAX_UNIT:g}], got {value}", line
+            )
         if key == "length":
             st.length = value
     elif key == "angle":
@@ -157,6 +160,7 @@ def _parse_bone_entry(st: _AsfState, bone: _Bone, toks: list[str], line: int) ->
         bone.name_line = line
     elif key == "direction":
         bone.direction = _floats(st, toks[1:], 3, "bone direction", line)
+        bone.direction_line = line
     elif key == "length":
         (bone.length,) = _floats(st, toks[1:], 1, "bone length", line)
     elif key == "axis":
@@ -185,9 +189,12 @@ def _parse_bone_entry(st: _AsfState, bone: _Bone, toks: list[str], line: int) ->
         raise st.error(f"bone {bone.name!r}: unknown entry {toks[0]!r}", line)
 
 
-def _is_number(tok: str) -> bool:
+def _is_limit(tok: str) -> bool:
+    """Whether ``tok`` can be a bound of ``limits``: a plain number, or ``inf``/``-inf`` (Acclaim spec)."""
+    if tok.lower() in ("inf", "-inf", "+inf"):
+        return True
     try:
-        float(tok)
+        plain_float(tok)
     except ValueError:
         return False
     return True
@@ -283,7 +290,7 @@ def _parse_asf_text(path: str, text: str) -> _AsfState:
                 bone = None
             elif key == "begin":
                 raise st.error(f"'begin' inside bone {bone.name or '?'!r} (missing 'end'?)", n)
-            elif last_key == "limits" and _is_number(toks[0]):
+            elif last_key == "limits" and _is_limit(toks[0]):
                 continue
             else:
                 _parse_bone_entry(st, bone, toks, n)
@@ -317,20 +324,27 @@ def _parse_asf_text(path: str, text: str) -> _AsfState:
 
 
 def _topological(st: _AsfState) -> list[str]:
-    """Bone names in bonedata order, moved only where needed so parents come first."""
+    """Bone names in bonedata order, moved only where needed so parents come first.
+
+    Kahn's algorithm with a heap of file positions: each step places the earliest
+    bone (in the file) whose parent is placed, in O(n log n) for n bones.
+    """
+    names = list(st.bones)
+    children: dict[str, list[int]] = {}
+    for k, name in enumerate(names):
+        children.setdefault(st.bones[name].parent or "", []).append(k)
+    ready = list(children.get(_ROOT, []))
+    heapq.heapify(ready)
     order: list[str] = []
-    placed = {_ROOT}
-    pending = list(st.bones)
-    while pending:
-        rest = [b for b in pending if st.bones[b].parent not in placed]
-        ready = [b for b in pending if st.bones[b].parent in placed]
-        if not ready:
-            raise st.error(f":hierarchy has a cycle through bones {rest}")
-        # Take the earliest ready bone, then rescan, so the file order is kept where possible.
-        first = ready[0]
-        order.append(first)
-        placed.add(first)
-        pending.remove(first)
+    while ready:
+        name = names[heapq.heappop(ready)]
+        order.append(name)
+        for k in children.get(name, []):
+            heapq.heappush(ready, k)
+    if len(order) < len(names):
+        placed = set(order)
+        rest = [b for b in names if b not in placed]
+        raise st.error(f":hierarchy has a cycle through bones {rest}")
     return order
 
 
@@ -356,7 +370,12 @@ def _skeleton_from_state(st: _AsfState, path: str) -> Skeleton:
         b = st.bones[name]
         assert b.direction is not None and b.length is not None and b.axis is not None and b.parent is not None
         parents.append(index[b.parent])
-        offsets.append([d * b.length for d in b.direction])
+        offset = [d * b.length for d in b.direction]
+        if not all(math.isfinite(x) for x in offset):
+            raise st.error(
+                f"bone {name!r}: direction times length overflows ({b.direction} * {b.length})", b.direction_line
+            )
+        offsets.append(offset)
         channels.append(tuple(_DOF_CHANNELS[d] for d in b.dof))
         seqs.append(euler_sequence_from_asf_order(b.dof))
         axis.append(_rotation(b.axis, b.axis_order, st.angle))

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from ._amc import _amc_frames, _amc_values
+from ._checks import check_finite_positions
 from ._asf import _read_asf
 from ._text import read_text
 from .errors import MocapFormatError
@@ -140,7 +141,9 @@ def read_amc(
     if unit == "rad":
         rot = np.concatenate([skeleton.channel_columns(j, "rotation") for j in range(skeleton.n_joints)])
         values[:, rot.astype(np.intp)] = np.rad2deg(values[:, rot.astype(np.intp)])
-    return Clip(skeleton, values, 1.0 / rate, source=spath)
+    clip = Clip(skeleton, values, 1.0 / rate, source=spath)
+    check_finite_positions(clip, spath, frames.start_lines)
+    return clip
 
 
 def find_asf(amc_path: str | os.PathLike[str]) -> Path:

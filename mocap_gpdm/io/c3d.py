@@ -48,6 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._checks import check_frame_time
+from ._text import read_bytes
 from .errors import MocapFormatError
 from .skeleton import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
 
@@ -110,7 +112,7 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
     if up_axis is not None and up_axis not in ("x", "y", "z"):
         raise ValueError(f"up_axis: expected 'x', 'y' or 'z', got {up_axis!r}")
     path = Path(path)
-    data = path.read_bytes()
+    data = read_bytes(path)
     name = path.name
     if len(data) < _BLOCK:
         raise MocapFormatError(
@@ -225,6 +227,7 @@ def _decode_points(path: Path, data: bytes, reader, layout: dict, defects: list[
         raise MocapFormatError(path, "damaged parameters: a negative number of analog samples per frame")
     if not (np.isfinite(rate) and rate > 0):
         raise MocapFormatError(path, f"POINT:RATE is {rate!r}; expected a positive frame rate")
+    check_frame_time(str(path), 1.0 / rate, f"1 / POINT:RATE (POINT:RATE is {rate!r})")
     if not layout["is_float"] and layout["scale"] == 0:
         raise MocapFormatError(path, "POINT:SCALE is 0: integer point data cannot be scaled")
     start, frame_bytes, declared = layout["data_start"], layout["frame_bytes"], layout["declared"]
@@ -292,13 +295,15 @@ def _labels(reader, n_points: int) -> list[str]:
     labels = [s or f"marker_{i}" for i, s in enumerate(labels)]
     seen: set[str] = set()
     taken = set(labels)
+    next_suffix: dict[str, int] = {}  # per label, the suffix to try next: repeats cost O(1), not O(repeats)
     unique = []
     for s in labels:
         out = s
-        k = 2
+        k = next_suffix.get(s, 2)
         while out in seen or (out != s and out in taken):
             out = f"{s}_{k}"
             k += 1
+        next_suffix[s] = k
         seen.add(out)
         unique.append(out)
     return unique

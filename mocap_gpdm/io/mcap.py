@@ -21,18 +21,22 @@ Message log times are the frame times in nanoseconds from 0. ``rerun FILE.mcap``
 
 from __future__ import annotations
 
+import io as _io
 import json
 import os
 import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 from ..atomic import atomic_path
+from ._checks import check_finite_positions, check_frame_time
+from ._text import json_depth, plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
-from .skeleton import Clip, skeleton_from_dict, skeleton_to_dict
+from .skeleton import Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 
-__all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC"]
+__all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC", "MAX_CHUNK_BYTES"]
 
 FORMAT, VERSION = "mocap_gpdm.clip", "1"
 FRAME_TOPIC, JOINTS_TOPIC = "/mocap/frame", "/mocap/joints"
@@ -101,36 +105,40 @@ class _CdrWriter:
 
 
 class _CdrReader:
+    """Reads the frame message back; every read checks that the message holds the bytes it needs."""
+
     def __init__(self, data: bytes) -> None:
-        if data[:4] != _CDR_LE:
+        if bytes(data[:4]) != _CDR_LE:
             raise ValueError("not little-endian CDR")
         self.data, self.pos = memoryview(data), 4
 
     def _align(self, size: int) -> None:
         self.pos += (-(self.pos - 4)) % size
 
+    def _take(self, size: int) -> int:
+        start, self.pos = self.pos, self.pos + size
+        if self.pos > len(self.data):
+            raise ValueError(f"message of {len(self.data)} bytes ends inside a field at byte {start}")
+        return start
+
     def u32(self) -> int:
         self._align(4)
-        (v,) = struct.unpack_from("<I", self.data, self.pos)
-        self.pos += 4
+        (v,) = struct.unpack_from("<I", self.data, self._take(4))
         return v
 
     def f64(self) -> float:
         self._align(8)
-        (v,) = struct.unpack_from("<d", self.data, self.pos)
-        self.pos += 8
+        (v,) = struct.unpack_from("<d", self.data, self._take(8))
         return v
 
     def f64_array(self) -> np.ndarray:
         n = self.u32()
         if n:
             self._align(8)
-        end = self.pos + 8 * n
-        if end > len(self.data):
-            raise ValueError("message shorter than its array")
-        a = np.frombuffer(self.data[self.pos : end], dtype="<f8").astype(np.float64)
-        self.pos = end
-        return a
+        if self.pos + 8 * n > len(self.data):
+            raise ValueError(f"message of {len(self.data)} bytes is shorter than its array of {n} float64")
+        start = self._take(8 * n)
+        return np.frombuffer(self.data[start : self.pos], dtype="<f8").astype(np.float64)
 
 
 def _frame_message(index: int, time: float, values, root, positions, rotations) -> bytes:
@@ -204,7 +212,8 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
         "source": str(clip.source or ""), "n_frames": str(clip.n_frames), "n_channels": str(clip.values.shape[1]),
     }  # fmt: skip
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        writer = Writer(fh, compression=CompressionType.ZSTD)
+        # Data CRCs too (off by default): they cover the metadata record, which chunk CRCs do not.
+        writer = Writer(fh, compression=CompressionType.ZSTD, enable_data_crcs=True)
         writer.start(profile="ros2", library=f"mocap_gpdm {__version__}")
         frame_schema = writer.register_schema(name=FRAME_SCHEMA, encoding="ros2msg", data=FRAME_MSG.encode())
         cloud_schema = writer.register_schema(
@@ -227,43 +236,248 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
 def read_mcap(path: str | os.PathLike[str]) -> Clip:
     """Read a clip from an MCAP file written by :func:`save_mcap`.
 
+    The whole file is checked before its data are trusted: the MCAP magic at both
+    ends, the summary CRC of the footer, the data-section CRC (files written since
+    data CRCs were enabled) and every chunk's CRC, as the MCAP specification
+    defines them (a stored CRC of 0 means "not computed"). Chunks are decompressed
+    only up to the size their header declares (at most :data:`MAX_CHUNK_BYTES`),
+    and the clip is allocated from the frame messages the file holds, never from
+    the frame count its metadata claims.
+
     Raises
     ------
     MocapFormatError
-        For a file that is not MCAP, an MCAP without the ``mocap_gpdm.clip`` metadata, or
-        frames that do not match it.
+        For a file that is not MCAP, is truncated or damaged (a CRC mismatch), an
+        MCAP without the ``mocap_gpdm.clip`` metadata, or frames that do not match it.
+    OSError
+        When the file cannot be read.
+    """
+    spath = str(path)
+    data = read_bytes(path)
+    _check_envelope(spath, data)
+    meta, rows = _read_data_section(spath, data)
+    if meta is None:
+        raise MocapFormatError(spath, f"an MCAP file without {FORMAT!r} metadata (not written by mocap_gpdm)")
+    skeleton, n_frames, n_channels, frame_time = _clip_header(spath, meta)
+    wrong = [k for k, row in rows.items() if k >= n_frames or row.size != n_channels]
+    if wrong:
+        k = min(wrong)
+        raise MocapFormatError(
+            spath, f"frame message {k} with {rows[k].size} values does not fit a clip of {n_frames} frames "
+            f"of {n_channels} values"
+        )  # fmt: skip
+    if len(rows) != n_frames:
+        raise MocapFormatError(spath, f"{n_frames - len(rows)} of {n_frames} frames are missing")
+    values = np.stack([rows[k] for k in range(n_frames)]) if n_frames else np.zeros((0, n_channels))
+    if np.isinf(values).any():
+        k = int(np.argwhere(np.isinf(values))[0, 0])
+        raise MocapFormatError(spath, f"frame {k} holds an infinite value")
+    clip = Clip(skeleton, values, frame_time, spath)
+    check_finite_positions(clip, spath)
+    return clip
+
+
+# ------------------------------------------------------------------ reading helpers
+#: The MCAP magic, at the start and the end of every file.
+_MAGIC = b"\x89MCAP0\r\n"
+#: A footer record: opcode, length, summary_start, summary_offset_start, summary_crc.
+_FOOTER = struct.Struct("<BQQQI")
+_OP_MESSAGE, _OP_CHANNEL, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x05, 0x04, 0x06, 0x0C, 0x0F
+#: Largest uncompressed chunk accepted (the writer's chunks hold about 1 MiB).
+MAX_CHUNK_BYTES = 256 * 2**20
+#: Deepest nesting accepted in the skeleton JSON (it needs 3).
+_MAX_JSON_DEPTH = 16
+#: The keys of :func:`~mocap_gpdm.io.skeleton.skeleton_to_dict`.
+_SKELETON_KEYS = frozenset(
+    ("joint_names", "channels", "euler_sequences", "offset_frame", "length_unit", "metres_per_unit", "up_axis",
+     "name", "parents", "offsets", "axis_rotations", "end_site_parents", "end_site_offsets")
+)  # fmt: skip
+
+
+def _check_envelope(path: str, data: bytes) -> None:
+    """Magic at both ends, a footer record before the closing magic, and its summary CRC."""
+    least = 2 * len(_MAGIC) + _FOOTER.size
+    if data[: len(_MAGIC)] != _MAGIC:
+        raise MocapFormatError(path, "not an MCAP file: it does not begin with the MCAP magic bytes")
+    if len(data) < least:
+        raise MocapFormatError(path, f"truncated MCAP file: {len(data)} bytes, a complete one has at least {least}")
+    if data[-len(_MAGIC) :] != _MAGIC:
+        raise MocapFormatError(path, "truncated or damaged MCAP file: it does not end with the MCAP magic")
+    footer_at = len(data) - len(_MAGIC) - _FOOTER.size
+    opcode, length, summary_start, summary_offset_start, summary_crc = _FOOTER.unpack_from(data, footer_at)
+    if opcode != 0x02 or length != _FOOTER.size - 9:
+        raise MocapFormatError(path, "truncated or damaged MCAP file: no footer record before the closing magic")
+    if summary_start > footer_at or summary_offset_start > footer_at:
+        raise MocapFormatError(path, f"damaged MCAP footer: the summary starts at byte {summary_start}, past the footer")
+    if summary_crc != 0:
+        covered = data[summary_start or footer_at : footer_at + _FOOTER.size - 4]
+        if zlib.crc32(covered) != summary_crc:
+            raise MocapFormatError(path, "damaged MCAP file: the summary CRC does not match")
+
+
+def _read_data_section(path: str, data: bytes) -> tuple[dict[str, str] | None, dict[int, np.ndarray]]:
+    """The clip metadata and the frame rows by index, from one pass over the records.
+
+    The mcap library's :class:`~mcap.stream_reader.StreamReader` walks the records and
+    checks the data-section CRC; chunks are emitted whole and opened by
+    :func:`_chunk_content`, which bounds the decompression.
     """
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    from mcap.records import Channel, Chunk, Message, Metadata
+    from mcap.stream_reader import StreamReader
 
-    path = Path(path)
+    meta: dict[str, str] | None = None
+    rows: dict[int, np.ndarray] = {}
+    frame_channels: set[int] = set()
+    reader = StreamReader(_io.BytesIO(data), emit_chunks=True, validate_crcs=True, record_size_limit=len(data))
     try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            meta = next((m.metadata for m in reader.iter_metadata() if m.name == FORMAT), None)
-            if meta is None:
-                raise MocapFormatError(path, f"an MCAP file without {FORMAT!r} metadata (not written by mocap_gpdm)")
-            if meta.get("version") != VERSION:
-                raise MocapFormatError(path, f"{FORMAT} version {meta.get('version')!r}; this reader knows {VERSION}")
-            skeleton = skeleton_from_dict(json.loads(meta["skeleton"]))
-            n_frames, n_channels = int(meta["n_frames"]), int(meta["n_channels"])
-            values = np.full((n_frames, n_channels), np.nan)
-            seen = np.zeros(n_frames, dtype=bool)
-            for _, _, message in reader.iter_messages(topics=[FRAME_TOPIC]):
-                r = _CdrReader(message.data)
-                index, _ = r.u32(), r.f64()
-                row = r.f64_array()
-                if not 0 <= index < n_frames or row.size != n_channels:
-                    raise MocapFormatError(path, f"frame message {index} with {row.size} values does not fit the clip")
-                values[index], seen[index] = row, True
-    except MocapFormatError:
-        raise
-    except OSError:
-        raise
-    except (McapError, struct.error, KeyError, json.JSONDecodeError, ValueError, TypeError, IndexError) as exc:
-        raise MocapFormatError(path, f"not a readable mocap_gpdm MCAP file ({exc})") from None
-    except Exception as exc:  # noqa: BLE001 - the decompressors raise their own types (zstandard.ZstdError, lz4)
-        raise MocapFormatError(path, f"not a readable mocap_gpdm MCAP file ({type(exc).__name__}: {exc})") from None
-    if not seen.all():
-        raise MocapFormatError(path, f"{int((~seen).sum())} of {n_frames} frames are missing")
-    return Clip(skeleton, values, float(meta["frame_time"]), str(path))
+        for record in reader.records:
+            if isinstance(record, Metadata) and record.name == FORMAT:
+                if meta is not None:
+                    raise MocapFormatError(path, f"two {FORMAT!r} metadata records")
+                meta = record.metadata
+            elif isinstance(record, Channel) and record.topic == FRAME_TOPIC:
+                frame_channels.add(record.id)
+            elif isinstance(record, Message) and record.channel_id in frame_channels:
+                _add_frame(path, rows, record.data)
+            elif isinstance(record, Chunk):
+                _read_chunk(path, _chunk_content(path, record), frame_channels, rows)
+    except (McapError, ValueError, struct.error) as exc:  # ValueError: CRC mismatch, UTF-8 decoding
+        raise MocapFormatError(path, f"not a readable MCAP file ({_one_line(exc)})") from None
+    return meta, rows
+
+
+def _chunk_content(path: str, chunk) -> bytes:
+    """A chunk's records, decompressed no further than its declared size, CRC checked."""
+    size = int(chunk.uncompressed_size)
+    if size > MAX_CHUNK_BYTES:
+        raise MocapFormatError(path, f"a chunk declares {size} uncompressed bytes (at most {MAX_CHUNK_BYTES} accepted)")
+    if chunk.compression == "":
+        content = bytes(chunk.data)
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        try:
+            with zstandard.ZstdDecompressor().stream_reader(chunk.data) as stream:
+                content = _read_at_most(stream, size + 1)
+        except zstandard.ZstdError as exc:
+            raise MocapFormatError(path, f"a zstd chunk cannot be decompressed ({_one_line(exc)})") from None
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        try:
+            content = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
+        except RuntimeError as exc:  # lz4.frame reports damaged data as RuntimeError
+            raise MocapFormatError(path, f"an lz4 chunk cannot be decompressed ({_one_line(exc)})") from None
+    else:
+        raise MocapFormatError(path, f"a chunk with unsupported compression {chunk.compression!r}")
+    if len(content) != size:
+        raise MocapFormatError(
+            path, f"damaged chunk: it decompresses to {'more than ' if len(content) > size else ''}"
+            f"{min(len(content), size)} bytes, its header declares {size}"
+        )  # fmt: skip
+    if chunk.uncompressed_crc != 0 and zlib.crc32(content) != chunk.uncompressed_crc:
+        raise MocapFormatError(path, "damaged chunk: its CRC does not match its content")
+    return content
+
+
+def _read_at_most(stream, limit: int) -> bytes:
+    """Up to ``limit`` bytes of a stream, in pieces, so that no more is ever held."""
+    parts: list[bytes] = []
+    total = 0
+    while total < limit:
+        piece = stream.read(min(limit - total, 2**20))
+        if not piece:
+            break
+        parts.append(piece)
+        total += len(piece)
+    return b"".join(parts)
+
+
+def _read_chunk(path: str, content: bytes, frame_channels: set[int], rows: dict[int, np.ndarray]) -> None:
+    """Walk the records of a decompressed chunk: channels, and frame messages into ``rows``."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel
+
+    pos, end = 0, len(content)
+    while pos < end:
+        if pos + 9 > end:
+            raise MocapFormatError(path, "damaged chunk: a record header is cut off")
+        opcode, length = content[pos], int.from_bytes(content[pos + 1 : pos + 9], "little")
+        body = pos + 9
+        pos = body + length
+        if pos > end:
+            raise MocapFormatError(path, f"damaged chunk: a record of {length} bytes overruns the chunk")
+        if opcode == _OP_CHANNEL:
+            channel = Channel.read(ReadDataStream(_io.BytesIO(content[body:pos])))
+            if channel.topic == FRAME_TOPIC:
+                frame_channels.add(channel.id)
+        elif opcode == _OP_MESSAGE:
+            if length < 22:
+                raise MocapFormatError(path, f"damaged chunk: a message record of {length} bytes (at least 22)")
+            if int.from_bytes(content[body : body + 2], "little") in frame_channels:
+                _add_frame(path, rows, content[body + 22 : pos])
+
+
+def _add_frame(path: str, rows: dict[int, np.ndarray], message: bytes) -> None:
+    """Decode one frame message into ``rows[index]``."""
+    try:
+        r = _CdrReader(message)
+        index, _ = r.u32(), r.f64()
+        row = r.f64_array()
+    except ValueError as exc:
+        raise MocapFormatError(path, f"a damaged frame message ({exc})") from None
+    if index in rows:
+        raise MocapFormatError(path, f"frame message {index} appears twice")
+    rows[index] = row
+
+
+def _clip_header(path: str, meta: dict[str, str]) -> tuple[Skeleton, int, int, float]:
+    """Skeleton, frame count, channel count and frame time from the clip metadata, validated."""
+    if meta.get("version") != VERSION:
+        raise MocapFormatError(path, f"{FORMAT} version {meta.get('version')!r}; this reader knows {VERSION}")
+    missing = [k for k in ("skeleton", "frame_time", "n_frames", "n_channels") if k not in meta]
+    if missing:
+        raise MocapFormatError(path, f"the {FORMAT!r} metadata has no {', '.join(missing)}")
+    try:
+        n_frames, n_channels = plain_int(meta["n_frames"]), plain_int(meta["n_channels"])
+        frame_time = plain_float(meta["frame_time"])
+    except ValueError as exc:
+        raise MocapFormatError(path, f"damaged {FORMAT!r} metadata ({exc})") from None
+    check_frame_time(path, frame_time, "the metadata's frame_time")
+    skeleton = _skeleton_from_json(path, meta["skeleton"])
+    if n_channels != skeleton.n_channels:
+        raise MocapFormatError(
+            path, f"the metadata says {n_channels} channels, its skeleton has {skeleton.n_channels}"
+        )
+    return skeleton, n_frames, n_channels, frame_time
+
+
+def _skeleton_from_json(path: str, text: str) -> Skeleton:
+    """The skeleton of the clip metadata, refusing deep nesting, wrong keys and non-finite geometry."""
+    depth = json_depth(text)
+    if depth > _MAX_JSON_DEPTH:
+        raise MocapFormatError(path, f"the skeleton metadata nests {depth} levels deep (at most {_MAX_JSON_DEPTH})")
+    try:
+        d = json.loads(text)
+    except ValueError as exc:  # json.JSONDecodeError
+        raise MocapFormatError(path, f"the skeleton metadata is not JSON ({exc})") from None
+    if not isinstance(d, dict) or set(d) != _SKELETON_KEYS:
+        got = sorted(d) if isinstance(d, dict) else type(d).__name__
+        raise MocapFormatError(path, f"the skeleton metadata has keys {got}, expected {sorted(_SKELETON_KEYS)}")
+    if not isinstance(d["joint_names"], list):
+        raise MocapFormatError(path, "the skeleton metadata's joint_names is not a list")
+    try:
+        skeleton = skeleton_from_dict(d)
+    except (TypeError, ValueError) as exc:  # what numpy and Skeleton say about ill-shaped entries
+        raise MocapFormatError(path, f"the skeleton metadata does not describe a skeleton ({exc})") from None
+    for name in ("offsets", "end_site_offsets", "axis_rotations"):
+        if not np.all(np.isfinite(getattr(skeleton, name))):
+            raise MocapFormatError(path, f"the skeleton metadata's {name} are not all finite")
+    if not np.allclose(np.linalg.norm(skeleton.axis_rotations, axis=-1), 1.0, rtol=0, atol=1e-9):
+        raise MocapFormatError(path, "the skeleton metadata's axis_rotations are not unit quaternions")
+    return skeleton
+
+
+def _one_line(message: object) -> str:
+    return " ".join(str(message).split())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -151,14 +152,19 @@ def test_fk_tips_by_hand(tiny):
 
 
 ASF_ERRORS = [
-    ("length 0.45", "length -1", 6, "must be positive"),
+    ("length 0.45", "length -1", 6, "expected a positive factor in [1e-06, 1e+06], got -1.0"),
+    ("length 0.45", "length 1e-320", 6, "expected a positive factor"),
+    ("length 0.45", "length 4_5", 6, "'4_5' is not a plain decimal number"),
     ("angle deg", "angle grad", 7, "expected 'deg' or 'rad'"),
     ("  mass 1.0", "  weight 1.0", 5, "unknown entry 'weight'"),
     ("order TX TY TZ RZ RY RX", "order TX TY TZ RZ RY RW", 11, "expected tokens from"),
     ("order TX TY TZ RZ RY RX", "order TX TX TZ RZ RY RX", 11, "twice"),
     ("axis XYZ", "axis XYQ", 12, "axis order"),
     ("position 0 0 0", "position 0 0", 13, "expected 3 values"),
-    ("direction 1 0 0", "direction 1 x 0", 19, "'x' is not a number"),
+    ("direction 1 0 0", "direction 1 x 0", 19, "'x' is not a plain decimal number"),
+    ("direction 1 0 0", "direction 1 inf 0", 19, "'inf' is not a plain decimal number"),
+    ("direction 1 0 0", "direction 1e308 0 0", 19, "direction times length overflows"),
+    ("direction 1 0 0", "direction 1e999 0 0", 19, "'1e999' is too large"),
     ("length 2\n", "length\n", 20, "expected 1 value"),
     ("axis 0 0 0  XYZ", "axis 0 0 XYZ", 21, "3 angles and an axis order"),
     ("dof rx rz", "dof rx rw", 29, "unknown dof 'rw'"),
@@ -215,8 +221,12 @@ AMC_ERRORS = [
     ("thigh 0 0 0\n", "thigh 0 0\n", 6, "bone 'thigh': expected 3 values"),
     ("thigh 0 0 0\n", "thigh 0 0 0 0\n", 6, "expected 3 values"),
     ("thigh 0 0 0\n", "knee 0 0 0\n", 6, "bone 'knee' is not in the skeleton"),
-    ("thigh 0 0 0\n", "thigh 0 zero 0\n", 6, "'zero' is not a finite number"),
-    ("thigh 0 0 0\n", "thigh 0 nan 0\n", 6, "not a finite number"),
+    ("thigh 0 0 0\n", "thigh 0 zero 0\n", 6, "frame 1, bone 'thigh': 'zero' is not a plain decimal number"),
+    ("thigh 0 0 0\n", "thigh 0 nan 0\n", 6, "'nan' is not a plain decimal number"),
+    ("thigh 0 0 0\n", "thigh 0 1_0 0\n", 6, "'1_0' is not a plain decimal number"),
+    ("thigh 0 0 0\n", "thigh 0 1e999 0\n", 6, "'1e999' is too large"),
+    ("thigh 0 0 0\n", "thigh 0 \u00b2 0\n", 6, "'\u00b2' is not a plain decimal number"),
+    ("1\nroot", "\u00b2\nroot", 4, "expected a frame number before '\u00b2'"),  # isdigit(), yet no number
     ("thigh 0 0 0\n", "thigh 0 0 0\nthigh 0 0 0\n", 7, "appears twice"),
     ("thigh 0 0 0\n", "", 7, "has no values for ['thigh']"),
     ("2\n", "3\n", 8, "follows 1"),
@@ -365,3 +375,38 @@ def test_fk_matches_independent_cmu_formulas(mocap_data, asf, amc):
     ours = joint_positions(clip)
     ref = _reference_tips(folder / asf, folder / amc, clip.skeleton.joint_names, every=8)
     assert np.abs(ours - ref).max() < 1e-9
+
+
+def test_overflowing_positions_are_an_error(tmp_path):
+    """A root translation and a bone that are each finite, but whose sum is not: frame 2 (line 8) is named."""
+    asf = write(tmp_path, "big.asf", ASF.replace("direction 1 0 0\n     length 2", "direction 1e300 0 0\n     length 1.5e8"))
+    amc = write(tmp_path, "big.amc", AMC.replace("root 1.5 2.5 3.5 10 20 30", "root 1e308 2.5 3.5 0 0 0"))
+    with pytest.raises(MocapFormatError, match=r"frame 1: the position of 'hip' is not finite") as info:
+        read_amc(amc, asf)
+    assert info.value.line == 8 and info.value.path == str(amc)
+    read_amc(write(tmp_path, "ok.amc", AMC), asf)  # frame 0 alone is far from overflowing
+
+
+def test_non_ascii_frame_number_names_file_and_line(tmp_path, tiny):
+    """A Latin-1 byte such as 0xB2 ('²', which str.isdigit accepts) where a frame number belongs."""
+    amc = tmp_path / "flip.amc"
+    amc.write_bytes(AMC.replace("\n2\n", "\n\xb2\n").encode("latin-1"))
+    with pytest.raises(MocapFormatError) as info:
+        read_amc(amc, tiny[0])
+    assert info.value.path == str(amc) and info.value.line == 8
+
+
+def test_deep_hierarchy_sorts_in_n_log_n(tmp_path):
+    """5,000 bones listed children first: placing parents first used to rescan every bone per bone."""
+    n = 5000
+    bones = "".join(
+        f"  begin\n     id {k}\n     name b{k}\n     direction 0 1 0\n     length 1\n     axis 0 0 0 XYZ\n"
+        f"    dof rx\n  end\n"
+        for k in reversed(range(n))
+    )
+    links = "".join(f"    b{k} b{k + 1}\n" for k in range(n - 1))
+    text = ASF.split(":bonedata")[0] + ":bonedata\n" + bones + f":hierarchy\n  begin\n    root b0\n{links}  end\n"
+    start = time.perf_counter()
+    sk = read_asf(write(tmp_path, "deep.asf", text))
+    assert time.perf_counter() - start < 10.0
+    assert sk.joint_names[:3] == ("root", "b0", "b1") and sk.parents[-1] == n - 1

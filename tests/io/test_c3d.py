@@ -290,3 +290,33 @@ def test_load_clip_reads_c3d(mocap_data):
     mocap_io = pytest.importorskip("mocap_gpdm.io")
     clip = mocap_io.load_clip(mocap_data / "c3d" / "Eb015pr.c3d")
     assert clip.n_frames == 450 and clip.skeleton.n_joints == 26
+
+
+# ------------------------------------------------------------------ hostile files
+@pytest.mark.parametrize("rate", [0.001, 1e-30])
+def test_absurd_frame_rate_is_refused(tmp_path, rng, rate):
+    """A rate below one frame a minute (a frame time above 60 s) is refused, naming the rate."""
+    path = write_c3d(tmp_path / "slow.c3d", rng.uniform(-1, 1, (2, 1, 3)), ["A"], rate=rate)
+    with pytest.raises(MocapFormatError, match=r"slow.c3d: 1 / POINT:RATE .*expected a frame time in \(0, 60\]"):
+        read_quietly(path)
+    assert read_quietly(write_c3d(tmp_path / "ok.c3d", rng.uniform(-1, 1, (2, 1, 3)), ["A"], rate=0.05))[0]
+
+
+def test_many_repeated_labels_are_made_unique_in_linear_time():
+    """20,000 markers with one label: each repeat used to rescan every suffix before it."""
+    import time
+
+    from mocap_gpdm.io.c3d import _labels
+
+    class Param:
+        dimensions = (1, 20000)
+        string_array = np.array(["A"] * 20000)
+
+    class FakeReader:
+        def get(self, key):
+            return Param() if key == "POINT:LABELS" else None
+
+    start = time.perf_counter()
+    labels = _labels(FakeReader(), 20000)
+    assert time.perf_counter() - start < 5.0
+    assert labels[:3] == ["A", "A_2", "A_3"] and labels[-1] == "A_20000" and len(set(labels)) == 20000

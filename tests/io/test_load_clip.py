@@ -114,3 +114,24 @@ def test_save_bvh_keeps_bvh_clips_as_they_are(tmp_path):
     clip = Clip(sk, [[1.25], [2.5]], 0.5)
     save_bvh(clip, tmp_path / "r.bvh")
     assert (tmp_path / "r.bvh").read_text().endswith("MOTION\nFrames: 2\nFrame Time: 0.5\n1.25\n2.5\n")
+
+
+@pytest.mark.parametrize("suffix", [".bvh", ".amc", ".c3d", ".mcap"])
+def test_a_folder_is_a_format_error(tmp_path, suffix):
+    folder = tmp_path / f"x{suffix}"
+    folder.mkdir()
+    (tmp_path / "x.asf").write_text("")
+    with pytest.raises(MocapFormatError, match=rf"x\{suffix}: is a folder, not a \{suffix} file") as info:
+        load_clip(folder)
+    assert info.value.path == str(folder)
+
+
+def test_a_folder_is_refused_by_the_readers_too(tmp_path):
+    from mocap_gpdm.io import read_bvh, read_mcap
+    from mocap_gpdm.io.c3d import read_c3d
+
+    folder = tmp_path / "x.bvh"
+    folder.mkdir()
+    for reader in (read_bvh, read_asf, read_mcap, read_c3d):
+        with pytest.raises(MocapFormatError, match="is a folder, not a file"):
+            reader(folder)

@@ -81,7 +81,7 @@ def test_other_files_are_refused(tmp_path):
         load_clip(plain)
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not an mcap file at all")
-    with pytest.raises(MocapFormatError, match="junk.mcap: not a readable mocap_gpdm MCAP file"):
+    with pytest.raises(MocapFormatError, match="junk.mcap: not an MCAP file"):
         load_clip(junk)
 
 
@@ -132,5 +132,153 @@ def test_damaged_files_give_a_clear_error(tmp_path):
             back = load_clip(bad)
         except MocapFormatError as exc:
             assert "bad.mcap" in str(exc)
-        else:
-            assert back.values.shape == clip.values.shape
+        else:  # only a change that altered nothing may load (e.g. a byte set to its own value)
+            assert_same_clip(back, load_clip(tmp_path / "good.mcap"))
+
+
+# --------------------------------------------------------------------------- hostile files
+def _write_raw(path: Path, metadata: dict[str, str], frames: list[bytes], **writer_options) -> Path:
+    """An MCAP file with the given clip metadata and frame messages, written by the mcap library."""
+    from mcap.writer import CompressionType, Writer
+
+    from mocap_gpdm.io.mcap import FORMAT, FRAME_MSG, FRAME_SCHEMA
+
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD, **writer_options)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema(name=FRAME_SCHEMA, encoding="ros2msg", data=FRAME_MSG.encode())
+        channel = w.register_channel(FRAME_TOPIC, message_encoding="cdr", schema_id=schema)
+        w.add_metadata(FORMAT, metadata)
+        for i, data in enumerate(frames):
+            w.add_message(channel, log_time=i, publish_time=i, sequence=i, data=data)
+        w.finish()
+    return path
+
+
+def _metadata_and_frames(clip) -> tuple[dict[str, str], list[bytes]]:
+    """What save_mcap writes for ``clip``: its metadata and frame messages, read back with the mcap library."""
+    from mcap.reader import make_reader
+
+    from mocap_gpdm.io.mcap import FORMAT
+
+    tmp = Path(clip.source).with_suffix(".ref.mcap")
+    save_mcap(clip, tmp)
+    with open(tmp, "rb") as fh:
+        reader = make_reader(fh)
+        meta = next(m.metadata for m in reader.iter_metadata() if m.name == FORMAT)
+        frames = [m.data for _, _, m in reader.iter_messages(topics=[FRAME_TOPIC])]
+    return dict(meta), frames
+
+
+@pytest.fixture
+def small_clip(tmp_path):
+    clip = load_clip(SAMPLE).subsample(60)
+    return type(clip)(clip.skeleton, clip.values, clip.frame_time, str(tmp_path / "walk.bvh"))
+
+
+def test_a_claimed_frame_count_allocates_nothing(tmp_path, small_clip):
+    """A few kB claiming 4.47 million frames: refused from the messages it holds, without the 2 GB array."""
+    import resource
+
+    meta, frames = _metadata_and_frames(small_clip)
+    meta["n_frames"] = "4470000"
+    path = _write_raw(tmp_path / "claims.mcap", meta, frames)
+    assert path.stat().st_size < 40_000
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(MocapFormatError, match=rf"claims.mcap: {4470000 - len(frames)} of 4470000 frames are missing"):
+        load_clip(path)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # kB: far below 2.1 GB
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [("n_frames", "8_0", "'8_0' is not a non-negative integer"),
+     ("frame_time", "1e300", r"frame time in \(0, 60\] seconds"),
+     ("frame_time", "nan", "'nan' is not a plain decimal number"),
+     ("n_channels", "3", "the metadata says 3 channels"),
+     ("skeleton", "[" * 100000 + "]" * 100000, "nests 100000 levels deep"),
+     ("skeleton", "{}", "the skeleton metadata has keys"),
+     ("skeleton", "not json", "the skeleton metadata is not JSON")],
+)  # fmt: skip
+def test_damaged_metadata_is_refused(tmp_path, small_clip, key, value, message):
+    """Metadata written with valid CRCs (so only the checks of the content can refuse it)."""
+    meta, frames = _metadata_and_frames(small_clip)
+    meta[key] = value
+    path = _write_raw(tmp_path / "meta.mcap", meta, frames)
+    with pytest.raises(MocapFormatError, match=message):
+        load_clip(path)
+
+
+def test_non_finite_skeleton_is_refused(tmp_path, small_clip):
+    import json
+
+    meta, frames = _metadata_and_frames(small_clip)
+    sk = json.loads(meta["skeleton"])
+    sk["offsets"][1][0] = 1e400  # json.dumps would write Infinity; json.loads reads 1e400 as inf
+    meta["skeleton"] = json.dumps(sk).replace("Infinity", "1e400")
+    with pytest.raises(MocapFormatError, match="offsets are not all finite"):
+        load_clip(_write_raw(tmp_path / "inf.mcap", meta, frames))
+    sk["offsets"][1][0] = 1e308
+    sk["offsets"][2][0] = 1e308
+    meta["skeleton"] = json.dumps(sk)
+    with pytest.raises(MocapFormatError, match="is not finite"):
+        load_clip(_write_raw(tmp_path / "overflow.mcap", meta, frames))
+
+
+def test_short_files_are_refused(tmp_path, small_clip):
+    """Every prefix up to a footer's size (8-36 bytes gave OSError from a negative seek)."""
+    good = save_mcap(small_clip, tmp_path / "good.mcap").read_bytes()
+    bad = tmp_path / "short.mcap"
+    for n in range(0, 64):
+        bad.write_bytes(good[:n])
+        with pytest.raises(MocapFormatError, match="short.mcap: (not an MCAP file|truncated)"):
+            load_clip(bad)
+
+
+@pytest.mark.parametrize("where", ["metadata", "chunk", "summary"])
+def test_crcs_are_checked(tmp_path, small_clip, where):
+    """A change that keeps the file well-formed is found by the CRC that covers it."""
+    good = save_mcap(small_clip, tmp_path / "good.mcap").read_bytes()
+    data = bytearray(good)
+    if where == "metadata":
+        at = good.index(repr(small_clip.frame_time).encode()) + 3  # a digit of the frame time
+        data[at] = ord("7") if data[at] != ord("7") else ord("6")
+        message = "crc validation failed in DataEnd"
+    elif where == "chunk":
+        at = good.index(b"zstd") + 40  # inside the compressed records
+        data[at] ^= 0x01
+        message = "chunk"
+    else:
+        at = len(good) - 8 - 29 - 5  # the last summary record's bytes
+        data[at] ^= 0x01
+        message = "the summary CRC does not match"
+    path = tmp_path / "flipped.mcap"
+    path.write_bytes(bytes(data))
+    with pytest.raises(MocapFormatError, match=message):
+        load_clip(path)
+
+
+def test_files_without_crcs_still_read(tmp_path, small_clip):
+    """CRC 0 means "not computed" (MCAP specification): such files are read."""
+    meta, frames = _metadata_and_frames(small_clip)
+    path = _write_raw(tmp_path / "nocrc.mcap", meta, frames, enable_crcs=False)
+    assert_same_clip(load_clip(path), small_clip)
+
+
+def test_chunks_are_decompressed_no_further_than_declared(tmp_path, small_clip, monkeypatch):
+    import mocap_gpdm.io.mcap as mcap_module
+
+    path = save_mcap(small_clip, tmp_path / "walk.mcap")
+    monkeypatch.setattr(mcap_module, "MAX_CHUNK_BYTES", 1000)
+    with pytest.raises(MocapFormatError, match=r"a chunk declares \d+ uncompressed bytes \(at most 1000 accepted\)"):
+        load_clip(path)
+    monkeypatch.undo()
+    # A chunk whose header declares fewer bytes than its data hold (no CRCs, so only the size can tell).
+    meta, frames = _metadata_and_frames(small_clip)
+    data = bytearray(_write_raw(tmp_path / "nocrc.mcap", meta, frames, enable_crcs=False).read_bytes())
+    chunk = data.index(b"zstd") - 4 - 4 - 8 - 8 - 8  # the chunk body: start, end, uncompressed size, crc, ...
+    size = int.from_bytes(data[chunk + 16 : chunk + 24], "little")
+    data[chunk + 16 : chunk + 24] = (size - 100).to_bytes(8, "little")
+    (tmp_path / "small.mcap").write_bytes(bytes(data))
+    with pytest.raises(MocapFormatError, match=rf"decompresses to more than {size - 100} bytes"):
+        load_clip(tmp_path / "small.mcap")
