@@ -125,6 +125,8 @@ def check_writable(folder: str | os.PathLike[str], files: tuple[str, ...] = ()) 
         file where the folder should be, a folder where a file should be).
     """
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(errno.ENOTDIR, f"{folder}: not a folder (a file of that name exists)")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -322,9 +322,12 @@ def _write_training(result, out: Path, checkpoint: Path) -> dict[str, Path]:
     from .atomic import OutputError
     from .training import save_model_file, save_training
 
+    written: list[Path] = []
     try:
-        return save_training(result, out)
+        return save_training(result, out, written)
     except OutputError as exc:
+        if written:
+            raise _WriteFailed(f"{exc}; wrote {', '.join(map(str, written))} (predict and view read the model)") from None
         extra = {"last_root": result.last_root, "report": result.report}
         fallbacks = [out / "model.recovered.npz", Path(tempfile.gettempdir()) / f"mocap-gpdm-{os.getpid()}-model.npz"]
         for target in fallbacks:

@@ -284,7 +284,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "solver": "exact",
         "inducing_points": None,
         "n_clips": len(data.clips),
-        "clips": [_clip_name(c, i) for i, c in enumerate(data.clips)],
+        "clips": _clip_names(data.clips),
         "n_frames": int(obs.Y.shape[0]),
         "n_dims": int(obs.Y.shape[1]),
         "every": data.options["every"],
@@ -337,8 +337,10 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, last_root)
 
 
-def _clip_name(clip: Clip, i: int) -> str:
-    return Path(clip.source).name if clip.source else f"clip {i}"
+def _clip_names(clips: list[Clip]) -> list[str]:
+    """File names of the clips, numbered where two share one (``walk.bvh #2``)."""
+    names = [Path(c.source).name if c.source else f"clip {i + 1}" for i, c in enumerate(clips)]
+    return [f"{n} #{names[:i].count(n) + 1}" if names.count(n) > 1 else n for i, n in enumerate(names)]
 
 
 def _last_root(obs: Observations, sequence: int, n_train: int) -> dict[str, Any]:
@@ -380,7 +382,7 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
     for k in (k for k in frames if 1 <= k <= n_ahead):
         mm = {name: float(np.nanmean(e[:k])) for name, e in per_frame.items()}
         rows.append({
-            "clip": _clip_name(full, i), "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
+            "clip": _clip_names(data.clips)[i], "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
             "mpjpe_mm": mm["gpdm"], "baselines": {name: mm[name] for name in BASELINES},
             "best": min(mm, key=mm.get),
             "rmse": observation_rmse(predicted["gpdm"][:k], truth_Y[:k], angles),
@@ -453,17 +455,26 @@ def save_model_file(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], path:
     return save_gpdm(model, path, extra={"spec": meta, **extra}, extra_arrays=arrays)
 
 
-def save_training(result: TrainingResult, out: str | os.PathLike[str]) -> dict[str, Path]:
-    """Write ``model.npz``, ``recording.rrd`` and ``report.json`` into ``out`` (atomically, in this order)."""
+def save_training(result: TrainingResult, out: str | os.PathLike[str], written: list[Path] | None = None
+                  ) -> dict[str, Path]:  # fmt: skip
+    """Write ``model.npz``, ``recording.rrd`` and ``report.json`` into ``out`` (atomically, in this order).
+
+    ``written``, if given, receives each path as soon as it is written, so that a caller
+    whose later write fails knows what was saved.
+    """
     from .viz import write_recording
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"model": out / "model.npz", "recording": out / "recording.rrd", "report": out / "report.json"}
+    done = [] if written is None else written
     save_model_file(result.model, result.spec, {"last_root": result.last_root, "report": result.report},
                     paths["model"])  # fmt: skip
+    done.append(paths["model"])
     write_recording(paths["recording"], result=result)
+    done.append(paths["recording"])
     atomic_write_text(paths["report"], json.dumps(result.report, indent=2) + "\n")
+    done.append(paths["report"])
     return paths
 
 
@@ -481,7 +492,7 @@ def save_checkpoint(model: GPDM, data: TrainingData, settings: dict[str, Any], p
     extra = {
         "last_root": last_root, "report": report,
         "checkpoint": {"fingerprint": data.fingerprint, "settings": settings, "options": data.options,
-                       "clips": [_clip_name(c, i) for i, c in enumerate(data.clips)]},
+                       "clips": _clip_names(data.clips)},
     }  # fmt: skip
     return save_model_file(model, data.obs.spec, extra, path)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -94,3 +95,71 @@ def test_a_broken_file_does_not_stop_the_others(tmp_path):
     assert status["good.bvh"][0] == "written"
     assert status["bad.bvh"][0] == "failed" and "bad.bvh" in status["bad.bvh"][1]
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["good.mcap"]  # nothing half-written
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_a_killed_runs_temporaries_are_cleaned_on_start(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(sample_clip_path(), src / "walk.bvh")
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = out / f".walk.bvh.mocap-gpdm-{_dead_pid()}.k9.tmp"  # what SIGKILL left mid-write
+    stale.write_text("half")
+    live = out / f".other.bvh.mocap-gpdm-{os.getpid()}.k9.tmp"  # a running writer's: kept
+    live.write_text("half")
+    results = convert_files(plan_conversion([src], "bvh", out), "bvh", jobs=1)
+    assert [r.status for r in results] == ["written"]
+    assert not stale.exists() and live.exists()
+
+
+def test_workers_exit_when_the_converting_process_dies(tmp_path):
+    """SIGKILL of the parent must not leave its worker processes converting as orphans."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    src = tmp_path / "src"
+    src.mkdir()
+    for i in range(60):
+        shutil.copy(sample_clip_path(), src / f"walk{i:02d}.bvh")
+    script = (
+        "import sys; from mocap_gpdm.convert import convert_files, plan_conversion; "
+        "convert_files(plan_conversion([sys.argv[1]], 'rrd', sys.argv[2]), 'rrd', jobs=2)"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script, str(src), str(tmp_path / "out")])
+    children_file = Path(f"/proc/{parent.pid}/task/{parent.pid}/children")
+    if not children_file.exists():
+        parent.kill()
+        pytest.skip("needs Linux /proc to find the worker processes")
+    workers: list[int] = []
+    end = time.monotonic() + 60
+    while len(workers) < 2 and time.monotonic() < end and parent.poll() is None:
+        workers = [int(p) for p in children_file.read_text().split()]
+        time.sleep(0.05)
+    assert len(workers) >= 2, "the pool did not start two workers"
+    time.sleep(0.5)
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    end = time.monotonic() + 10
+    alive = workers
+    while alive and time.monotonic() < end:
+        alive = [pid for pid in workers if Path(f"/proc/{pid}").exists() and "Z" not in _state(pid)]
+        time.sleep(0.1)
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
