@@ -5,9 +5,9 @@
   prediction) side by side, the latent space with its uncertainty, the per-frame errors,
   the training objective and the settings.
 
-Each 3-D view of a skeleton follows an entity of its own contents, the one-point root
-entity :data:`OBSERVED_ROOT` or :data:`MODEL_ROOT` (``<entity>/root`` for a clip, see
-:func:`~mocap_gpdm.viz.skeleton.log_root`), so that a walking body stays in view.
+Each 3-D view of a skeleton follows an entity of its own contents, the one-point body
+centre :data:`OBSERVED_CENTRE` or :data:`MODEL_CENTRE` (``world/<name>/centre`` for a clip,
+see :func:`~mocap_gpdm.viz.skeleton.log_centre`), so that a walking body stays in view.
 """
 
 from __future__ import annotations
@@ -20,16 +20,16 @@ __all__ = [
     "model_blueprint",
     "eye_for",
     "overview_eye",
-    "OBSERVED_ROOT",
-    "MODEL_ROOT",
+    "OBSERVED_CENTRE",
+    "MODEL_CENTRE",
     "MODEL_CONTENTS",
     "ERROR_VIEW_NAME",
 ]
 
-#: The root of the observed skeleton, tracked by the observed view (and the clip layout).
-OBSERVED_ROOT = "world/observed/root"
-#: The model's root: the reconstructed root over the training frames, then the forecast root.
-MODEL_ROOT = "world/model/root"
+#: The centre of the observed skeleton, tracked by the observed view (and the clip layout).
+OBSERVED_CENTRE = "world/observed/centre"
+#: The model's body centre: that of the reconstruction over the training frames, then of the forecast.
+MODEL_CENTRE = "world/model/centre"
 #: Contents of the model view.
 MODEL_CONTENTS = ("+ world/reconstructed/**", "+ world/forecast/**", "+ world/model/**")
 #: Title of the per-frame error plot.
@@ -58,7 +58,7 @@ def eye_for(
         The file's up axis.
     tracking_entity : str, optional
         Entity the camera follows (orbits around its centre as it moves), e.g.
-        :data:`OBSERVED_ROOT`. It must be in the view's contents.
+        :data:`OBSERVED_CENTRE`. It must be in the view's contents.
     target : array_like, shape (3,), optional
         Where the camera looks on the first frame, metres (default: the centre of the
         body's bounding box). Give the tracked entity's first position, so that the view
@@ -130,7 +130,7 @@ def _panels():
 def clip_blueprint(name: str = "observed", eye=None):
     """Blueprint of a recording of one clip logged under ``world/<name>``.
 
-    ``eye``: :func:`eye_for` (default: an eye that follows ``world/<name>/root``).
+    ``eye``: :func:`eye_for` (default: an eye that follows ``world/<name>/centre``).
     """
     import rerun.blueprint as rrb
 
@@ -140,7 +140,7 @@ def clip_blueprint(name: str = "observed", eye=None):
                 name=name,
                 origin="world",
                 contents=["+ world/**"],
-                eye_controls=eye if eye is not None else _follow(f"world/{name}/root"),
+                eye_controls=eye if eye is not None else _follow(f"world/{name}/centre"),
             ),
             rrb.TextDocumentView(name="clip", origin="settings"),
             column_shares=[4, 1],
@@ -164,7 +164,7 @@ def model_blueprint(
         Latent space (names the latent view).
     observed_eye, model_eye : rerun.blueprint.EyeControls3D, optional
         Cameras of the observed and the model view (:func:`eye_for`); by default eyes that
-        follow :data:`OBSERVED_ROOT` and :data:`MODEL_ROOT`.
+        follow :data:`OBSERVED_CENTRE` and :data:`MODEL_CENTRE`.
     error_range : tuple of float, optional
         Fixes the y axis of the error plot (mm), so that the forecast's larger errors are in
         view from the start.
@@ -181,13 +181,13 @@ def model_blueprint(
                     name="observed",
                     origin="world",
                     contents=["+ world/observed/**"],
-                    eye_controls=observed_eye if observed_eye is not None else _follow(OBSERVED_ROOT),
+                    eye_controls=observed_eye if observed_eye is not None else _follow(OBSERVED_CENTRE),
                 ),
                 rrb.Spatial3DView(
                     name="model: reconstruction, then forecast",
                     origin="world",
                     contents=list(MODEL_CONTENTS),
-                    eye_controls=model_eye if model_eye is not None else _follow(MODEL_ROOT),
+                    eye_controls=model_eye if model_eye is not None else _follow(MODEL_CENTRE),
                 ),
                 rrb.Spatial3DView(name=space, origin="latent", contents=["+ latent/**"], eye_controls=latent_eye),
             ),

@@ -76,7 +76,7 @@ def latent_states(model: GPDM, rows: int | None = None, n_forecast: int = 0) -> 
     return X, rows
 
 
-def clipped_radii(radii: npt.ArrayLike, extent: float, max_radius: float = 0.2) -> tuple[Array, np.ndarray]:
+def clipped_radii(radii: npt.ArrayLike, extent: float, max_radius: float = 0.1) -> tuple[Array, np.ndarray]:
     """Radii to draw: ``radii`` capped at ``max_radius * extent``.
 
     Parameters
@@ -116,7 +116,7 @@ def log_latent(
     samples: int = 24,
     seed: int = 0,
     axis_length: float = 0.15,
-    max_radius: float = 0.2,
+    max_radius: float = 0.1,
     states: tuple[Array, int] | None = None,
 ) -> None:
     """Log the latent space of a fitted ``model`` (see the module docstring).

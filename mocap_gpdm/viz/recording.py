@@ -3,13 +3,13 @@
 Entity tree (lengths in metres, view coordinates of the file's up axis on ``world``):
 
 * ``world/observed``: the clip (:func:`~mocap_gpdm.viz.skeleton.log_clip`): for a model,
-  its first training clip followed by its held-out frames; ``world/observed/root`` is the
-  point its view follows;
+  its first training clip followed by its held-out frames; ``world/observed/centre`` (the
+  joints' centroid, not drawn) is the point its view follows;
 * ``world/reconstructed``: the model's reconstruction of the training frames, cleared
   (:class:`rerun.Clear`) at the first forecast frame;
 * ``world/forecast``: its mean prediction of the frames after the training window;
-* ``world/model/root``: the reconstructed root over the training frames, then the forecast
-  root: the point the model view follows;
+* ``world/model/centre``: the centroid of the reconstructed joints over the training frames,
+  then of the forecast ones (not drawn): the point the model view follows;
 * ``latent/...``: the latent trajectory, poses and uncertainty (:mod:`~mocap_gpdm.viz.latent`);
 * ``metrics/mpjpe_mm/{reconstruction,forecast}``: the mean per-joint position error of every
   frame, root-relative, mm (:func:`~mocap_gpdm.predictions.mpjpe_per_frame`, DESIGN.md §10);
@@ -34,9 +34,9 @@ import numpy as np
 from ..atomic import atomic_path
 from ..io.skeleton import Clip
 from ..predictions import mpjpe_per_frame
-from .blueprint import MODEL_ROOT, OBSERVED_ROOT, clip_blueprint, eye_for, model_blueprint, overview_eye
+from .blueprint import MODEL_CENTRE, OBSERVED_CENTRE, clip_blueprint, eye_for, model_blueprint, overview_eye
 from .latent import latent_frames, latent_states, log_latent
-from .skeleton import log_clip, log_root, metres, root_positions
+from .skeleton import body_centres, log_centre, log_clip, metres
 
 if TYPE_CHECKING:
     from ..training import TrainingResult
@@ -46,8 +46,8 @@ __all__ = ["write_recording"]
 _VIEW = {"y": "RIGHT_HAND_Y_UP", "z": "RIGHT_HAND_Z_UP", "x": "RIGHT_HAND_X_UP"}
 OBSERVED, RECONSTRUCTED, FORECAST = (200, 200, 200), (80, 160, 255), (255, 150, 40)
 #: Names of the forecasting baselines in the settings table.
-_BASELINE_TITLES = {"freeze": "freeze", "constant_velocity": "constant velocity",
-                    "nearest_neighbour": "nearest neighbour", "mean": "mean pose"}  # fmt: skip
+_BASELINE_TITLES = {"freeze": "freeze", "constant_velocity": "const. velocity",
+                    "nearest_neighbour": "nearest nbr.", "mean": "mean pose"}  # fmt: skip
 
 
 def write_recording(
@@ -94,8 +94,8 @@ def write_recording(
     observed = clip if clip is not None else _observed_clip(result)
     skeleton = observed.skeleton
     if result is None:
-        root = f"world/{name}/root"
-        blueprint, text = clip_blueprint(name, _eye(observed, root)), text or _clip_text(observed)
+        centre = f"world/{name}/centre"
+        blueprint, text = clip_blueprint(name, _eye(observed, centre)), text or _clip_text(observed)
         errors: dict[str, tuple[int, np.ndarray]] = {}
         states = None
     else:
@@ -106,8 +106,8 @@ def write_recording(
         top = max((float(np.max(e)) for _, e in errors.values() if e.size), default=0.0)
         error_range = (0.0, 1.1 * top) if np.isfinite(top) and top > 0 else None
         blueprint = model_blueprint(
-            result.model.latent.name, observed_eye=_eye(observed, OBSERVED_ROOT),
-            model_eye=_eye(result.reconstructed, MODEL_ROOT), error_range=error_range,
+            result.model.latent.name, observed_eye=_eye(observed, OBSERVED_CENTRE),
+            model_eye=_eye(result.reconstructed, MODEL_CENTRE), error_range=error_range,
             latent_eye=overview_eye(in_view),
         )  # fmt: skip
         text = text or _model_text(result.report)
@@ -125,10 +125,9 @@ def write_recording(
 
 
 def _eye(clip: Clip, tracking_entity: str):
-    """A camera on the first frame of ``clip`` that follows ``tracking_entity`` (its root)."""
+    """A camera on the first frame of ``clip`` that follows ``tracking_entity`` (its body centre)."""
     first = metres(clip.subsample(1, 0, 1))
-    target = root_positions(first, clip.skeleton.parents)[0]
-    return eye_for(first, clip.skeleton.up_axis, tracking_entity, target=target)
+    return eye_for(first, clip.skeleton.up_axis, tracking_entity, target=body_centres(first)[0])
 
 
 def _observed_clip(result: TrainingResult) -> Clip:
@@ -160,20 +159,20 @@ def _log_model(rec, result: TrainingResult, errors: dict[str, tuple[int, np.ndar
     import rerun as rr
 
     n_train = result.reconstructed.n_frames
-    xyz = log_clip(rec, "world/reconstructed", result.reconstructed, color=RECONSTRUCTED, root=False)
-    roots = [root_positions(xyz, result.reconstructed.skeleton.parents)]
+    xyz = log_clip(rec, "world/reconstructed", result.reconstructed, color=RECONSTRUCTED, centre=False)
+    centres = [body_centres(xyz)]
     n_forecast = 0
     if result.forecast is not None and result.forecast.n_frames:
         n_forecast = result.forecast.n_frames
-        xyz = log_clip(rec, "world/forecast", result.forecast, first_frame=n_train, color=FORECAST, root=False)
-        roots.append(root_positions(xyz, result.forecast.skeleton.parents))
+        xyz = log_clip(rec, "world/forecast", result.forecast, first_frame=n_train, color=FORECAST, centre=False)
+        centres.append(body_centres(xyz))
         # latest-at would keep showing the last reconstructed pose next to the forecast
         rec.send_columns(
             "world/reconstructed",
             indexes=[rr.TimeColumn("frame", sequence=[n_train])],
             columns=rr.Clear.columns(is_recursive=[True]),
         )
-    log_root(rec, MODEL_ROOT, np.concatenate(roots), color=(255, 255, 255), radius=0.015)
+    log_centre(rec, MODEL_CENTRE, np.concatenate(centres))
     log_latent(rec, result.model, rows=n_train, n_forecast=n_forecast, states=states)
     history = np.asarray(result.model.report_.history, dtype=np.float64)
     if history.size:
@@ -227,25 +226,34 @@ def _model_text(report: Mapping[str, Any]) -> str:
 
 
 def _forecast_table(rows: list[Mapping[str, Any]]) -> list[str]:
+    """``report["forecast"]`` rows as Markdown: a row per clip and horizon, the GPDM first, the best in bold."""
     names: list[str] = []
     for row in rows:
         names += [n for n in (row.get("baselines") or {}) if n not in names]
-    header = ["clip", "horizon", "frames", "GPDM", *(_BASELINE_TITLES.get(n, n) for n in names)]
-    lines = ["## forecast error (MPJPE, mm)", "", "| " + " | ".join(header) + " |",
-             "| --- | ---: | ---: |" + " ---: |" * (1 + len(names))]  # fmt: skip
+    clips = list(dict.fromkeys(Path(str(r.get("clip", ""))).name for r in rows))
+    one_clip = len(clips) == 1
+    title = "## forecast error (MPJPE, mm)" + (f" of {_cell(clips[0])}" if one_clip and clips[0] else "")
+    header = ([] if one_clip else ["clip"]) + ["horizon", "GPDM", *(_BASELINE_TITLES.get(n, n) for n in names)]
+    align = ["---:"] * len(header)
+    if not one_clip:
+        align[0] = "---"
+    lines = [title, "", "| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
     for row in rows:
         errors = {"gpdm": row.get("mpjpe_mm"), **{n: (row.get("baselines") or {}).get(n) for n in names}}
         best = row.get("best")
         if best not in errors:
             finite = {k: v for k, v in errors.items() if isinstance(v, (int, float)) and np.isfinite(v)}
             best = min(finite, key=finite.get) if finite else None
-        horizon = row.get("horizon_s")
-        horizon = f"{horizon:g} s" if isinstance(horizon, (int, float)) else _fmt(horizon)
-        cells = [_cell(Path(str(row.get("clip", ""))).name), horizon, _fmt(row.get("frames"))]
+        horizon, frames = row.get("horizon_s"), row.get("frames")
+        horizon = f"{horizon:.3g} s" if isinstance(horizon, (int, float)) else _fmt(horizon)
+        horizon += f" ({_fmt(frames)} fr.)" if frames is not None else ""
+        horizon += ", all" if row.get("whole") else ""
+        cells = ([] if one_clip else [_cell(Path(str(row.get("clip", ""))).name)]) + [horizon]
         cells += [f"**{_fmt(v, 1)}**" if k == best and v is not None else _fmt(v, 1) for k, v in errors.items()]
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "GPDM: the mean prediction; the baselines continue from the same training frames; "
-              "the lowest error of each row in bold.", ""]  # fmt: skip
+    note = ("The GPDM's mean prediction against the baselines, from the same training frames; fr.: forecast frames, "
+            "all: the whole held-out part; the lowest error of each row in bold.")  # fmt: skip
+    lines += ["", note, ""]
     return lines
 
 

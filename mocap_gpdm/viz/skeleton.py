@@ -5,8 +5,8 @@ A clip is logged under one entity (e.g. ``world/observed``) as
 * ``<entity>/joints``: :class:`rerun.Points3D`, one point per joint and frame;
 * ``<entity>/bones``: :class:`rerun.LineStrips3D`, a segment from every joint's parent;
 * ``<entity>/capsules``: :class:`rerun.Capsules3D`, a capsule along every bone;
-* ``<entity>/root``: :class:`rerun.Points3D`, one point at the root joint (the centroid of
-  the markers of a marker clip), drawn inside the root joint; the 3-D views follow it;
+* ``<entity>/centre``: :class:`rerun.Points3D`, one point per frame at the centroid of the
+  joints, of radius 0 (not drawn): the point the 3-D views follow;
 
 all in metres (the file's unit times ``skeleton.metres_per_unit``) and sent with
 ``send_columns``, one row per frame. Colours and radii are static. Marker clips (no
@@ -21,7 +21,7 @@ import numpy.typing as npt
 from ..io.skeleton import Clip
 from ..kinematics import joint_positions
 
-__all__ = ["bone_pairs", "bone_capsules", "log_clip", "log_root", "metres", "root_positions"]
+__all__ = ["bone_pairs", "bone_capsules", "log_clip", "log_centre", "metres", "body_centres"]
 
 Array = npt.NDArray[np.float64]
 
@@ -38,31 +38,27 @@ def metres(clip: Clip) -> Array:
     return joint_positions(clip) * clip.skeleton.metres_per_unit
 
 
-def root_positions(xyz: npt.ArrayLike, parents: npt.ArrayLike) -> Array:
-    """The point a camera follows: the root joint, or the centroid of a marker set.
+def body_centres(xyz: npt.ArrayLike) -> Array:
+    """The point a camera follows: the centroid of the finite joints of every frame.
+
+    Not the root joint: some files put it on the floor or outside the body (a BVH whose root
+    is a ground reference), and a marker set has none.
 
     Parameters
     ----------
     xyz : array_like, shape (frames, joints, 3)
         Joint positions.
-    parents : array_like, shape (joints,)
-        Parent of every joint (-1 for a root).
 
     Returns
     -------
     ndarray, shape (frames, 3)
-        Joint 0 when it has children (a skeleton); otherwise the mean of the finite joints
-        of each frame (NaN in a frame without any).
+        Same unit as ``xyz``; NaN in a frame without any finite joint.
     """
     xyz = np.asarray(xyz, dtype=np.float64)
-    parents = np.asarray(parents)
-    if xyz.shape[1] and np.any(parents == 0):
-        return xyz[:, 0].copy()
     finite = np.all(np.isfinite(xyz), axis=2)
-    count = finite.sum(axis=1)
+    count = finite.sum(axis=1)[:, None]
     total = np.where(finite[..., None], xyz, 0.0).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count[:, None] > 0, total / count[:, None], np.nan)
+    return np.divide(total, count, out=np.full(total.shape, np.nan), where=count > 0)
 
 
 def bone_capsules(xyz: npt.ArrayLike, pairs: npt.ArrayLike) -> tuple[Array, Array, Array]:
@@ -110,7 +106,7 @@ def log_clip(
     first_frame: int = 0,
     color: tuple[int, int, int] = (200, 200, 200),
     capsules: bool = True,
-    root: bool = True,
+    centre: bool = True,
     radius: float = 0.02,
 ) -> npt.NDArray[np.float32]:
     """Log ``clip`` under ``entity`` over the ``frame`` timeline (see the module docstring).
@@ -127,8 +123,8 @@ def log_clip(
         RGB of joints, bones and capsules.
     capsules : bool
         Also log bone capsules.
-    root : bool
-        Also log ``<entity>/root`` (:func:`log_root`).
+    centre : bool
+        Also log ``<entity>/centre`` (:func:`log_centre`).
     radius : float
         Capsule radius in metres (joints are drawn 1.2 times as large, bones half as thin).
 
@@ -148,9 +144,8 @@ def log_clip(
         indexes=[frames],
         columns=rr.Points3D.columns(positions=xyz.reshape(-1, 3)).partition([n_joints] * n_frames),
     )
-    if root:
-        log_root(rec, f"{entity}/root", root_positions(xyz, clip.skeleton.parents), first_frame=first_frame,
-                 color=color, radius=radius)  # fmt: skip
+    if centre:
+        log_centre(rec, f"{entity}/centre", body_centres(xyz), first_frame=first_frame)
     pairs = bone_pairs(clip.skeleton.parents)
     if not len(pairs):
         return xyz
@@ -177,35 +172,25 @@ def log_clip(
     return xyz
 
 
-def log_root(
-    rec,
-    entity: str,
-    positions: npt.ArrayLike,
-    *,
-    first_frame: int = 0,
-    color: tuple[int, int, int] = (200, 200, 200),
-    radius: float = 0.02,
-) -> None:
-    """Log one point per frame under ``entity`` (e.g. ``world/model/root``), for a camera to follow.
+def log_centre(rec, entity: str, positions: npt.ArrayLike, *, first_frame: int = 0) -> None:
+    """Log one undrawn point per frame under ``entity`` (e.g. ``world/model/centre``), for a camera to follow.
+
+    A 3-D view whose eye tracks ``entity`` orbits around this point as it moves. Its radius
+    is 0, so the viewer draws nothing, but the point still has a place (a bounding box).
 
     Parameters
     ----------
     rec : rerun.RecordingStream
     entity : str
     positions : array_like, shape (frames, 3)
-        Metres, e.g. :func:`root_positions` of a clip's joint positions.
+        Metres, e.g. :func:`body_centres` of a clip's joint positions.
     first_frame : int
         Timeline value of the first row.
-    color : tuple of int
-        RGB of the point.
-    radius : float
-        Point radius in metres (joints are 1.2 times as large, so the point hides inside the
-        root joint).
     """
     import rerun as rr
 
     positions = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
-    rec.log(entity, rr.Points3D.from_fields(radii=radius, colors=color), static=True)
+    rec.log(entity, rr.Points3D.from_fields(radii=0.0), static=True)
     rec.send_columns(
         entity,
         indexes=[rr.TimeColumn("frame", sequence=first_frame + np.arange(len(positions)))],

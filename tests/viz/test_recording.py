@@ -14,7 +14,7 @@ from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.predictions import mpjpe_per_frame
 from mocap_gpdm.training import result_from_model_file, save_training, train_on_clips
 from mocap_gpdm.viz import write_recording
-from mocap_gpdm.viz.blueprint import MODEL_ROOT, OBSERVED_ROOT
+from mocap_gpdm.viz.blueprint import MODEL_CENTRE, OBSERVED_CENTRE
 from mocap_gpdm.viz.latent import clipped_radii, latent_frames
 from mocap_gpdm.viz.recording import _model_text
 
@@ -57,7 +57,7 @@ def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
         "/world/observed/joints", "/world/reconstructed/joints", "/world/forecast/joints", "/latent/trajectory",
         "/latent/prediction", "/latent/pose", "/latent/uncertainty/translation", "/latent/uncertainty/rotation",
         "/metrics/mpjpe_mm/reconstruction", "/metrics/mpjpe_mm/forecast", "/train/objective", "/settings",
-        f"/{OBSERVED_ROOT}", f"/{MODEL_ROOT}",
+        f"/{OBSERVED_CENTRE}", f"/{MODEL_CENTRE}",
     ):  # fmt: skip
         assert entity in data, entity
 
@@ -76,10 +76,11 @@ def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
     assert len(rows("/latent/uncertainty/rotation", "Points3D:positions")) == n_train + n_ahead
     objective = [v for r in data["/train/objective"]["Scalars:scalars"] if r is not None for v in r]
     np.testing.assert_allclose(objective, result.model.report_.history)
-    # the model's root: the reconstructed root, then the forecast root, one point per frame
-    roots = np.array([r for r in data[f"/{MODEL_ROOT}"]["Points3D:positions"] if r is not None and len(r) == 1])[:, 0]
-    assert roots.shape == (n_train + n_ahead, 3)
-    np.testing.assert_allclose(roots[n_train:], expected[:, 0], rtol=1e-6, atol=1e-6)
+    # the model's centre: of the reconstruction, then of the forecast, one point per frame
+    centres = [r for r in data[f"/{MODEL_CENTRE}"]["Points3D:positions"] if r is not None and len(r) == 1]
+    centres = np.array(centres)[:, 0]
+    assert centres.shape == (n_train + n_ahead, 3)
+    np.testing.assert_allclose(centres[n_train:], expected.mean(axis=1), rtol=1e-5, atol=1e-5)
 
 
 def test_per_frame_errors_are_mpjpe(result, tmp_path, rrd_reader):
@@ -116,12 +117,12 @@ def test_the_reconstruction_disappears_when_the_forecast_starts(result, tmp_path
 
 
 def test_latent_uncertainty_is_drawn_bounded(result, tmp_path, rrd_reader):
-    """The drawn 2σ balls are at most 0.2 of the trajectory's extent; the clipped ones say so."""
+    """The drawn 2σ balls are at most 0.1 of the trajectory's extent; the clipped ones say so."""
     data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
     entity = data["/latent/uncertainty/translation"]
     half = np.array([r for r in entity["Ellipsoids3D:half_sizes"] if r is not None])[:, 0]
     pos = latent_frames(result.model)[0]
-    cap = 0.2 * np.max(np.ptp(pos, axis=0))
+    cap = 0.1 * np.max(np.ptp(pos, axis=0))
     assert half.shape == (result.reconstructed.n_frames + result.forecast.n_frames, 3)
     assert np.all(half <= cap * (1 + 1e-6))
     labels = [r for r in entity["Ellipsoids3D:labels"] if r is not None]
@@ -160,10 +161,10 @@ def test_each_3d_view_follows_an_entity_of_its_own(result, clip, tmp_path, rrd_v
             frames = [f for f, p in points if f is not None and len(p) == 1]
             assert frames == list(range(n_frames[kind])), (name, entity)
     model = rrd_views(recordings["model"])
-    assert model["observed"]["tracking_entity"] == OBSERVED_ROOT
-    assert model["model: reconstruction, then forecast"]["tracking_entity"] == MODEL_ROOT
-    assert not view_query_matches(model["observed"]["contents"], MODEL_ROOT)
-    assert not view_query_matches(model["model: reconstruction, then forecast"]["contents"], OBSERVED_ROOT)
+    assert model["observed"]["tracking_entity"] == OBSERVED_CENTRE
+    assert model["model: reconstruction, then forecast"]["tracking_entity"] == MODEL_CENTRE
+    assert not view_query_matches(model["observed"]["contents"], MODEL_CENTRE)
+    assert not view_query_matches(model["model: reconstruction, then forecast"]["contents"], OBSERVED_CENTRE)
 
 
 @pytest.mark.parametrize("name", ["clip.rbl", "model_se3.rbl", "model_so3.rbl", "model_euclidean.rbl"])
@@ -177,34 +178,43 @@ def test_committed_layouts_follow_their_skeletons(name, rrd_views, view_query_ma
 
 def test_query_matching(view_query_matches):
     rules = ["+ world/reconstructed/**", "+ world/model/**", "- world/model/hidden"]
-    assert view_query_matches(rules, "world/model/root")
+    assert view_query_matches(rules, "world/model/centre")
     assert view_query_matches(rules, "/world/reconstructed")
     assert not view_query_matches(rules, "world/model/hidden")
-    assert not view_query_matches(rules, "world/observed/root")
+    assert not view_query_matches(rules, "world/observed/centre")
     assert view_query_matches(["$origin/**"], "world/a", origin="/world")
+
+
+def _forecast_row(clip, horizon, frames, gpdm, baselines, best, **extra):
+    names = ("freeze", "constant_velocity", "nearest_neighbour", "mean")
+    return {"clip": clip, "horizon_s": horizon, "frames": frames, "mpjpe_mm": gpdm,
+            "baselines": dict(zip(names, baselines, strict=True)), "best": best, **extra}  # fmt: skip
 
 
 def test_settings_panel_shows_the_forecast_table():
     report = {
-        "latent": "se3", "iterations": 12, "converged": True, "reconstruction_rmse_mm": 3.25, "seconds": None,
+        "forecast_mpjpe_mm": 50.0, "forecast_best": {"07_01.amc": "gpdm"}, "clips": ["07_01.amc"],
         "forecast": [
-            {"clip": "data/07_01.amc", "horizon_s": 0.5, "frames": 30, "mpjpe_mm": 41.25,
-             "baselines": {"freeze": 55.0, "constant_velocity": 61.5, "nearest_neighbour": 38.75, "mean": 90.0},
-             "best": "nearest_neighbour"},
-            {"clip": "data/07_01.amc", "horizon_s": 1.0, "frames": 60, "mpjpe_mm": 50.0,
-             "baselines": {"freeze": 70.0, "constant_velocity": 80.0, "nearest_neighbour": 52.0, "mean": 90.0},
-             "best": "gpdm"},
+            _forecast_row("data/07_01.amc", 0.5, 30, 41.25, (55.0, 61.5, 38.75, 90.0), "nearest_neighbour"),
+            _forecast_row("data/07_01.amc", 1 / 3, 20, 50.0, (70.0, 80.0, 52.0, 90.0), "gpdm", whole=True),
         ],
-        "shape": [1, 2], "kernel_params": {"a": 1},
+        "latent": "se3", "iterations": 12, "converged": True, "seconds": None,
     }  # fmt: skip
     text = _model_text(report)
-    assert "forecast error (MPJPE, mm)" in text
-    header = next(line for line in text.splitlines() if line.startswith("| clip"))
-    assert header.index("GPDM") < header.index("freeze") < header.index("nearest neighbour")
-    assert "| 07_01.amc | 0.5 s | 30 | 41.2 | 55.0 | 61.5 | **38.8** | 90.0 |" in text  # fmt: skip
-    assert "| 07_01.amc | 1 s | 60 | **50.0** | 70.0 | 80.0 | 52.0 | 90.0 |" in text
-    assert "| iterations | 12 |" in text and "| seconds | n/a |" in text
-    assert "shape" not in text and "kernel_params" not in text and "baselines |" not in text
+    assert "forecast error (MPJPE, mm) of 07_01.amc" in text
+    header = next(line for line in text.splitlines() if line.startswith("| horizon"))
+    assert header.index("GPDM") < header.index("freeze") < header.index("nearest")
+    assert "| 0.5 s (30 fr.) | 41.2 | 55.0 | 61.5 | **38.8** | 90.0 |" in text
+    assert "| 0.333 s (20 fr.), all | **50.0** | 70.0 | 80.0 | 52.0 | 90.0 |" in text
+    assert text.index("forecast error") < text.index("## settings")
+    assert "| iterations | 12 |" in text and "| seconds | n/a |" in text and "| forecast_mpjpe_mm | 50 |" in text
+    assert "forecast_best" not in text and "| clips |" not in text
+
+
+def test_settings_panel_names_the_clips_of_several():
+    rows = [_forecast_row(c, 0.5, 30, 40.0, (50.0, 60.0, 30.0, 90.0), "nearest_neighbour") for c in ("a.bvh", "b.bvh")]
+    text = _model_text({"forecast": rows})
+    assert "| clip | horizon | GPDM |" in text and "| a.bvh | 0.5 s (30 fr.) |" in text and "| b.bvh |" in text
 
 
 def test_settings_panel_of_an_old_model_file():
