@@ -181,8 +181,9 @@ class _TrainingProgress:
         from tqdm import tqdm
 
         self.cap = cap
+        fmt = "{desc}: {n_fmt} it [{elapsed}, {rate_fmt}{postfix}]"
         self.bar = tqdm(total=None, desc="training", unit="it", file=sys.stderr, disable=None, leave=False,
-                        dynamic_ncols=True, bar_format="{desc}: {n_fmt} it [{elapsed}, {rate_fmt}] {postfix}")  # fmt: skip
+                        dynamic_ncols=True, bar_format=fmt)  # fmt: skip
         self.last: float | None = None
 
     def __call__(self, iteration: int, value: float) -> None:
@@ -279,7 +280,9 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             resume = load_checkpoint(checkpoint, data, settings)
         model = make_gpdm(args.latent, args.kernel)
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
-        what = f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"
+        what = (
+            f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"
+        )
         print(f"training {what}" + (f", resuming at iteration {resume.report_.iterations}" if resume else "") + "...",
               file=sys.stderr, flush=True)  # fmt: skip
         if expected > 60.0:
@@ -327,7 +330,9 @@ def _write_training(result, out: Path, checkpoint: Path) -> dict[str, Path]:
         return save_training(result, out, written)
     except OutputError as exc:
         if written:
-            raise _WriteFailed(f"{exc}; wrote {', '.join(map(str, written))} (predict and view read the model)") from None
+            raise _WriteFailed(
+                f"{exc}; wrote {', '.join(map(str, written))} (predict and view read the model)"
+            ) from None
         extra = {"last_root": result.last_root, "report": result.report}
         fallbacks = [out / "model.recovered.npz", Path(tempfile.gettempdir()) / f"mocap-gpdm-{os.getpid()}-model.npz"]
         for target in fallbacks:

@@ -148,9 +148,7 @@ def check_training_options(latent: str, kernel: str | None, every: int, holdout:
     return lat, kern
 
 
-def prepare_training(
-    clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0
-) -> TrainingData:
+def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0) -> TrainingData:
     """Thin, split and encode clips of one skeleton for training.
 
     Parameters
@@ -537,7 +535,9 @@ def load_trained(path: str | os.PathLike[str]) -> tuple[GPDM, FeatureSpec, dict[
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelFileError(f"{path}: damaged FeatureSpec ({exc})") from None
     if spec.n_features != model.y_mean_.shape[0]:
-        raise ModelFileError(f"{path}: the FeatureSpec has {spec.n_features} columns, the model {model.y_mean_.shape[0]}")
+        raise ModelFileError(
+            f"{path}: the FeatureSpec has {spec.n_features} columns, the model {model.y_mean_.shape[0]}"
+        )
     return model, spec, extra
 
 

@@ -7,7 +7,6 @@ checkpoint (iteration 10) is on disk, so they take a few seconds each.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -111,8 +110,8 @@ def test_resume_refuses_other_data_and_a_missing_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["train", str(SAMPLE), "--every", "4", "--out", str(out), "--resume"]) == 2
     assert "no checkpoint to resume from" in capsys.readouterr().err
-    from mocap_gpdm.training import make_gpdm, prepare_training, save_checkpoint
     from mocap_gpdm.io import load_clip
+    from mocap_gpdm.training import make_gpdm, prepare_training, save_checkpoint
 
     data = prepare_training([load_clip(SAMPLE)], every=4)
     model = make_gpdm("se3")
@@ -181,7 +180,9 @@ def test_a_long_fit_is_announced(tmp_path, capsys, monkeypatch):
 
 
 def test_summary_leads_with_the_forecast_in_mm(tmp_path, capsys):
-    assert main(["train", str(SAMPLE), "--every", "4", "--holdout", "0.2", "--iters", "20", "--out", str(tmp_path)]) == 0
+    assert (
+        main(["train", str(SAMPLE), "--every", "4", "--holdout", "0.2", "--iters", "20", "--out", str(tmp_path)]) == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     forecast = [line for line in lines if line.startswith("forecast of sample_walk.bvh")]
     assert len(forecast) == 1

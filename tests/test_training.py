@@ -90,8 +90,9 @@ def test_checkpoint_round_trip_and_refusals(two_clips, tmp_path):
     settings = {"latent": "euclidean", "kernel": None, "seed": 0}
     model = make_gpdm("euclidean")
     saved = []
-    fit_gpdm(data, model, iters=25, checkpoint=lambda m: saved.append(save_checkpoint(m, data, settings,
-                                                                                      tmp_path / "c.npz")))
+    fit_gpdm(
+        data, model, iters=25, checkpoint=lambda m: saved.append(save_checkpoint(m, data, settings, tmp_path / "c.npz"))
+    )
     assert len(saved) == 2  # iterations 10 and 20
     resumed = load_checkpoint(tmp_path / "c.npz", data, settings)
     assert resumed.report_.iterations == 20
