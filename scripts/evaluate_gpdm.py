@@ -15,7 +15,9 @@ the pipeline of ``mocap-gpdm train --every 2 --holdout 0.2``):
 
 each for ``--seeds`` seeds (the seed perturbs the PCA initialisation by 1 % of its
 spread), next to the baselines of ``mocap_gpdm.predictions`` (freeze the last training
-frame, the mean frame, nearest-neighbour continuation), which need no seed.
+frame, constant velocity, nearest-neighbour continuation matched on root-relative joint
+positions over 0.25 s, the mean frame), which need no seed. Errors are MPJPE in mm at the
+horizons 0.1, 0.25 and 0.5 s and over the whole held-out tail (DESIGN.md §10).
 
 Writes ``results.json`` (every fit, the baselines and the machine) and ``results.md``
 (mean ± sd over seeds) into ``--out``. ``--resume`` keeps the fits an earlier run of the
@@ -43,12 +45,12 @@ MODELS = (("euclidean", "rbf"), ("so3", "chordal"), ("so3", "arc"), ("se3", "se3
 PAPER_KERNELS = {"arc", "mag"}
 #: clip name → (AMC file below --data, frames kept before --every 2)
 CLIPS = {"07_01": ("asfamc/07_01.amc", slice(0, 260)), "02_01": ("asfamc/02_01.amc", slice(None))}
+#: forecast horizons (s) of the table; "whole" is the whole held-out tail
+HORIZONS = ("0.1", "0.25", "0.5", "whole")
 METRICS = (
-    ("reconstruction_rmse", "recon."),
-    ("forecast_rmse", "forecast"),
-    ("forecast_rmse_first10", "first 10"),
-    ("forecast_rmse_mm", "forecast mm"),
-    ("forecast_rmse_mm_first10", "first 10 mm"),
+    ("reconstruction_mpjpe_mm", "recon. mm"),
+    ("forecast_rmse", "forecast RMSE (obs.)"),
+    *((f"mpjpe_{h}", f"MPJPE {h}{' s' if h != 'whole' else ''}") for h in HORIZONS),
 )
 EVERY, HOLDOUT = 2, 0.2
 
@@ -69,11 +71,17 @@ def fit_cell(data: str, clip_name: str, latent: str, kernel: str, seed: int, ite
     r = train_on_clips([clip], latent=latent, kernel=kernel, every=EVERY, holdout=HOLDOUT, seed=seed, iters=iters)
     rep = r.report
     row = {"clip": clip_name, "latent": latent, "kernel": kernel, "seed": seed}
-    keys = [k for k, _ in METRICS] + ["reconstruction_rmse_mm", "objective", "iterations", "converged", "seconds"]
+    keys = ["reconstruction_mpjpe_mm", "forecast_rmse", "reconstruction_rmse", "objective", "iterations",
+            "converged", "seconds"]  # fmt: skip
     row.update({k: rep[k] for k in keys})
     row.update(n_train=rep["n_frames"], n_forecast=rep["forecast_frames"], n_dims=rep["n_dims"], message=rep["message"])
     row["min_eig"] = rep.get("observation_kernel_min_eig")
-    row["baselines"] = rep["baselines"]
+    row["baselines"] = {}
+    for h in HORIZONS:
+        match = [f for f in rep["forecast"] if (f["whole"] if h == "whole" else f["frames"] == round(float(h) * 60))]
+        row[f"mpjpe_{h}"] = match[0]["mpjpe_mm"] if match else None
+        for name, value in (match[0]["baselines"] if match else {}).items():
+            row["baselines"].setdefault(name, {})[f"mpjpe_{h}"] = value
     return row
 
 
@@ -81,7 +89,9 @@ def _key(row: dict) -> tuple:
     return (row["clip"], row["latent"], row["kernel"], int(row["seed"]))
 
 
-def _mean_sd(values: list[float]) -> str:
+def _mean_sd(values: list[float | None]) -> str:
+    if any(v is None for v in values):
+        return "n/a"
     v = np.asarray(values, dtype=np.float64)
     return f"{v.mean():.3g} ± {v.std(ddof=1) if v.size > 1 else 0.0:.2g}"
 
@@ -91,9 +101,13 @@ def markdown(rows: list[dict], meta: dict) -> str:
     out += [f"Command: `{meta['command']}`", "", f"Machine: {meta['machine']}", ""]
     out += [
         f"Training on the first {100 * (1 - HOLDOUT):.0f} % of each clip (every {EVERY}nd frame, 60 Hz), "
-        "forecasting the rest with the mean dynamics. RMSE in observation units (radians for joint angles, "
-        "file units per frame for the root velocity) and in root-relative joint-position millimetres; "
-        f"mean ± sd over {meta['seeds']} seeds. Baselines are deterministic.",
+        "forecasting the rest with the mean dynamics from the last training frame. MPJPE: mean per-joint "
+        "position error (mm, root-relative, root excluded; DESIGN.md §10) over the forecast frames up to each "
+        "horizon (n/a: the held-out tail is shorter); RMSE in observation units (radians for joint angles, "
+        "differences wrapped; file units per frame for the root velocity). "
+        f"Mean ± sd over {meta['seeds']} seeds (the seed perturbs the PCA start by 1 %: a weak test of "
+        "stability). The baselines are deterministic; the nearest neighbour is matched on root-relative "
+        "joint positions over the last 0.25 s of training frames.",
         "",
     ]
     for clip in CLIPS:
@@ -119,7 +133,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
                 f"| {np.mean([r['seconds'] for r in group]):.1f} | {f'{min(eig):.2g}' if eig else '(PD)'} |"
             ]
         for name, b in first["baselines"].items():
-            vals = ["—"] + [f"{b[k.removeprefix('forecast_')]:.3g}" for k, _ in METRICS[1:]]
+            vals = ["—", "—"] + [f"{b[k]:.3g}" if k in b else "n/a" for k, _ in METRICS[2:]]
             out += [f"| baseline: {name.replace('_', ' ')} | " + " | ".join(vals) + " | | | | | |"]
         out += [""]
     out += [
@@ -192,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
             save()
             print(
                 f"[{i}/{len(todo)}] {row['clip']} {row['latent']}/{row['kernel']} seed {row['seed']}: "
-                f"forecast {row['forecast_rmse_mm']:.1f} mm, {row['iterations']} iterations "
+                f"forecast MPJPE {row['mpjpe_whole']:.1f} mm, {row['iterations']} iterations "
                 f"({'converged' if row['converged'] else 'not converged'}), {row['seconds']:.1f} s",
                 flush=True,
             )
