@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mocap_gpdm import __version__
@@ -108,6 +109,19 @@ def test_predict_writes_bvh_and_recording(trained, tmp_path, capsys):
     assert clip.n_frames == 12
     assert clip.frame_time == pytest.approx(4 / 60)
     assert "predicted 12 frames" in capsys.readouterr().out
+
+
+def test_long_predictions_keep_bvh_angles_in_range(trained, tmp_path):
+    """A prediction that turns and turns is written with angles in (-180°, 180°], as files have them."""
+    from mocap_gpdm.io import load_clip
+    from mocap_gpdm.kinematics import joint_positions
+
+    assert main(["predict", str(trained / "model.npz"), "--frames", "400", "--bvh", str(tmp_path / "p.bvh")]) == 0
+    clip = load_clip(tmp_path / "p.bvh")
+    sk = clip.skeleton
+    rot = [c for j in range(sk.n_joints) for c in sk.channel_columns(j, "rotation")]
+    assert np.all((clip.values[:, rot] > -180.0) & (clip.values[:, rot] <= 180.0))
+    assert np.all(np.isfinite(joint_positions(clip)))
 
 
 @pytest.mark.parametrize(
