@@ -307,7 +307,10 @@ class MachineLoad:
 def add_timing_args(parser: argparse.ArgumentParser, name: str, rounds: int, quick_rounds: int = 3) -> None:
     """The options every benchmark shares: rounds, warm-up, BLAS threads, quick mode and the table file."""
     parser.add_argument(
-        "--rounds", type=int, help=f"timed rounds per comparison (default {rounds}, quick {quick_rounds})"
+        "--rounds",
+        "--repeat",
+        type=int,
+        help=f"timed rounds per comparison (default {rounds}, quick {quick_rounds}; --repeat is the old name)",
     )
     parser.add_argument("--warmup", type=int, default=1, help="untimed calls of each side first (default 1)")
     parser.add_argument(

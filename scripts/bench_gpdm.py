@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         "MOCAP_GPDM_DATA", str(Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap")
     )
     p.add_argument("--data", type=Path, default=Path(default_data))
-    T.add_timing_args(p, "gpdm", rounds=9)
+    T.add_timing_args(p, "gpdm", rounds=15)
     args = T.finish_args(p.parse_args(argv))
     if args.fit_rounds is None:
         args.fit_rounds = 1 if args.quick else 3

@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=default_data(), help="folder of the real clips")
     parser.add_argument("--long-frames", type=int, help="frames of the longer clip (default 2752, quick 1200)")
-    T.add_timing_args(parser, "io", rounds=5, quick_rounds=2)
+    T.add_timing_args(parser, "io", rounds=7, quick_rounds=2)
     args = T.finish_args(parser.parse_args(argv))
     long_frames = args.long_frames or (1200 if args.quick else 2752)
     bvh = args.data / "bvh" / "cmu_131_01_walk.bvh"

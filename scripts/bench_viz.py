@@ -50,7 +50,7 @@ def per_frame(clip: Clip, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--frames", type=int, help="frames of the clip (default 2000, quick 500)")
-    T.add_timing_args(p, "viz", rounds=7)
+    T.add_timing_args(p, "viz", rounds=15)
     args = T.finish_args(p.parse_args(argv))
     frames = args.frames or (500 if args.quick else 2000)
     sample = load_clip(sample_clip_path())
