@@ -1,97 +1,207 @@
-"""The README's picture of the viewer: a trained demo model, rendered by the headless native viewer.
+"""The README's picture of the viewer: a trained demo model at a forecast frame, rendered headlessly.
 
-Trains the demo model (``mocap-gpdm demo`` settings) unless ``--recording`` names an
-existing ``.rrd``, then runs
+Trains the demo model (what ``mocap-gpdm demo`` does) unless ``--recording`` names an
+existing ``.rrd``, then starts a headless native viewer on a free port,
 
-    rerun RECORDING --headless --renderer vulkan --window-size 1600x900 --screenshot-to OUT
+    rerun --headless --renderer vulkan --window-size 3200x1800 --port PORT
 
-which needs a Vulkan driver; without a GPU, Debian's software one does
-(``apt-get install mesa-vulkan-drivers``), and Pillow (``pip install -e ".[plots]"``). The viewer sometimes shoots before the data
-has loaded, so the script retries until the picture is not mostly empty.
+with its settings, catalog and cache in a temporary folder (your own viewer settings are
+not touched), and drives it with :class:`rerun.Viewer`: the notification toasts off (the
+viewer setting ``show_notification_toasts``, rerun-io/rerun#12354), the UI zoomed to 2 (a
+1600x900 layout rendered at twice the resolution, then downsampled), and the time cursor
+on a forecast frame (``--frame``; default: the middle of the forecast). The top bar stays
+as the viewer draws it (without a GPU it shows a "Software rasterizer" badge, in a
+container a "Docker" one). It checks that every panel is drawn (pixels of each panel's
+colours: the grey observed skeleton, the orange forecast without the blue reconstruction,
+the latent trajectory, both error lines, the settings text) and shoots again if not.
 
-Run ``python scripts/make_screenshot.py`` (writes ``docs/viewer.png``).
+Needs a Vulkan driver (without a GPU, Debian's software one: ``apt-get install
+mesa-vulkan-drivers``) and Pillow (``pip install -e ".[plots]"``).
+
+Run ``python scripts/make_screenshot.py`` (writes ``viewer.png`` here), or
+``python scripts/make_screenshot.py --out docs/viewer.png`` for the README's picture.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import os
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+import numpy as np
+
+_ZOOM_STEPS = 10  # the viewer's "zoom in" command adds 0.1 to the UI zoom: 1.0 -> 2.0
 
 
-def rendered_enough(png: Path) -> bool:
-    """Whether everything is drawn: both skeleton views and the error plot have coloured pixels.
+def forecast_frames(recording: Path) -> list[int]:
+    """The ``frame`` values of the forecast skeleton (``world/forecast/joints``) of a recording."""
+    from rerun.chunk import RrdReader
 
-    Checks the observed view (grey skeleton), the model view (blue skeleton) and the error
-    plot (blue and orange lines) of the model layout (:mod:`mocap_gpdm.viz.blueprint`).
+    frames: set[int] = set()
+    for chunk in RrdReader(str(recording)).stream().to_chunks():
+        if str(chunk.entity_path) == "/world/forecast/joints":
+            batch = chunk.to_record_batch()
+            if "frame" in batch.schema.names:
+                frames.update(int(f) for f in batch.column("frame").to_pylist() if f is not None)
+    return sorted(frames)
+
+
+def panels_drawn(img: np.ndarray) -> dict[str, bool]:
+    """Which panels of the model layout (:mod:`mocap_gpdm.viz.blueprint`) are drawn, at a forecast frame.
+
+    ``img``: RGB, shape (height, width, 3), of the whole viewer. The layout: three 3-D views
+    over the top 2/3 (observed, model, latent), below them the error plot, the objective
+    and the settings.
     """
-    import numpy as np
-    from PIL import Image
-
-    img = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64)
+    img = img.astype(np.float64)
     h, w, _ = img.shape
-    grey = img.mean(axis=2) > 120
-    blue = (img[..., 2] > 150) & (img[..., 0] < 120)
-    orange = (img[..., 0] > 180) & (img[..., 2] < 100)
-    top, bottom = slice(int(0.06 * h), int(0.72 * h)), slice(int(0.76 * h), int(0.95 * h))
-    observed, model, errors = slice(0, w // 3), slice(w // 3, 2 * w // 3), slice(0, w // 3)
-    return bool(
-        grey[top, observed].mean() > 0.002
-        and blue[top, model].mean() > 0.002
-        and blue[bottom, errors].mean() > 0.0005
-        and orange[bottom, errors].mean() > 0.0005
-    )
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    flat = img.max(axis=2) - img.min(axis=2) < 30
+    grey, dim_grey = flat & (img.min(axis=2) > 150), flat & (img.min(axis=2) > 120)  # skeleton; trajectory
+    blue = (b > 170) & (r < 130) & (g > 110) & (g < 200)
+    orange = (r > 200) & (g > 100) & (g < 190) & (b < 90)
+    top, bottom = slice(int(0.08 * h), int(0.72 * h)), slice(int(0.78 * h), int(0.95 * h))
+    left, middle, right = slice(0, w // 3), slice(w // 3, 2 * w // 3), slice(2 * w // 3, w)
+    return {
+        "observed skeleton (grey)": grey[top, left].mean() > 0.002,
+        "forecast skeleton (orange)": orange[top, middle].mean() > 0.002,
+        "no reconstruction beside the forecast (blue)": blue[top, middle].mean() < 0.0002,
+        "latent trajectory (grey) and prediction (orange)": dim_grey[top, right].mean() > 0.0005
+        and orange[top, right].mean() > 0.0005,
+        "error plot (blue and orange lines)": blue[bottom, left].mean() > 0.0003
+        and orange[bottom, left].mean() > 0.0003,
+        "settings text": grey[bottom, right].mean() > 0.002,
+    }
 
 
-def save_small(png: Path, out: Path, width: int) -> None:
-    """Save at ``width`` pixels (the viewer renders at twice the logical size) with a 256-colour palette."""
+def save_small(img, out: Path, width: int) -> None:
+    """Save ``img`` (PIL) at ``width`` pixels with a 256-colour palette."""
     from PIL import Image
 
-    img = Image.open(png).convert("RGB")
-    img = img.resize((width, round(img.height * width / img.width)), Image.LANCZOS)
+    img = img.convert("RGB").resize((width, round(img.height * width / img.width)), Image.LANCZOS)
     img.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(out, optimize=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextlib.contextmanager
+def headless_viewer(rerun: str, size: tuple[int, int], home: Path, timeout: float = 60.0):
+    """A headless native viewer with its settings under ``home``, as a connected :class:`rerun.Viewer`."""
+    import rerun as rr
+
+    port = _free_port()
+    env = dict(os.environ)
+    env.update({k: str(home) for k in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME", "XDG_STATE_HOME")})
+    cmd = [rerun, "--headless", "--renderer", "vulkan", "--window-size", f"{size[0]}x{size[1]}", "--port", str(port),
+           "--hide-welcome-screen"]  # fmt: skip
+    log = (home / "viewer.log").open("w")
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"the headless viewer exited with {proc.returncode}:\n{_tail(home / 'viewer.log')}")
+            try:
+                viewer = rr.Viewer.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+                viewer.get_settings()
+                break
+            except Exception:  # not listening yet
+                if time.monotonic() > deadline:
+                    raise RuntimeError(
+                        f"no headless viewer after {timeout:g} s:\n{_tail(home / 'viewer.log')}"
+                    ) from None
+                time.sleep(0.25)
+        yield viewer
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def _tail(path: Path, n: int = 2000) -> str:
+    return path.read_text(errors="replace")[-n:] if path.exists() else ""
+
+
+def _demo_recording(out: Path) -> Path:
+    """Train the demo model into ``out`` (its console messages are not passed on) and return its recording."""
+    from mocap_gpdm.cli import main as cli
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = cli(["demo", "--out", str(out)])
+    if code != 0:
+        raise SystemExit(f"mocap-gpdm demo failed with exit code {code}")
+    return out / "recording.rrd"
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--recording", type=Path, help="an existing recording (default: train the demo model)")
-    p.add_argument("--out", type=Path, default=ROOT / "docs" / "viewer.png")
-    p.add_argument("--size", default="1600x900")
-    p.add_argument("--tries", type=int, default=10)
+    p.add_argument("--out", type=Path, default=Path("viewer.png"), help="picture to write (default: ./viewer.png)")
+    p.add_argument("--recording", type=Path, help="an existing model recording (default: train the demo model)")
+    p.add_argument("--keep-demo", type=Path, metavar="DIR", help="train the demo into DIR and keep it there")
+    p.add_argument("--frame", type=int, help="time cursor (default: the middle of the forecast)")
+    p.add_argument("--size", default="1600x900", help="layout size in points and picture size (default 1600x900)")
+    p.add_argument("--tries", type=int, default=5)
     args = p.parse_args(argv)
     rerun = shutil.which("rerun")
     if rerun is None:
         p.error("the rerun command is not on PATH (pip install rerun-sdk)")
-    with tempfile.TemporaryDirectory() as tmp:
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        p.error(f"--size: expected WIDTHxHEIGHT, got {args.size!r}")
+    if args.recording is not None and not args.recording.is_file():
+        p.error(f"--recording: {args.recording}: no such file")
+    from PIL import Image
+
+    with tempfile.TemporaryDirectory(prefix="mocap_gpdm_screenshot_") as tmp:
+        tmp = Path(tmp)
         recording = args.recording
         if recording is None:
-            from mocap_gpdm.cli import main as cli
-
-            if cli(["demo", "--out", str(Path(tmp) / "demo")]) != 0:
-                return 1
-            recording = Path(tmp) / "demo" / "recording.rrd"
-        shot = Path(tmp) / "shot.png"
-        for attempt in range(1, args.tries + 1):
-            cmd = [rerun, str(recording), "--headless", "--renderer", "vulkan", "--window-size", args.size,
-                   "--screenshot-to", str(shot)]  # fmt: skip
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-            if proc.returncode != 0 or not shot.exists():
-                print(proc.stderr[-2000:], file=sys.stderr)
-                p.error(
-                    "the headless viewer failed (is a Vulkan driver installed? apt-get install mesa-vulkan-drivers)"
-                )
-            if rendered_enough(shot):
-                args.out.parent.mkdir(parents=True, exist_ok=True)
-                save_small(shot, args.out, width=int(args.size.split("x")[0]))
-                print(f"wrote {args.out} (attempt {attempt})")
-                return 0
-            print(f"attempt {attempt}: the viewer shot before the data was drawn; again", file=sys.stderr)
-    print(f"no complete screenshot after {args.tries} attempts", file=sys.stderr)
+            recording = _demo_recording(args.keep_demo or tmp / "demo")
+            if args.keep_demo:
+                print(f"demo model and recording in {args.keep_demo}")
+        frames = forecast_frames(recording)
+        if args.frame is None and not frames:
+            p.error(f"{recording}: no forecast in this recording; give --frame")
+        frame = args.frame if args.frame is not None else frames[len(frames) // 2]
+        (tmp / "viewer").mkdir()
+        with headless_viewer(rerun, (2 * width, 2 * height), tmp / "viewer") as viewer:
+            viewer.set_settings({"show_notification_toasts": False})
+            for _ in range(_ZOOM_STEPS):
+                viewer.run_command("ui.zoom_in_ui")
+            viewer.open(str(recording.resolve()))
+            viewer.set_time("frame", sequence=frame, play_state="paused")
+            for attempt in range(1, args.tries + 1):
+                time.sleep(1.0 + attempt)  # let the views load and settle
+                img = Image.open(io.BytesIO(viewer.take_screenshot())).convert("RGB")
+                drawn = panels_drawn(np.asarray(img))
+                if all(drawn.values()):
+                    args.out.parent.mkdir(parents=True, exist_ok=True)
+                    save_small(img, args.out, width)
+                    print(f"wrote {args.out} (frame {frame} of {recording.name}, attempt {attempt})")
+                    return 0
+                missing = ", ".join(k for k, ok in drawn.items() if not ok)
+                print(f"attempt {attempt}: not drawn yet: {missing}", file=sys.stderr)
+    failed = args.out.with_name(args.out.stem + ".incomplete.png")
+    failed.parent.mkdir(parents=True, exist_ok=True)
+    img.save(failed)
+    print(f"no complete picture after {args.tries} attempts; the last one is {failed}", file=sys.stderr)
     return 1
 
 
