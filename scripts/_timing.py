@@ -71,9 +71,13 @@ class Ratio:
     def meaning(self) -> str:
         return f"{self.numerator} time / {self.denominator} time"
 
+    def rounds_text(self, digits: int = 2) -> str:
+        """The per-round ratios in the order run, comma-separated."""
+        return ", ".join(f"{r:.{digits}f}" for r in self.per_round)
+
     def line(self, digits: int = 2) -> str:
         """``num / den = min a, median b (per round: ...)``: what the ratio means is in the line."""
-        rounds = ", ".join(f"{r:.{digits}f}" for r in self.per_round)
+        rounds = self.rounds_text(digits)
         return f"{self.meaning}: min {self.min:.{digits}f}, median {self.median:.{digits}f} (per round: {rounds})"
 
 

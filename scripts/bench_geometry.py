@@ -148,13 +148,13 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.rounds} rounds. Ratio = **scipy time / mocap_gpdm time** per round (above 1: mocap_gpdm faster).",
             "",
             "| operation | ours min [ms] | ours median [ms] | scipy min [ms] | scipy median [ms] "
-            "| scipy / ours, min | scipy / ours, median |",
-            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+            "| scipy / ours, min | scipy / ours, median | scipy / ours, per round |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         ]
         lines += [
             f"| {r['operation']} | {1e3 * r['ours_min_s']:.1f} | {1e3 * r['ours_median_s']:.1f} "
             f"| {1e3 * r['scipy_min_s']:.1f} | {1e3 * r['scipy_median_s']:.1f} "
-            f"| {r['ratio_min']:.2f} | {r['ratio_median']:.2f} |"
+            f"| {r['ratio_min']:.2f} | {r['ratio_median']:.2f} | {', '.join(f'{v:.1f}' for v in r['ratio_per_round'])} |"
             for r in results
         ]
         T.write_markdown(args.markdown, lines)

@@ -136,18 +136,19 @@ def markdown(lml: list[dict], fits: list[dict], args, argv, load: T.MachineLoad)
         "BLAS threads); the floor (potrf + potrs + potri) is what any exact gradient needs. Target: "
         "LML + gradient ≤ 4 × Cholesky at n = 4000.",
         "",
-        "| n | BLAS threads | side | min | median | ÷ Cholesky, min | ÷ Cholesky, median |",
-        "| ---: | ---: | --- | ---: | ---: | ---: | ---: |",
+        "| n | BLAS threads | side | min | median | ÷ Cholesky, min | ÷ Cholesky, median | ÷ Cholesky, per round |",
+        "| ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |",
     ]
     for block in lml:
         c = block["chol"]
         lines.append(
-            f"| {block['n']} | {block['threads']} | {CHOL} | {T.fmt_seconds(c[0])} | {T.fmt_seconds(c[1])} | 1 | 1 |"
+            f"| {block['n']} | {block['threads']} | {CHOL} | {T.fmt_seconds(c[0])} | {T.fmt_seconds(c[1])} | 1 | 1 | |"
         )
         for row in block["rows"]:
             label = row["side"] + (" (LML + gradient)" if row["side"] in KERNELS else "")
             lines.append(f"| {block['n']} | {block['threads']} | {label} | {T.fmt_seconds(row['min'])} "
-                         f"| {T.fmt_seconds(row['median'])} | {row['ratio'].min:.2f} | {row['ratio'].median:.2f} |")  # fmt: skip
+                         f"| {T.fmt_seconds(row['median'])} | {row['ratio'].min:.2f} | {row['ratio'].median:.2f} "
+                         f"| {row['ratio'].rounds_text()} |")  # fmt: skip
     if fits:
         lines += [
             "",
@@ -157,15 +158,16 @@ def markdown(lml: list[dict], fits: list[dict], args, argv, load: T.MachineLoad)
             "data and start. Ratio = **scikit-learn time / mocap_gpdm time** (above 1: mocap_gpdm faster).",
             "",
             "| n | BLAS threads | mocap_gpdm min / median | scikit-learn min / median | sklearn / ours, min "
-            "| sklearn / ours, median | test RMSE ours / sklearn | LML ours / sklearn |",
-            "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+            "| sklearn / ours, median | sklearn / ours, per round | test RMSE ours / sklearn | LML ours / sklearn |",
+            "| ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
         ]
         for f in fits:
             t = f["t"]
             lines.append(
                 f"| {f['n']} | {f['threads']} | {T.fmt_seconds(t.min('mocap_gpdm'))} / {T.fmt_seconds(t.median('mocap_gpdm'))} "
                 f"| {T.fmt_seconds(t.min('scikit-learn'))} / {T.fmt_seconds(t.median('scikit-learn'))} "
-                f"| {f['ratio'].min:.2f} | {f['ratio'].median:.2f} | {f['rmse'][0]:.4f} / {f['rmse'][1]:.4f} "
+                f"| {f['ratio'].min:.2f} | {f['ratio'].median:.2f} | {f['ratio'].rounds_text()} "
+                f"| {f['rmse'][0]:.4f} / {f['rmse'][1]:.4f} "
                 f"| {f['lml'][0]:.2f} / {f['lml'][1]:.2f} |"
             )
     return lines

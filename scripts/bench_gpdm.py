@@ -120,15 +120,16 @@ def markdown(ratios: list[dict], fits: list[dict], fit_title: str, args, argv, l
         "(N-1)×(N-1)) of the same round; target for the objective ≤ 5.",
         "",
         "| N | D | BLAS threads | latent | objective + gradient, min / median | two Choleskys, min / median "
-        "| objective ÷ Choleskys, min | median | LAPACK floor ÷ Choleskys, min | median |",
-        "| ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| objective ÷ Choleskys, min | median | per round | LAPACK floor ÷ Choleskys, min | median |",
+        "| ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
     ]
     for r in ratios:
         lines.append(
             f"| {r['n']} | {r['d']} | {r['threads']} | {r['latent']} "
             f"| {T.fmt_seconds(r['objective'][0])} / {T.fmt_seconds(r['objective'][1])} "
             f"| {T.fmt_seconds(r['cholesky'][0])} / {T.fmt_seconds(r['cholesky'][1])} "
-            f"| {r['ratio'].min:.2f} | {r['ratio'].median:.2f} | {r['floor'].min:.2f} | {r['floor'].median:.2f} |"
+            f"| {r['ratio'].min:.2f} | {r['ratio'].median:.2f} | {r['ratio'].rounds_text(1)} "
+            f"| {r['floor'].min:.2f} | {r['floor'].median:.2f} |"
         )
     if fits:
         lines += [

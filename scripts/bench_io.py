@@ -136,8 +136,8 @@ def main(argv: list[str] | None = None) -> int:
             "written as BVH (bvhio has no AMC reader).",
             "",
             "| clip | frames | joints | mocap_gpdm min / median | bvhio min / median | bvhio / ours, min "
-            "| bvhio / ours, median |",
-            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+            "| bvhio / ours, median | bvhio / ours, per round |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         ]
         for r in rows:
             t, ratio = r["t"], r["ratio"]
@@ -145,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(
                 f"| {r['clip']} | {r['frames']} | {r['joints']} "
                 f"| {T.fmt_seconds(t.min('mocap_gpdm'))} / {T.fmt_seconds(t.median('mocap_gpdm'))} | {theirs} "
-                f"| {'-' if ratio is None else f'{ratio.min:.1f}'} | {'-' if ratio is None else f'{ratio.median:.1f}'} |"
+                f"| {'-' if ratio is None else f'{ratio.min:.1f}'} | {'-' if ratio is None else f'{ratio.median:.1f}'} "
+                f"| {'-' if ratio is None else ratio.rounds_text(1)} |"
             )
         T.write_markdown(args.markdown, lines)
     return 0
