@@ -260,12 +260,14 @@ def _decode_points(path: Path, data: bytes, reader, layout: dict, defects: list[
     raw = np.ascontiguousarray(block.reshape(n_frames, frame_bytes)[:, : layout["point_bytes"]])
     endian = ">" if layout["processor"] == "MIPS" else "<"
     if layout["is_float"]:
-        if layout["processor"] == "DEC":
-            from c3d.c3d import DEC_to_IEEE_BYTES
+        # Signalling NaNs in the file raise "invalid value" when widened; they are invalid samples (below).
+        with np.errstate(invalid="ignore"):
+            if layout["processor"] == "DEC":
+                from c3d.c3d import DEC_to_IEEE_BYTES
 
-            words = DEC_to_IEEE_BYTES(raw.tobytes()).astype(np.float64)
-        else:
-            words = raw.view(f"{endian}f4").astype(np.float64)
+                words = DEC_to_IEEE_BYTES(raw.tobytes()).astype(np.float64)
+            else:
+                words = raw.view(f"{endian}f4").astype(np.float64)
         words = words.reshape(n_frames, n_points, 4)
         xyz = words[..., :3].copy()
         # The fourth word is an integer stored as a float; its sign marks an invalid sample.

@@ -1,10 +1,11 @@
 """Seeded fuzzing of the readers on the real files: only MocapFormatError escapes, nothing hangs.
 
-Each case mutates one real file (truncation, byte flips, a dropped token, a dropped
-or duplicated line) with its own seed and reads it. A reader must either return a
-clip (on which forward kinematics then runs) or raise MocapFormatError; any other
-exception, or a read slower than ``TIME_LIMIT`` seconds, fails the case. About 200
-cases run in a few seconds.
+Each case mutates one real file (BVH, AMC or its ASF, C3D, or an MCAP written from a
+real clip) with its own seed — the mutations of :mod:`tests.io.fuzzing`, which
+``scripts/fuzz_readers.py`` runs by the ten thousand — and loads it. A reader must
+either return a clip whose joint positions are finite (NaN only where values are
+missing) or raise MocapFormatError naming the file; any other exception, or a read
+slower than ``TIME_LIMIT`` seconds, fails the case. About 180 cases run in a few seconds.
 """
 
 from __future__ import annotations
@@ -13,66 +14,38 @@ import contextlib
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mocap_gpdm.io import Clip, MocapFormatError, load_clip
-from mocap_gpdm.kinematics import joint_positions
+from .fuzzing import (
+    BINARY_KINDS,
+    FORMATS,
+    TEXT_KINDS,
+    Case,
+    Source,
+    cases,
+    kinds_of,
+    make_mcap_sources,
+    mutate_binary,
+    mutate_text,
+    real_sources,
+    run_case,
+)
 
 #: Seconds one case may take (reads take milliseconds; this only catches hangs).
 TIME_LIMIT = 10.0
+#: Seed of the suite's cases (the script's campaign uses its own --seed).
+SEED = 20261212
+#: Cases per format, and the real clips the MCAP cases are written from.
+COUNTS = {"bvh": 52, "amc": 40, "c3d": 42, "mcap": 42}
+MCAP_FROM = ("bvh/bandai1_walk_normal_002.bvh", "asfamc/07_01.amc+07.asf", "c3d/ezc3d_Optotrak.c3d")
+#: How many sources each format has (the real data set; checked by test_sources_are_the_real_files).
+N_SOURCES = {"bvh": 13, "amc": 5, "c3d": 6, "mcap": len(MCAP_FROM)}
 
-KINDS = ("truncate", "flip", "drop_token", "drop_line", "dup_line")
-
-#: (id, folder, file to mutate, files to copy unchanged beside it, file to load, seeds per kind)
-TARGETS = [
-    ("bvh-cmu", "bvh", "cmu_131_01_walk.bvh", (), "cmu_131_01_walk.bvh", 6),
-    ("bvh-bandai", "bvh", "bandai1_walk_normal_002.bvh", (), "bandai1_walk_normal_002.bvh", 8),
-    ("bvh-iclone", "bvh", "cmu_derived_iclone_002_03_run.bvh", (), "cmu_derived_iclone_002_03_run.bvh", 6),
-    ("bvh-toolbox", "bvh", "bvhtoolbox_walk01.bvh", (), "bvhtoolbox_walk01.bvh", 4),
-    ("amc", "asfamc", "07_01.amc", ("07.asf",), "07_01.amc", 8),
-    ("asf", "asfamc", "07.asf", ("07_01.amc",), "07_01.amc", 8),
-]
-
-CASES = [(t, kind, seed) for t in TARGETS for kind in KINDS for seed in range(t[5])]
-
-
-def _line_spans(data: bytes) -> list[tuple[int, int]]:
-    starts = [0] + [i + 1 for i, b in enumerate(data) if b == 0x0A]
-    return [(s, e) for s, e in zip(starts, starts[1:] + [len(data)], strict=True) if e > s]
-
-
-def mutate(data: bytes, kind: str, rng: np.random.Generator) -> bytes:
-    """One seeded mutation of a file's bytes."""
-    n = len(data)
-    if kind == "truncate":
-        return data[: int(rng.integers(0, n))]
-    if kind == "flip":
-        out = bytearray(data)
-        for pos in rng.integers(0, n, size=int(rng.integers(1, 4))):
-            out[pos] = int(rng.integers(0, 256))
-        return bytes(out)
-    if kind == "drop_token":
-        pos = int(rng.integers(0, n))
-        while pos < n and data[pos : pos + 1].isspace():
-            pos += 1
-        start = pos
-        while start > 0 and not data[start - 1 : start].isspace():
-            start -= 1
-        end = pos
-        while end < n and not data[end : end + 1].isspace():
-            end += 1
-        return data[:start] + data[end:]
-    spans = _line_spans(data)
-    s, e = spans[int(rng.integers(0, len(spans)))]
-    if kind == "drop_line":
-        return data[:s] + data[e:]
-    if kind == "dup_line":
-        return data[:e] + data[s:e] + data[e:]
-    raise ValueError(kind)
+CASES = [c for fmt in FORMATS for c in cases(fmt, N_SOURCES[fmt], COUNTS[fmt], SEED)]
 
 
 class _Hung(Exception):
@@ -102,43 +75,45 @@ def time_limit(seconds: float) -> Iterator[None]:
 
 
 @pytest.fixture(scope="module")
-def originals(mocap_data) -> Callable[[str, str], bytes]:
-    cache: dict[tuple[str, str], bytes] = {}
-
-    def get(folder: str, name: str) -> bytes:
-        if (folder, name) not in cache:
-            cache[folder, name] = (mocap_data / folder / name).read_bytes()
-        return cache[folder, name]
-
-    return get
+def sources(mocap_data, tmp_path_factory) -> dict[str, list[Source]]:
+    out = real_sources(mocap_data)
+    out["mcap"] = make_mcap_sources(mocap_data, tmp_path_factory.mktemp("mcap"), MCAP_FROM)
+    return out
 
 
-@pytest.mark.parametrize(("target", "kind", "seed"), CASES, ids=[f"{t[0]}-{k}-{s}" for t, k, s in CASES])
-def test_mutated_file_raises_only_mocap_format_error(tmp_path: Path, originals, target, kind, seed):
-    name, folder, mutated, companions, load, _ = target
-    rng = np.random.default_rng([20261212, TARGETS.index(target), KINDS.index(kind), seed])
-    (tmp_path / mutated).write_bytes(mutate(originals(folder, mutated), kind, rng))
-    for other in companions:
-        (tmp_path / other).write_bytes(originals(folder, other))
-    try:
-        with time_limit(TIME_LIMIT):
-            try:
-                clip = load_clip(tmp_path / load)
-            except MocapFormatError as err:
-                assert err.path and err.reason
-                return
-            assert isinstance(clip, Clip)
-            positions = joint_positions(clip, end_sites=True)
-            assert positions.shape[0] == clip.n_frames
-    except _Hung as err:
-        pytest.fail(f"{name} {kind} seed {seed}: {err}")
+def test_sources_are_the_real_files(sources):
+    assert {fmt: len(items) for fmt, items in sources.items()} == N_SOURCES
+    assert any("xia" in s.name for s in sources["bvh"])
+    assert {s.name.split(" ")[-1] for s in sources["mcap"]} == {"(bvh)", "(amc)", "(c3d)"}
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{c.format}{c.index}-{c.kind}-{k}" for k, c in enumerate(CASES)])
+def test_mutated_file_loads_or_raises_mocap_format_error(tmp_path: Path, sources, case: Case):
+    source = sources[case.format][case.index]
+    result = run_case(source, case, tmp_path, lambda: time_limit(TIME_LIMIT))
+    assert result.outcome in ("loaded", "MocapFormatError"), f"{source.name} {case}: {result.error}"
+    assert not result.non_finite, f"{source.name} {case}: loaded with non-finite joint positions"
+
+
+def test_every_format_and_kind_is_covered():
+    for fmt in FORMATS:
+        assert {c.kind for c in CASES if c.format == fmt} == set(kinds_of(fmt)), fmt
+        assert {c.index for c in CASES if c.format == fmt} == set(range(N_SOURCES[fmt])), fmt
 
 
 def test_mutations_are_seeded_and_effective():
-    data = b"HIERARCHY\nROOT a\n{\n  OFFSET 0 0 0\n}\n"
-    for kind in KINDS:
-        a = mutate(data, kind, np.random.default_rng(1))
-        b = mutate(data, kind, np.random.default_rng(1))
-        assert a == b
-    assert mutate(data, "dup_line", np.random.default_rng(0)) != data
-    assert len(mutate(data, "drop_token", np.random.default_rng(0))) < len(data)
+    text = b"HIERARCHY\nROOT a\n{\n  OFFSET 0 0 0\n}\nMOTION\nFrames: 2\nFrame Time: 0.01\n"
+    for kind in TEXT_KINDS:
+        a = mutate_text("a.bvh", text, kind, np.random.default_rng(1))
+        assert a == mutate_text("a.bvh", text, kind, np.random.default_rng(1)), kind
+    assert mutate_text("a.bvh", text, "dup_line", np.random.default_rng(0)) != text
+    assert len(mutate_text("a.bvh", text, "drop_token", np.random.default_rng(0))) < len(text)
+    assert mutate_text("a.bvh", text, "number", np.random.default_rng(0)) != text
+    assert mutate_text("a.bvh", text, "header", np.random.default_rng(0)) != text
+    binary = bytes(range(256)) * 8
+    for kind in BINARY_KINDS:
+        a = mutate_binary("a.c3d", binary, kind, np.random.default_rng(2))
+        assert a == mutate_binary("a.c3d", binary, kind, np.random.default_rng(2)), kind
+        assert a != binary, kind
+    one_bit = mutate_binary("a.c3d", binary, "flip_bit", np.random.default_rng(3))
+    assert sum(bin(x ^ y).count("1") for x, y in zip(binary, one_bit, strict=True)) == 1
