@@ -167,15 +167,19 @@ def test_a_failing_recording_write_says_what_was_written(tmp_path, capsys, monke
 
 
 def test_a_long_fit_is_announced(tmp_path, capsys, monkeypatch):
+    from mocap_gpdm.io import load_clip
     from mocap_gpdm.model.gpdm import GPDM
+    from mocap_gpdm.training import estimate_fit_seconds, make_gpdm, prepare_training
 
     monkeypatch.setattr(GPDM, "evaluation_seconds", lambda self, *a, **k: 0.5)  # as if 2000 frames
-    assert main(["train", str(SAMPLE), "--every", "8", "--iters", "1500", "--out", str(tmp_path)]) == 0
+    assert main(["train", str(SAMPLE), "--every", "16", "--iters", "1500", "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err
-    assert "note: this fit may take about 10 min (500 ms per evaluation" in err
-    assert main(["train", str(SAMPLE), "--every", "8", "--iters", "200", "--out", str(tmp_path)]) == 0
-    assert "may take about 2 min" in capsys.readouterr().err  # the cap bounds the estimate: 220 evaluations
-    assert main(["train", str(SAMPLE), "--every", "8", "--iters", "50", "--out", str(tmp_path)]) == 0
+    assert "note: this fit may take about 10 min (500 ms per evaluation" in err and "--resume" in err
+    data = prepare_training([load_clip(SAMPLE)], every=16)
+    assert estimate_fit_seconds(data, make_gpdm("se3"), 200) == (0.5, pytest.approx(110.0))  # the cap bounds it
+    assert estimate_fit_seconds(data, make_gpdm("se3"), 2000)[1] == pytest.approx(600.0)
+    monkeypatch.setattr(GPDM, "evaluation_seconds", lambda self, *a, **k: 0.01)
+    assert main(["train", str(SAMPLE), "--every", "16", "--iters", "20", "--out", str(tmp_path)]) == 0
     assert "note:" not in capsys.readouterr().err  # under a minute: no note
 
 

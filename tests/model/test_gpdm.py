@@ -153,6 +153,33 @@ def test_ctrl_c_keeps_the_best_state(trajectory):
     assert model.reconstruct().shape == (40, trajectory.shape[1])
 
 
+def test_should_stop_ends_the_fit_like_ctrl_c(trajectory):
+    """A flag (set by a signal handler) stops the fit at the next evaluation, keeping the best state."""
+    calls = []
+
+    def stop() -> bool:
+        calls.append(1)
+        return len(calls) > 8
+
+    model = GPDM("euclidean").fit(trajectory[:40], max_iter=100, should_stop=stop)
+    assert "interrupted" in model.report_.message and len(calls) == 9
+    assert model.report_.objective <= min(model.report_.history) + 1e-9
+
+
+def test_checkpoints_go_to_a_callable_every_ten_iterations(trajectory):
+    seen = []
+    GPDM("euclidean").fit(trajectory[:40], max_iter=35, checkpoint=lambda m: seen.append(m.report_.iterations))
+    assert seen == [10, 20, 30]
+
+
+def test_evaluation_seconds_times_one_evaluation_without_fitting(trajectory):
+    model = GPDM("so3")
+    seconds = model.evaluation_seconds(trajectory[:40], repeat=2)
+    assert 0 < seconds < 5 and model.params_ is None
+    with pytest.raises(ValueError, match="at least 3 frames"):
+        model.evaluation_seconds(trajectory[:2])
+
+
 def test_noise_floor_is_respected(trajectory):
     model = GPDM("euclidean", noise_floor=5e-2).fit(trajectory[:40], max_iter=50)
     assert model.observation_noise >= 5e-2 * (1 - 1e-9)
