@@ -314,10 +314,11 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
 
     last_root = _last_root(obs, 0, data.train[0].n_frames)
     forecast, rows_out, pooled = None, [], []
+    features = [_match_features(data, j) for j in range(len(data.train))] if any(data.held) else []
     for i, held in enumerate(data.held):
         if held is None:
             continue
-        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles)
+        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles, features)
         rows_out += clip_rows
         pooled.append(residual)
         if i == 0:
@@ -346,7 +347,7 @@ def _last_root(obs: Observations, sequence: int, n_train: int) -> dict[str, Any]
     return {"position": positions[-1].tolist(), "heading": float(headings[-1]), "rows": int(n_train)}
 
 
-def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
+def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, features: list[np.ndarray]):
     """Clip ``i``'s forecast from its last training frame: the decoded forecast, report rows, residuals."""
     obs, spec = data.obs, data.obs.spec
     train, held, full = data.train[i], data.held[i], data.clips[i]
@@ -368,11 +369,11 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
     order = [j for j in range(len(data.train)) if j != i] + [i]
     Y_train = np.concatenate([obs.Y[starts[j] : starts[j + 1]] for j in order])
     seq_starts = np.cumsum([0] + [starts[j + 1] - starts[j] for j in order[:-1]])
-    features = np.concatenate([_match_features(data, j) for j in order])
+    match = np.concatenate([features[j] for j in order])
     context = max(1, int(round(CONTEXT_SECONDS / train.frame_time)))
     rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
     for name, baseline in BASELINES.items():
-        predicted[name] = baseline(Y_train, n_ahead, seq_starts, rates=rates, features=features, context=context)
+        predicted[name] = baseline(Y_train, n_ahead, seq_starts, rates=rates, features=match, context=context)
     per_frame = {name: mpjpe_per_frame(decode(Y), held) for name, Y in predicted.items()}
     forecast = decode(predicted["gpdm"])
     frames = sorted({int(round(h / held.frame_time)) for h in HORIZONS} | {n_ahead})
