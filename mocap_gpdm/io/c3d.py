@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import io as _io
 import os
+import struct
 import warnings
 from pathlib import Path
 
@@ -60,6 +61,11 @@ _C3D_KEY = 0x50
 _BLOCK = 512
 #: Processor type byte of the parameter section (C3D standard): Intel, DEC, SGI/MIPS.
 _PROCESSORS = {84: "INTEL", 85: "DEC", 86: "MIPS"}
+#: What py-c3d raises on a damaged header or parameter section (it unpacks before it validates):
+#: struct.error for short reads, ValueError (UnicodeDecodeError, processor types, numpy buffers and
+#: reshapes), AssertionError from its magic and dimension checks, KeyError for a repeated parameter,
+#: TypeError for element sizes it cannot convert. Anything else is a bug, and is not caught.
+_PY_C3D_ERRORS = (struct.error, ValueError, AssertionError, KeyError, TypeError)
 #: py-c3d messages that describe nothing wrong with the marker data.
 _BENIGN = ("No analog data found in file.",)
 
@@ -145,10 +151,8 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
         labels = _labels(reader, layout["points"])
         length_unit, metres_per_unit = _units(reader, defects)
         axis = up_axis or _up_axis(reader)
-    except MocapFormatError:
-        raise
-    except Exception as exc:  # py-c3d raises assorted types (KeyError, TypeError, struct.error, ...)
-        raise MocapFormatError(path, f"cannot parse the C3D parameters ({type(exc).__name__}: {exc})") from exc
+    except _PY_C3D_ERRORS as exc:
+        raise MocapFormatError(path, f"cannot parse the C3D parameters ({type(exc).__name__}: {_one_line(exc)})") from exc
 
     xyz = _decode_points(path, data, reader, layout, defects)
     n_frames, n_markers = xyz.shape[:2]
@@ -185,7 +189,7 @@ def _open_reader(path: Path, data: bytes, defects: list[str]):
         warnings.simplefilter("always")
         try:
             reader = _c3d.Reader(_io.BytesIO(data))
-        except Exception as exc:  # AssertionError, struct.error, KeyError, ... from a damaged file
+        except _PY_C3D_ERRORS as exc:
             raise MocapFormatError(
                 path, f"damaged header or parameter section ({type(exc).__name__}: {_one_line(exc)})"
             ) from exc
@@ -213,7 +217,8 @@ def _layout(reader) -> dict:
         "point_bytes": 4 * n_points * word,
         "frame_bytes": (4 * n_points + n_analog_words) * word,
         "data_start": (int(reader.header.data_block) - 1) * _BLOCK,
-        "declared": int(reader.frame_count),
+        # as Python ints: py-c3d subtracts numpy uint16 scalars, which wrap (with a warning) on damaged headers
+        "declared": int(reader.last_frame) - int(reader.first_frame) + 1,
         "header_frames": int(reader.header.last_frame) - int(reader.header.first_frame) + 1,
     }
 
@@ -316,7 +321,7 @@ def _string_array(param) -> list[str]:
     try:
         if len(param.dimensions) >= 2:
             return [str(s) for s in param.string_array.reshape(-1)]
-    except Exception:
+    except _PY_C3D_ERRORS:  # dimensions that do not fit the bytes: read it as one string
         pass
     return [param.string_value]
 

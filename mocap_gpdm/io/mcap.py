@@ -469,7 +469,7 @@ def _skeleton_from_json(path: str, text: str) -> Skeleton:
         raise MocapFormatError(path, "the skeleton metadata's joint_names is not a list")
     try:
         skeleton = skeleton_from_dict(d)
-    except (TypeError, ValueError) as exc:  # what numpy and Skeleton say about ill-shaped entries
+    except (TypeError, ValueError, OverflowError) as exc:  # numpy and Skeleton on ill-shaped or huge entries
         raise MocapFormatError(path, f"the skeleton metadata does not describe a skeleton ({exc})") from None
     for name in ("offsets", "end_site_offsets", "axis_rotations"):
         if not np.all(np.isfinite(getattr(skeleton, name))):

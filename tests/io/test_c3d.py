@@ -320,3 +320,16 @@ def test_many_repeated_labels_are_made_unique_in_linear_time():
     labels = _labels(FakeReader(), 20000)
     assert time.perf_counter() - start < 5.0
     assert labels[:3] == ["A", "A_2", "A_3"] and labels[-1] == "A_20000" and len(set(labels)) == 20000
+
+
+def test_last_frame_before_first_is_refused_without_warnings(mocap_data, tmp_path):
+    """py-c3d subtracts a uint16 POINT:FRAMES and the header's first frame, which wrapped with a RuntimeWarning."""
+    data = bytearray((mocap_data / "c3d" / "Eb015pr.c3d").read_bytes())
+    data[6:8] = (500).to_bytes(2, "little")  # first frame 500, after POINT:FRAMES = 450
+    path = tmp_path / "late.c3d"
+    path.write_bytes(bytes(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        warnings.simplefilter("ignore", C3DFormatWarning)
+        with pytest.raises(MocapFormatError, match="late.c3d: the header declares -49 frames"):
+            read_c3d(path)

@@ -218,6 +218,12 @@ def test_non_finite_skeleton_is_refused(tmp_path, small_clip):
     meta["skeleton"] = json.dumps(sk).replace("Infinity", "1e400")
     with pytest.raises(MocapFormatError, match="offsets are not all finite"):
         load_clip(_write_raw(tmp_path / "inf.mcap", meta, frames))
+    sk["offsets"][1][0] = 0.0
+    sk["parents"][1] = 10**30  # does not fit an index
+    meta["skeleton"] = json.dumps(sk)
+    with pytest.raises(MocapFormatError, match="the skeleton metadata does not describe a skeleton"):
+        load_clip(_write_raw(tmp_path / "huge.mcap", meta, frames))
+    sk["parents"][1] = 0
     sk["offsets"][1][0] = 1e308
     sk["offsets"][2][0] = 1e308
     meta["skeleton"] = json.dumps(sk)
