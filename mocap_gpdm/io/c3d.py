@@ -64,8 +64,9 @@ _PROCESSORS = {84: "INTEL", 85: "DEC", 86: "MIPS"}
 #: What py-c3d raises on a damaged header or parameter section (it unpacks before it validates):
 #: struct.error for short reads, ValueError (UnicodeDecodeError, processor types, numpy buffers and
 #: reshapes), AssertionError from its magic and dimension checks, KeyError for a repeated parameter,
-#: TypeError for element sizes it cannot convert. Anything else is a bug, and is not caught.
-_PY_C3D_ERRORS = (struct.error, ValueError, AssertionError, KeyError, TypeError)
+#: TypeError for element sizes it cannot convert, OverflowError for a parameter whose dimensions
+#: multiply to more bytes than an index holds. Anything else is a bug, and is not caught.
+_PY_C3D_ERRORS = (struct.error, ValueError, AssertionError, KeyError, TypeError, OverflowError)
 #: py-c3d messages that describe nothing wrong with the marker data.
 _BENIGN = ("No analog data found in file.",)
 

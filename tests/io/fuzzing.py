@@ -15,7 +15,8 @@ Formats and their mutations
   ASF units, lengths, directions, axes, dofs and the root order).
 * ``c3d``: binary mutations :data:`BINARY_KINDS` — truncation, byte and bit flips,
   dropped and duplicated byte spans, an odd 16/32-bit value at a random offset,
-  and a header edit (a header word or the value of a ``POINT``/``ANALOG`` parameter).
+  and a header edit (a header word, the value of a ``POINT``/``ANALOG`` parameter, or a few
+  bytes of the parameter section).
 * ``mcap`` (files written by :func:`mocap_gpdm.io.save_mcap` from the real clips):
   the binary mutations of the raw file, which the CRCs must catch, and
   :data:`MCAP_REWRITE_KINDS` — an edited metadata field or frame message written
@@ -289,6 +290,10 @@ def _c3d_header_edit(data: bytes, rng: np.random.Generator) -> bytes:
         out[at : at + size] = value[:size]
         return bytes(out[: len(data)])
     param_start = (data[0] - 1) * 512 if data[0] >= 1 else 512
+    if rng.random() < 0.3:  # a few bytes anywhere in the parameter section's first blocks
+        for at in rng.integers(param_start, min(len(data), param_start + 2048), size=int(rng.integers(2, 7))):
+            out[int(at)] = int(rng.integers(0, 256))
+        return bytes(out)
     found = [
         m.start() for p in _C3D_PARAMS for m in re.finditer(re.escape(p), data[param_start : param_start + 20000])
     ]
