@@ -182,8 +182,12 @@ def _report(rows: list[dict], args, command: str, seconds: float, baseline_mb: f
         "worker_baseline_mb": round(baseline_mb, 1),
         "wall_seconds": round(seconds, 1),
         "environment": {
-            "python": platform.python_version(), "numpy": np.__version__, "mcap": mcap.__version__,
-            "c3d": getattr(c3d, "__version__", "?"), "machine": platform.machine(), "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "mcap": mcap.__version__,
+            "c3d": getattr(c3d, "__version__", "?"),
+            "machine": platform.machine(),
+            "cpus": os.cpu_count(),
         },  # fmt: skip
         "formats": formats,
     }
@@ -206,7 +210,7 @@ def _markdown(report: dict) -> str:
         "real clip), each loaded with `load_clip` and posed with `joint_positions` in a worker process.",
         "Made by `scripts/fuzz_readers.py` with the mutations of `tests/io/fuzzing.py`.",
         "",
-        f"Command: `{report['command']}`  ",
+        f"Command: `{report['command'].strip()}`  ",
         f"Seed: {report['seed']}; {report['workers']} workers; {report['wall_seconds']:.0f} s wall time; "
         f"Python {report['environment']['python']}, numpy {report['environment']['numpy']}, "
         f"mcap {report['environment']['mcap']}.",
@@ -217,9 +221,10 @@ def _markdown(report: dict) -> str:
         "",
         "*Other exceptions* are any exception but `MocapFormatError` (must be 0), *non-finite* a loaded clip",
         "with infinite joint positions or NaN ones in a frame without missing values (must be 0). *max MB* is",
-        "the worker's peak resident memory during a case (`VmHWM`, reset before each case), which includes",
-        f"the worker's own {report['worker_baseline_mb']:.0f} MB; *max s* the wall time of load + pose on a",
-        "machine shared with other jobs. The limits are 1 GiB and 10 s per mutant.",
+        "the worker's peak resident memory during a case (`VmHWM`, reset before each case); it includes the",
+        f"{report['worker_baseline_mb']:.0f} MB a worker holds with the readers imported. *max s* is the wall time",
+        "of load + pose, on a machine shared with other jobs. The limits are 1 GiB and 10 s per mutant;",
+        "RuntimeWarnings (overflow, invalid values) count as exceptions.",
         "",
     ]
     for fmt, s in report["formats"].items():
@@ -228,7 +233,9 @@ def _markdown(report: dict) -> str:
         lines += ["", f"Sources: {len(s['by_source'])} ({', '.join(s['by_source'])}).", ""]
         if s["problems"]:
             lines += ["Problems:", ""]
-            lines += [f"- {p['source']} `{p['kind']}` seed {p['seed']}: {p['outcome']} {p['error']}" for p in s["problems"]]
+            lines += [
+                f"- {p['source']} `{p['kind']}` seed {p['seed']}: {p['outcome']} {p['error']}" for p in s["problems"]
+            ]
             lines.append("")
     return "\n".join(lines)
 

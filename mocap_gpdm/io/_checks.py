@@ -120,4 +120,3 @@ def check_finite_positions(clip: Clip, path: str, frame_lines: Sequence[int] | N
                 f"offsets or position values up to {float(_magnitudes(clip).max(initial=0.0)):.3g} file units)",
                 line,
             )
-

@@ -52,8 +52,8 @@ from pathlib import Path
 import numpy as np
 
 from ._amc import _amc_frames, _amc_values
-from ._checks import check_finite_positions
 from ._asf import _read_asf
+from ._checks import check_finite_positions
 from ._text import read_text
 from .errors import MocapFormatError
 from .skeleton import Clip, Skeleton

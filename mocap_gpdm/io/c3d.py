@@ -65,8 +65,9 @@ _PROCESSORS = {84: "INTEL", 85: "DEC", 86: "MIPS"}
 #: struct.error for short reads, ValueError (UnicodeDecodeError, processor types, numpy buffers and
 #: reshapes), AssertionError from its magic and dimension checks, KeyError for a repeated parameter,
 #: TypeError for element sizes it cannot convert, OverflowError for a parameter whose dimensions
-#: multiply to more bytes than an index holds. Anything else is a bug, and is not caught.
-_PY_C3D_ERRORS = (struct.error, ValueError, AssertionError, KeyError, TypeError, OverflowError)
+#: multiply to more bytes than an index holds, IndexError for a header event count beyond the
+#: header's event table. Anything else is a bug, and is not caught.
+_PY_C3D_ERRORS = (struct.error, ValueError, AssertionError, KeyError, TypeError, OverflowError, IndexError)
 #: py-c3d messages that describe nothing wrong with the marker data.
 _BENIGN = ("No analog data found in file.",)
 
@@ -153,7 +154,9 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
         length_unit, metres_per_unit = _units(reader, defects)
         axis = up_axis or _up_axis(reader)
     except _PY_C3D_ERRORS as exc:
-        raise MocapFormatError(path, f"cannot parse the C3D parameters ({type(exc).__name__}: {_one_line(exc)})") from exc
+        raise MocapFormatError(
+            path, f"cannot parse the C3D parameters ({type(exc).__name__}: {_one_line(exc)})"
+        ) from exc
 
     xyz = _decode_points(path, data, reader, layout, defects)
     n_frames, n_markers = xyz.shape[:2]

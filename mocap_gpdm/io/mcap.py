@@ -17,6 +17,10 @@ as ROS 2 ``.msg`` text, so that no ROS installation is needed to read or write t
 Message log times are the frame times in nanoseconds from 0. ``rerun FILE.mcap`` (or
 ``rerun mcap convert FILE.mcap -o FILE.rrd``) shows the joints moving as points over the
 ``message_log_time`` timeline and the frames as queryable ``mocap_gpdm.msg.Frame`` structs.
+
+A written file is covered by CRCs (chunk CRCs, the data-section CRC, which also covers the
+metadata record, and the summary CRC); :func:`read_mcap` checks them all and the records
+around them, so a damaged file is refused instead of loading altered values.
 """
 
 from __future__ import annotations
@@ -308,7 +312,9 @@ def _check_envelope(path: str, data: bytes) -> None:
     if opcode != 0x02 or length != _FOOTER.size - 9:
         raise MocapFormatError(path, "truncated or damaged MCAP file: no footer record before the closing magic")
     if summary_start > footer_at or summary_offset_start > footer_at:
-        raise MocapFormatError(path, f"damaged MCAP footer: the summary starts at byte {summary_start}, past the footer")
+        raise MocapFormatError(
+            path, f"damaged MCAP footer: the summary starts at byte {summary_start}, past the footer"
+        )
     if summary_crc != 0:
         covered = data[summary_start or footer_at : footer_at + _FOOTER.size - 4]
         if zlib.crc32(covered) != summary_crc:
@@ -447,9 +453,7 @@ def _clip_header(path: str, meta: dict[str, str]) -> tuple[Skeleton, int, int, f
     check_frame_time(path, frame_time, "the metadata's frame_time")
     skeleton = _skeleton_from_json(path, meta["skeleton"])
     if n_channels != skeleton.n_channels:
-        raise MocapFormatError(
-            path, f"the metadata says {n_channels} channels, its skeleton has {skeleton.n_channels}"
-        )
+        raise MocapFormatError(path, f"the metadata says {n_channels} channels, its skeleton has {skeleton.n_channels}")
     return skeleton, n_frames, n_channels, frame_time
 
 
@@ -474,7 +478,8 @@ def _skeleton_from_json(path: str, text: str) -> Skeleton:
     for name in ("offsets", "end_site_offsets", "axis_rotations"):
         if not np.all(np.isfinite(getattr(skeleton, name))):
             raise MocapFormatError(path, f"the skeleton metadata's {name} are not all finite")
-    if not np.allclose(np.linalg.norm(skeleton.axis_rotations, axis=-1), 1.0, rtol=0, atol=1e-9):
+    q = skeleton.axis_rotations
+    if not (np.all(np.abs(q) <= 1.0 + 1e-9) and np.allclose(np.linalg.norm(q, axis=-1), 1.0, rtol=0, atol=1e-9)):
         raise MocapFormatError(path, "the skeleton metadata's axis_rotations are not unit quaternions")
     return skeleton
 

@@ -131,7 +131,9 @@ class Skeleton:
         wrong = np.flatnonzero((parents != -1) & ((parents < 0) | (parents >= np.arange(n))))
         if wrong.size:
             j = int(wrong[0])
-            raise ValueError(f"parents: joint {names[j]!r} has parent index {parents[j]}; parents must precede children")
+            raise ValueError(
+                f"parents: joint {names[j]!r} has parent index {parents[j]}; parents must precede children"
+            )
         for j, ch in enumerate(channels):
             unknown = [c for c in ch if c not in _KNOWN_CHANNELS]
             if unknown:

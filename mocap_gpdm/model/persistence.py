@@ -238,7 +238,9 @@ def _read_member(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo) ->
     """One ``.npy`` member: header checked against the declared size, then exactly its bytes read."""
     name = info.filename
     if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
-        raise ModelFileError(f"{path}: array {name!r} uses zip compression {info.compress_type} (stored or deflated only)")
+        raise ModelFileError(
+            f"{path}: array {name!r} uses zip compression {info.compress_type} (stored or deflated only)"
+        )
     if info.flag_bits & _UNSUPPORTED_FLAGS:
         raise ModelFileError(f"{path}: array {name!r} is encrypted or patched (zip flags {info.flag_bits:#06x})")
     if info.file_size > MAX_ARRAY_BYTES:
@@ -277,7 +279,9 @@ def _read_meta(path: Path, files: dict[str, np.ndarray]) -> dict[str, Any]:
     text = str(meta)
     depth = json_depth(text)
     if depth > MAX_JSON_DEPTH:
-        raise ModelFileError(f"{path}: damaged model file (metadata nests {depth} levels deep, at most {MAX_JSON_DEPTH})")
+        raise ModelFileError(
+            f"{path}: damaged model file (metadata nests {depth} levels deep, at most {MAX_JSON_DEPTH})"
+        )
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:

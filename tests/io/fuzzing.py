@@ -27,7 +27,7 @@ Outcomes
 ``loaded`` (a clip whose joint positions were computed), ``MocapFormatError``, or
 ``other`` (any other exception: a reader bug). A loaded clip is also checked for
 non-finite joint positions (NaN is allowed only in frames with missing values).
-RuntimeWarnings raised in ``mocap_gpdm`` are errors, as in the test suite.
+RuntimeWarnings (overflow, invalid values) are errors, wherever numpy raises them.
 """
 
 from __future__ import annotations
@@ -255,7 +255,9 @@ def mutate_text(name: str, data: bytes, kind: str, rng: np.random.Generator) -> 
         m = _TOKEN.search(data, pos) or _TOKEN.search(data)
         if m is None:
             return data
-        return data[: m.start()] + data[m.end() :] if kind == "drop_token" else data[: m.end()] + b" " + data[m.start() :]
+        return (
+            data[: m.start()] + data[m.end() :] if kind == "drop_token" else data[: m.end()] + b" " + data[m.start() :]
+        )
     if kind in ("drop_line", "dup_line"):
         s, e = _pick(rng, _line_spans(data))
         return data[:s] + data[e:] if kind == "drop_line" else data[:e] + data[s:e] + data[e:]
@@ -294,9 +296,7 @@ def _c3d_header_edit(data: bytes, rng: np.random.Generator) -> bytes:
         for at in rng.integers(param_start, min(len(data), param_start + 2048), size=int(rng.integers(2, 7))):
             out[int(at)] = int(rng.integers(0, 256))
         return bytes(out)
-    found = [
-        m.start() for p in _C3D_PARAMS for m in re.finditer(re.escape(p), data[param_start : param_start + 20000])
-    ]
+    found = [m.start() for p in _C3D_PARAMS for m in re.finditer(re.escape(p), data[param_start : param_start + 20000])]
     if not found:
         return data
     name_at = param_start + _pick(rng, found)
@@ -522,7 +522,7 @@ def run_case(source: Source, case: Case, folder: Path, guard: Callable | None = 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", C3DFormatWarning)
-            warnings.filterwarnings("error", category=RuntimeWarning, module="mocap_gpdm")
+            warnings.simplefilter("error", RuntimeWarning)  # overflow etc., in our code or what it calls
             if guard is None:
                 clip = load_clip(folder / source.load)
                 bad = _non_finite(clip)

@@ -379,7 +379,9 @@ def test_fk_matches_independent_cmu_formulas(mocap_data, asf, amc):
 
 def test_overflowing_positions_are_an_error(tmp_path):
     """A root translation and a bone that are each finite, but whose sum is not: frame 2 (line 8) is named."""
-    asf = write(tmp_path, "big.asf", ASF.replace("direction 1 0 0\n     length 2", "direction 1e300 0 0\n     length 1.5e8"))
+    asf = write(
+        tmp_path, "big.asf", ASF.replace("direction 1 0 0\n     length 2", "direction 1e300 0 0\n     length 1.5e8")
+    )
     amc = write(tmp_path, "big.amc", AMC.replace("root 1.5 2.5 3.5 10 20 30", "root 1e308 2.5 3.5 0 0 0"))
     with pytest.raises(MocapFormatError, match=r"frame 1: the position of 'hip' is not finite") as info:
         read_amc(amc, asf)

@@ -333,3 +333,14 @@ def test_last_frame_before_first_is_refused_without_warnings(mocap_data, tmp_pat
         warnings.simplefilter("ignore", C3DFormatWarning)
         with pytest.raises(MocapFormatError, match="late.c3d: the header declares -49 frames"):
             read_c3d(path)
+
+
+def test_header_event_count_beyond_the_event_table(small):
+    """py-c3d indexes past its 18-entry event table for a larger count (IndexError): a format error."""
+    path = small[0]
+    data = bytearray(path.read_bytes())
+    data[300:302] = (0x3039).to_bytes(2, "little")  # events key: 12345 = 4-character labels
+    data[302:304] = (25).to_bytes(2, "little")  # 25 events (the header has room for 18)
+    path.write_bytes(bytes(data))
+    with pytest.raises(MocapFormatError, match=r"small.c3d: damaged header or parameter section \(IndexError"):
+        read_quietly(path)
