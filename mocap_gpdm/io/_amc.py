@@ -75,6 +75,10 @@ def _amc_frames(path: str, lines: list[str], skeleton: Skeleton) -> _AmcFrames:
         if not fr.tokens:
             raise MocapFormatError(path, f"expected a frame number before {toks[0]!r}", n)
         j = index.get(toks[0])
+        if j is None and len(toks) == 1:  # e.g. a damaged frame number: "²" (str.isdigit() accepts it)
+            raise MocapFormatError(
+                path, f"{toks[0]!r} is neither a frame number (ASCII digits) nor a bone of {skeleton.name!r}", n
+            )
         if j is None:
             raise MocapFormatError(path, f"bone {toks[0]!r} is not in the skeleton {skeleton.name!r}", n)
         if fr.tokens[-1][j] is not None:

@@ -393,7 +393,7 @@ def test_non_ascii_frame_number_names_file_and_line(tmp_path, tiny):
     """A Latin-1 byte such as 0xB2 ('²', which str.isdigit accepts) where a frame number belongs."""
     amc = tmp_path / "flip.amc"
     amc.write_bytes(AMC.replace("\n2\n", "\n\xb2\n").encode("latin-1"))
-    with pytest.raises(MocapFormatError) as info:
+    with pytest.raises(MocapFormatError, match="'\u00b2' is neither a frame number .ASCII digits. nor a bone") as info:
         read_amc(amc, tiny[0])
     assert info.value.path == str(amc) and info.value.line == 8
 
