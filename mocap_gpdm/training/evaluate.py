@@ -1,0 +1,174 @@
+"""Report on a fitted GPDM: reconstruction, and every clip's forecast against the baselines.
+
+For every clip with held-out frames the mean dynamics continue its last training state;
+the forecast is decoded to a clip whose root continues from the last training pose and
+compared, at the horizons of DESIGN.md §10, with the baselines of
+:mod:`~mocap_gpdm.predictions` run on the same training frames.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..io.skeleton import Clip
+from ..kinematics import joint_positions
+from ..model.gpdm import GPDM
+from ..model.linalg import min_eigenvalue
+from ..observations import clip_from_observations, observations_from_clip
+from ..predictions import (
+    BASELINES,
+    forecast_observations,
+    mpjpe_per_frame,
+    observation_rmse,
+    root_relative_positions,
+)
+from .records import TrainingData, TrainingResult, clip_names, last_root
+
+__all__ = ["HORIZONS", "CONTEXT_SECONDS", "evaluate_fit"]
+
+#: Forecast horizons (s) reported for every clip with held-out frames (DESIGN.md §10),
+#: where they fit; the whole held-out tail is reported too.
+HORIZONS = (0.1, 0.25, 0.5, 1.0)
+
+#: Context (s) that the nearest-neighbour baseline matches (DESIGN.md §10).
+CONTEXT_SECONDS = 0.25
+
+_ANGLE_KINDS = ("rotation", "root_tilt")
+
+_RATE_KINDS = ("root_velocity", "heading_velocity")
+
+
+def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
+    """Report on a fitted model: reconstruction, and every clip's forecast against the baselines.
+
+    Parameters
+    ----------
+    data : TrainingData
+    model : GPDM
+        Fitted on ``data``.
+    settings : dict
+        ``latent``, ``kernel``, ``seed`` (and anything else) for the report.
+    seconds : float
+        Training time.
+    """
+    obs, spec = data.obs, data.obs.spec
+    starts = list(obs.sequence_starts) + [obs.Y.shape[0]]
+    angles = np.isin(np.asarray(spec.kinds), _ANGLE_KINDS)
+    recon_Y = model.reconstruct()
+    first = slice(0, data.train[0].n_frames)
+    reconstructed = clip_from_observations(recon_Y[first], spec, sequence=0)
+    report: dict[str, Any] = {
+        "latent": settings.get("latent", model.latent.name),
+        "kernel": settings.get("kernel") or {"se3": "se3", "so3": "chordal", "euclidean": "rbf"}[model.latent.name],
+        "dynamics_kernel": model.dynamics_kernel.describe(),
+        "solver": "exact",
+        "inducing_points": None,
+        "n_clips": len(data.clips),
+        "clips": clip_names(data.clips),
+        "n_frames": int(obs.Y.shape[0]),
+        "n_dims": int(obs.Y.shape[1]),
+        "every": data.options["every"],
+        "holdout": data.options["holdout"],
+        "root": data.options["root"],
+        "seed": settings.get("seed"),
+        "iterations": model.report_.iterations,
+        "converged": model.report_.converged,
+        "message": model.report_.message,
+        "seconds": seconds,
+        "objective": model.report_.objective,
+        "reconstruction_rmse": observation_rmse(recon_Y, obs.Y, angles),
+    }
+    recon_mm = []
+    for i, clip in enumerate(data.train):
+        rows = slice(starts[i], starts[i + 1])
+        back = reconstructed if i == 0 else clip_from_observations(recon_Y[rows], spec, sequence=i)
+        recon_mm.append(float(np.nanmean(mpjpe_per_frame(back, clip))))
+    report["reconstruction_mpjpe_mm"] = float(np.mean(recon_mm))
+    # the paper's kernels are indefinite (DESIGN.md errata 1): say how much, never hide it
+    X = model.latent_points
+    for name, kern, points in (
+        ("observation", model.observation_kernel, X),
+        ("dynamics", model.dynamics_kernel, X[:-1]),
+    ):
+        if not getattr(kern, "positive_definite", True):
+            report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))
+    report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
+
+    start_root = last_root(obs, 0, data.train[0].n_frames)
+    forecast, rows_out, pooled = None, [], []
+    features = [_match_features(data, j) for j in range(len(data.train))] if any(data.held) else []
+    for i, held in enumerate(data.held):
+        if held is None:
+            continue
+        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles, features)
+        rows_out += clip_rows
+        pooled.append(residual)
+        if i == 0:
+            forecast = clip_forecast
+    if rows_out:
+        whole = [r for r in rows_out if r["whole"]]
+        headline = {
+            "forecast_mpjpe_mm": float(np.mean([r["mpjpe_mm"] for r in whole])),
+            "forecast_best": {r["clip"]: r["best"] for r in whole},
+            "forecast": rows_out,
+            "forecast_rmse": float(np.sqrt(np.mean(np.concatenate(pooled) ** 2))),
+            "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
+        }
+        report = {**headline, **report}  # the forecast leads (what a user reads first)
+    return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, start_root)
+
+
+def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, features: list[np.ndarray]):
+    """Clip ``i``'s forecast from its last training frame: the decoded forecast, report rows, residuals."""
+    obs, spec = data.obs, data.obs.spec
+    train, held, full = data.train[i], data.held[i], data.clips[i]
+    starts = list(obs.sequence_starts) + [obs.Y.shape[0]]
+    n_train, n_ahead = train.n_frames, held.n_frames
+    heading = spec.root == "heading_velocity"
+    root = last_root(obs, i, n_train) if heading else {}
+    opts = {k: data.options[k] for k in ("root", "center", "drop_constant", "max_gap") if k in data.options}
+    truth_Y = observations_from_clip(full, **opts).Y[n_train:]
+
+    def decode(Y: np.ndarray) -> Clip:
+        if not heading:
+            return clip_from_observations(Y, spec, sequence=i)
+        return clip_from_observations(Y, spec, sequence=i, initial_position=root["position"],
+                                      initial_heading=root["heading"])  # fmt: skip
+
+    predicted = {"gpdm": forecast_observations(model, n_ahead, start_row=starts[i + 1] - 1)}
+    # the baselines continue clip i from all training rows, clip i's last
+    order = [j for j in range(len(data.train)) if j != i] + [i]
+    Y_train = np.concatenate([obs.Y[starts[j] : starts[j + 1]] for j in order])
+    seq_starts = np.cumsum([0] + [starts[j + 1] - starts[j] for j in order[:-1]])
+    match = np.concatenate([features[j] for j in order])
+    context = max(1, int(round(CONTEXT_SECONDS / train.frame_time)))
+    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    for name, baseline in BASELINES.items():
+        predicted[name] = baseline(Y_train, n_ahead, seq_starts, rates=rates, features=match, context=context)
+    per_frame = {name: mpjpe_per_frame(decode(Y), held) for name, Y in predicted.items()}
+    forecast = decode(predicted["gpdm"])
+    frames = sorted({int(round(h / held.frame_time)) for h in HORIZONS} | {n_ahead})
+    rows = []
+    for k in (k for k in frames if 1 <= k <= n_ahead):
+        mm = {name: float(np.nanmean(e[:k])) for name, e in per_frame.items()}
+        rows.append({
+            "clip": clip_names(data.clips)[i], "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
+            "mpjpe_mm": mm["gpdm"], "baselines": {name: mm[name] for name in BASELINES},
+            "best": min(mm, key=mm.get),
+            "rmse": observation_rmse(predicted["gpdm"][:k], truth_Y[:k], angles),
+        })  # fmt: skip
+    residual = predicted["gpdm"] - truth_Y
+    residual[:, angles] = np.mod(residual[:, angles] + np.pi, 2 * np.pi) - np.pi
+    return forecast, rows, residual.ravel()
+
+
+def _match_features(data: TrainingData, i: int) -> np.ndarray:
+    """What the nearest-neighbour baseline matches for clip i's training frames (frames, J·3)."""
+    clip = data.train[i]
+    if clip.skeleton.is_marker_set:  # gaps filled as in training; markers never seen count as 0
+        P = joint_positions(clip_from_observations(data.obs, sequence=i))
+    else:
+        P = root_relative_positions(clip)
+    return np.nan_to_num(P.reshape(P.shape[0], -1))

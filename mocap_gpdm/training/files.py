@@ -1,0 +1,176 @@
+"""Model files of training: the model with its FeatureSpec and report, checkpoints of
+unfinished fits (which ``--resume`` checks against the data), and what ``predict`` and
+``view`` read back.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atomic import atomic_write_text
+from ..io.skeleton import Clip
+from ..model.gpdm import GPDM
+from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
+from ..observations import FeatureSpec, clip_from_observations
+from ..predictions import forecast_clip
+from .records import TrainingData, TrainingResult, clip_names, last_root
+
+__all__ = [
+    "MAX_FORECAST_FRAMES",
+    "save_model_file",
+    "save_training",
+    "save_checkpoint",
+    "load_checkpoint",
+    "load_trained",
+    "predict_clip",
+    "result_from_model_file",
+]
+
+#: Largest forecast a model file may ask ``view`` to compute, in frames.
+MAX_FORECAST_FRAMES = 100_000
+
+
+def save_model_file(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write a model with its FeatureSpec and metadata (what ``predict`` and ``view`` read)."""
+    d = spec.to_dict()
+    arrays = {f"spec/{k}": v for k, v in d.items() if isinstance(v, np.ndarray)}
+    meta = {k: v for k, v in d.items() if not isinstance(v, np.ndarray)}
+    return save_gpdm(model, path, extra={"spec": meta, **extra}, extra_arrays=arrays)
+
+
+def save_training(result: TrainingResult, out: str | os.PathLike[str], written: list[Path] | None = None
+                  ) -> dict[str, Path]:  # fmt: skip
+    """Write ``model.npz``, ``recording.rrd`` and ``report.json`` into ``out`` (atomically, in this order).
+
+    ``written``, if given, receives each path as soon as it is written, so that a caller
+    whose later write fails knows what was saved.
+    """
+    from ..viz import write_recording  # viz reads TrainingResult: imported when writing, not at import
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"model": out / "model.npz", "recording": out / "recording.rrd", "report": out / "report.json"}
+    done = [] if written is None else written
+    save_model_file(result.model, result.spec, {"last_root": result.last_root, "report": result.report},
+                    paths["model"])  # fmt: skip
+    done.append(paths["model"])
+    write_recording(paths["recording"], result=result)
+    done.append(paths["recording"])
+    atomic_write_text(paths["report"], json.dumps(result.report, indent=2) + "\n")
+    done.append(paths["report"])
+    return paths
+
+
+def save_checkpoint(model: GPDM, data: TrainingData, settings: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write a checkpoint of an unfinished fit: a model file that ``predict``, ``view`` and ``--resume`` read.
+
+    Besides the model and its FeatureSpec it records the data's fingerprint and the
+    options, so that :func:`load_checkpoint` can refuse to resume on other data.
+    """
+    n_train = data.train[0].n_frames
+    root = last_root(data.obs, 0, n_train)
+    n_ahead = data.held[0].n_frames if data.held[0] is not None else 0
+    report = {"latent": model.latent.name, "iterations": model.report_.iterations, "checkpoint": True,
+              "forecast_frames": n_ahead}  # fmt: skip
+    extra = {
+        "last_root": root, "report": report,
+        "checkpoint": {"fingerprint": data.fingerprint, "settings": settings, "options": data.options,
+                       "clips": clip_names(data.clips)},
+    }  # fmt: skip
+    return save_model_file(model, data.obs.spec, extra, path)
+
+
+def load_checkpoint(path: str | os.PathLike[str], data: TrainingData, settings: dict[str, Any]) -> GPDM:
+    """The model of a checkpoint written for the same data and settings, to resume from.
+
+    Raises
+    ------
+    ModelFileError
+        For a file that is not a checkpoint, or one of another fit (other clips,
+        options, latent space or kernel): the message says which.
+    """
+    model, extra, _ = load_gpdm(path)
+    info = extra.get("checkpoint")
+    if not isinstance(info, dict):
+        raise ModelFileError(f"{path}: not a checkpoint of mocap-gpdm train (a finished model?)")
+    saved = info.get("settings", {})
+    for key in ("latent", "kernel"):
+        if saved.get(key) != settings.get(key):
+            raise ModelFileError(
+                f"{path}: the checkpoint was trained with --{key} {saved.get(key)}, not {settings.get(key)}; "
+                "resume with the same options"
+            )
+    if info.get("fingerprint") != data.fingerprint:
+        raise ModelFileError(
+            f"{path}: the checkpoint was trained on other data or options (clips {', '.join(info.get('clips', []))}, "
+            f"options {info.get('options')}); resume with the same clips, --every and --holdout"
+        )
+    return model
+
+
+def load_trained(path: str | os.PathLike[str]) -> tuple[GPDM, FeatureSpec, dict[str, Any]]:
+    """A model file written by :func:`save_training`: the GPDM, its FeatureSpec and metadata."""
+    model, extra, arrays = load_gpdm(path)
+    if "spec" not in extra:
+        raise ModelFileError(f"{path}: a GPDM model file without a FeatureSpec (not written by mocap-gpdm train)")
+    spec_dict = dict(extra["spec"])
+    spec_dict.update({k.split("/", 1)[1]: v for k, v in arrays.items() if k.startswith("spec/")})
+    try:
+        spec = FeatureSpec.from_dict(spec_dict)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelFileError(f"{path}: damaged FeatureSpec ({exc})") from None
+    if spec.n_features != model.y_mean_.shape[0]:
+        raise ModelFileError(
+            f"{path}: the FeatureSpec has {spec.n_features} columns, the model {model.y_mean_.shape[0]}"
+        )
+    return model, spec, extra
+
+
+def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int) -> Clip:
+    """Mean prediction of the ``n_frames`` frames after the last training frame, as a clip."""
+    if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
+        raise ValueError(f"frames: expected a positive number of frames, got {n_frames}")
+    last = extra.get("last_root", {})
+    row = int(last.get("rows", model.latent_points.shape[0])) - 1
+    heading = spec.root == "heading_velocity"
+    return forecast_clip(
+        model, spec, int(n_frames), start_row=row, initial_position=last.get("position") if heading else None,
+        initial_heading=last.get("heading") if heading else None,
+    )  # fmt: skip
+
+
+def result_from_model_file(path: str | os.PathLike[str]) -> TrainingResult:
+    """A :class:`TrainingResult` rebuilt from a model file, for recordings (``mocap-gpdm view``).
+
+    The observed clip is the first training sequence decoded from the stored
+    observations (root from the origin), the reconstruction and the forecast (as many
+    frames as the training held out, if any) come from the model; the held-out frames
+    themselves are not stored, so forecast errors are not available.
+
+    Raises
+    ------
+    ModelFileError
+        For a damaged model file, including a report that asks for an absurd forecast.
+    """
+    model, spec, extra = load_trained(path)
+    starts = list(model.sequence_starts_) + [model.params_.shape[0]]
+    rows = slice(0, starts[1])
+    Y = model._Yn * model.y_std_ + model.y_mean_
+    observed = clip_from_observations(Y[rows], spec, sequence=0)
+    reconstructed = clip_from_observations(model.reconstruct()[rows], spec, sequence=0)
+    report = extra.get("report", {})
+    report = dict(report) if isinstance(report, dict) else {}
+    n_ahead = report.get("forecast_frames", 0) or 0
+    limit = min(MAX_FORECAST_FRAMES, 100 * model.params_.shape[0])
+    if isinstance(n_ahead, bool) or not isinstance(n_ahead, int) or not 0 <= n_ahead <= limit:
+        raise ModelFileError(
+            f"{path}: report.forecast_frames = {n_ahead!r} is not a number of frames between 0 and {limit} "
+            f"for a model of {model.params_.shape[0]} frames (damaged model file)"
+        )
+    forecast = predict_clip(model, spec, extra, n_ahead) if n_ahead else None
+    return TrainingResult(model, spec, report, [observed], [None], reconstructed, forecast, extra.get("last_root", {}))

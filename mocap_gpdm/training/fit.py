@@ -1,0 +1,199 @@
+"""Clips to a fitted GPDM: thin, split and encode (:func:`prepare_training`), fit
+(:func:`fit_gpdm`, with checkpoints and resume), or all of it and the report
+(:func:`train_on_clips`).
+
+Skeletal clips (BVH, AMC) get Euler angles made continuous and the root as heading-frame
+velocity, as in Wang's GPDM; marker clips (C3D) absolute marker positions with short gaps
+filled; observations stay uncentred (the GPDM standardises).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from ..io.skeleton import Clip
+from ..model.gpdm import GPDM, observation_kernel
+from ..model.latent import make_latent
+from ..observations import observations_from_clip, stack_observations
+from .evaluate import evaluate_fit
+from .files import save_checkpoint
+from .records import TrainingData, TrainingResult
+
+__all__ = [
+    "check_training_options",
+    "prepare_training",
+    "make_gpdm",
+    "fit_gpdm",
+    "estimate_fit_seconds",
+    "train_on_clips",
+]
+
+_HEADING = {"root": "heading_velocity", "center": False, "drop_constant": False}
+
+_MARKERS = {"root": "absolute", "center": False, "drop_constant": False}
+
+
+def check_training_options(latent: str, kernel: str | None, every: int, holdout: float):
+    """Validate the options of :func:`train_on_clips`; returns the latent space and observation kernel."""
+    if isinstance(every, bool) or int(every) != every or every < 1:
+        raise ValueError(f"every: expected a positive integer, got {every}")
+    if not 0.0 <= holdout < 1.0:
+        raise ValueError(f"holdout: expected a fraction in [0, 1), got {holdout}")
+    lat = make_latent(latent)
+    kern = None if kernel is None else observation_kernel(kernel, lat)
+    return lat, kern
+
+
+def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0) -> TrainingData:
+    """Thin, split and encode clips of one skeleton for training.
+
+    Parameters
+    ----------
+    clips : list of Clip
+        Clips of one skeleton: skeletal clips (BVH, AMC) get a heading-frame root, marker
+        clips (C3D) absolute marker positions.
+    every : int
+        Keep every ``every``-th frame.
+    holdout : float
+        Fraction in [0, 1) of each clip's frames kept out of training (its last frames).
+    max_gap : float
+        Marker clips: the longest run of missing samples (seconds) filled by linear
+        interpolation in time; a longer gap is an error that says where it is.
+
+    Raises
+    ------
+    ValueError
+        For bad options, too few training frames, clips of different skeletons, or
+        gaps longer than ``max_gap``.
+    """
+    if not clips:
+        raise ValueError("clips: expected at least one clip")
+    if isinstance(every, bool) or int(every) != every or every < 1:
+        raise ValueError(f"every: expected a positive integer, got {every}")
+    if not 0.0 <= holdout < 1.0:
+        raise ValueError(f"holdout: expected a fraction in [0, 1), got {holdout}")
+    if not (np.isfinite(max_gap) and max_gap >= 0):
+        raise ValueError(f"max_gap: expected a duration in seconds >= 0, got {max_gap}")
+    thinned = [c.subsample(int(every)) for c in clips]
+    for c in thinned:
+        if c.n_frames == 0:
+            raise ValueError(f"{c.source or 'clip'}: the clip has no frames")
+    markers = thinned[0].skeleton.is_marker_set
+    options: dict[str, Any] = dict(_MARKERS if markers else _HEADING)
+    if markers:
+        options["max_gap"] = int(np.floor(max_gap / thinned[0].frame_time + 1e-9))
+    train, held = [], []
+    for c in thinned:
+        n_train = int(round(c.n_frames * (1.0 - holdout)))
+        if n_train < 4:
+            raise ValueError(
+                f"{c.source or 'clip'}: {c.n_frames} frames after --every {every} leave {n_train} "
+                "for training; need at least 4"
+            )
+        train.append(c.subsample(1, 0, n_train))
+        held.append(c.subsample(1, n_train) if n_train < c.n_frames else None)
+    try:
+        obs = stack_observations(train, **options)
+        for c, h in zip(thinned, held, strict=True):
+            if h is not None:  # gaps in the held-out frames surface now, not after training
+                observations_from_clip(c, **options)
+    except ValueError as exc:
+        if markers and "gap" in str(exc):
+            raise ValueError(f"{exc} (train fills gaps up to --max-gap {max_gap:g} s; give a longer one)") from None
+        raise
+    return TrainingData(thinned, train, held, obs, {"every": int(every), "holdout": float(holdout), **options})
+
+
+def make_gpdm(latent: str = "se3", kernel: str | None = None) -> GPDM:
+    """A GPDM with the named latent space and observation kernel (default: positive definite)."""
+    lat, obs_kernel = check_training_options(latent, kernel, 1, 0.0)
+    return GPDM(lat, observation_kernel=obs_kernel)
+
+
+def fit_gpdm(
+    data: TrainingData,
+    model: GPDM,
+    *,
+    iters: int = 2000,
+    seed: int = 0,
+    callback=None,
+    checkpoint=None,
+    resume: GPDM | None = None,
+    should_stop=None,
+) -> float:
+    """Fit ``model`` to the prepared data; returns the seconds it took.
+
+    The start is the PCA initialisation perturbed by ``seed`` (1 % of its spread), or
+    ``resume``'s state. ``callback``, ``checkpoint``, ``should_stop``: as in
+    :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
+    """
+    if isinstance(iters, bool) or int(iters) != iters or iters < 1:
+        raise ValueError(f"iters: expected a positive number of iterations, got {iters}")
+    start = time.perf_counter()
+    init = model.initial_params(data.obs.Y)
+    rng = np.random.default_rng(seed)
+    init = init + 0.01 * np.std(init) * rng.standard_normal(init.shape)
+    model.fit(
+        data.obs.Y, data.obs.sequence_starts, max_iter=int(iters), init=init, callback=callback,
+        checkpoint=checkpoint, resume=resume, should_stop=should_stop,
+    )  # fmt: skip
+    return time.perf_counter() - start
+
+
+def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int) -> tuple[float, float]:
+    """Expected seconds of a fit: ``(per_evaluation, whole_fit)``.
+
+    One objective evaluation is timed on the data (:meth:`GPDM.evaluation_seconds`); a
+    fit to convergence took 700-1500 evaluations on CMU walks of 100-1000 frames (more
+    for longer clips), so the whole fit is estimated as 1200 evaluations, or the
+    iteration cap (1.1 evaluations per iteration) if that is lower.
+    """
+    per_eval = model.evaluation_seconds(data.obs.Y, data.obs.sequence_starts, repeat=2)
+    return per_eval, per_eval * min(1200.0, 1.1 * iters)
+
+
+def train_on_clips(
+    clips: list[Clip],
+    *,
+    latent: str = "se3",
+    kernel: str | None = None,
+    every: int = 1,
+    holdout: float = 0.0,
+    iters: int = 2000,
+    seed: int = 0,
+    max_gap: float = 0.0,
+    callback=None,
+    checkpoint: str | os.PathLike[str] | None = None,
+) -> TrainingResult:
+    """Fit a GPDM to clips of one skeleton and forecast the held-out tail of every clip.
+
+    Parameters
+    ----------
+    clips : list of Clip
+        Clips of one skeleton.
+    latent : {"se3", "so3", "euclidean"}
+    kernel : str, optional
+        Observation kernel by name (:func:`~mocap_gpdm.model.kernels.make_kernel`); must
+        live on the latent space. Default: the latent space's positive definite kernel.
+    every, holdout, max_gap :
+        As in :func:`prepare_training`.
+    iters : int
+        L-BFGS-B iteration cap.
+    seed : int
+        Seed of the perturbation of the PCA initialisation.
+    callback : callable, optional
+        ``callback(iteration, objective)`` after every iteration.
+    checkpoint : path, optional
+        Checkpoint file (:func:`save_checkpoint`), written every ten iterations.
+    """
+    check_training_options(latent, kernel, every, holdout)
+    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap)
+    model = make_gpdm(latent, kernel)
+    settings = {"latent": latent, "kernel": kernel, "seed": seed}
+    writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
+    seconds = fit_gpdm(data, model, iters=iters, seed=seed, callback=callback, checkpoint=writer)
+    return evaluate_fit(data, model, settings, seconds)
