@@ -38,7 +38,7 @@ from ..atomic import atomic_path
 from ._checks import check_finite_positions, check_frame_time
 from ._text import json_depth, plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
-from .skeleton import Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
+from .skeleton import ROTATION_CHANNELS, Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 
 __all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC", "MAX_CHUNK_BYTES"]
 
@@ -478,6 +478,13 @@ def _skeleton_from_json(path: str, text: str) -> Skeleton:
     for name in ("offsets", "end_site_offsets", "axis_rotations"):
         if not np.all(np.isfinite(getattr(skeleton, name))):
             raise MocapFormatError(path, f"the skeleton metadata's {name} are not all finite")
+    for j, (seq, channels) in enumerate(zip(skeleton.euler_sequences, skeleton.channels, strict=True)):
+        axes = "".join(c[0] for c in channels if c in ROTATION_CHANNELS)  # what every reader writes
+        if seq.upper() != axes or seq not in (seq.upper(), seq.lower()):
+            raise MocapFormatError(
+                path, f"the skeleton metadata gives joint {skeleton.joint_names[j]!r} the Euler sequence {seq!r} "
+                f"for its rotation channels {axes or '(none)'}"
+            )  # fmt: skip
     q = skeleton.axis_rotations
     if not (np.all(np.abs(q) <= 1.0 + 1e-9) and np.allclose(np.linalg.norm(q, axis=-1), 1.0, rtol=0, atol=1e-9)):
         raise MocapFormatError(path, "the skeleton metadata's axis_rotations are not unit quaternions")

@@ -231,6 +231,24 @@ def test_non_finite_skeleton_is_refused(tmp_path, small_clip):
         load_clip(_write_raw(tmp_path / "overflow.mcap", meta, frames))
 
 
+@pytest.mark.parametrize("sequence", ["ZXJ", "ZX", "ZxY", "YXZ", "zxy"])
+def test_euler_sequences_must_name_the_rotation_channels(tmp_path, small_clip, sequence):
+    """A sequence forward kinematics cannot use, or one that disagrees with the channels, is refused."""
+    import json
+
+    meta, frames = _metadata_and_frames(small_clip)
+    sk = json.loads(meta["skeleton"])
+    j = next(k for k, ch in enumerate(sk["channels"]) if [c[0] for c in ch if "rotation" in c] == list("ZXY"))
+    sk["euler_sequences"][j] = sequence
+    meta["skeleton"] = json.dumps(sk)
+    path = _write_raw(tmp_path / "seq.mcap", meta, frames)
+    if sequence == "zxy":  # the extrinsic reading of the same channels is a valid skeleton
+        load_clip(path)
+        return
+    with pytest.raises(MocapFormatError, match=f"the Euler sequence '{sequence}' for its rotation channels ZXY"):
+        load_clip(path)
+
+
 def test_short_files_are_refused(tmp_path, small_clip):
     """Every prefix up to a footer's size (8-36 bytes gave OSError from a negative seek)."""
     good = save_mcap(small_clip, tmp_path / "good.mcap").read_bytes()
