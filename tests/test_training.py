@@ -85,6 +85,15 @@ def test_prepare_validates(two_clips):
         prepare_training([two_clips[0].subsample(1, 0, 0)])
 
 
+def test_more_frames_than_a_model_file_holds_are_refused_before_training(two_clips, monkeypatch):
+    from mocap_gpdm.training import fit
+
+    monkeypatch.setattr(fit, "MAX_MODEL_FRAMES", 100)
+    with pytest.raises(ValueError, match=r"480 training frames.*at most 100 .*--every 5\)"):
+        prepare_training(two_clips, every=1)
+    assert prepare_training(two_clips, every=5).obs.Y.shape[0] == 96
+
+
 def test_checkpoint_round_trip_and_refusals(two_clips, tmp_path):
     data = prepare_training(two_clips[:1], every=4, holdout=0.2)
     settings = {"latent": "euclidean", "kernel": None, "seed": 0}

@@ -18,6 +18,7 @@ import numpy as np
 from ..io.skeleton import Clip
 from ..model.gpdm import GPDM, observation_kernel
 from ..model.latent import make_latent
+from ..model.persistence import MAX_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
 from .evaluate import evaluate_fit
 from .files import save_checkpoint
@@ -96,6 +97,13 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
             )
         train.append(c.subsample(1, 0, n_train))
         held.append(c.subsample(1, n_train) if n_train < c.n_frames else None)
+    n_rows = sum(c.n_frames for c in train)
+    if n_rows > MAX_MODEL_FRAMES:
+        raise ValueError(
+            f"{n_rows} training frames: the exact GPDM trains and loads at most {MAX_MODEL_FRAMES} "
+            f"(its kernel matrices are frames × frames); keep fewer with --every (e.g. --every "
+            f"{int(np.ceil(every * n_rows / MAX_MODEL_FRAMES))}) or train on fewer clips"
+        )
     try:
         obs = stack_observations(train, **options)
         for c, h in zip(thinned, held, strict=True):
