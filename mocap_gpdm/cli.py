@@ -1,8 +1,11 @@
 """The ``mocap-gpdm`` command line.
 
 Only wiring lives here (DESIGN.md §2): each subcommand parses its arguments, calls the
-package, and turns bad input (``ValueError``, ``MocapFormatError``, missing files, model
-files that are not ones) into one-line messages with exit code 2. Outputs are written
+package, and turns bad input (:class:`~mocap_gpdm.errors.InputError`, which readers'
+``MocapFormatError`` and model files' ``ModelFileError`` are, missing files, a folder in
+use) into one-line messages with exit code 2, and an output that cannot be written into
+one with exit code 1. Any other exception is a bug: it is reported as an internal error
+with its traceback (exit code 1), never as the user's mistake. Outputs are written
 atomically, so a failure or Ctrl-C never leaves half-written files.
 """
 
@@ -486,8 +489,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     from .atomic import OutputError
-    from .io.errors import MocapFormatError
-    from .model.persistence import ModelFileError
+    from .errors import InputError
     from .runlock import FolderBusyError
 
     try:
@@ -496,12 +498,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (_WriteFailed, OutputError) as exc:  # the environment, after the input was accepted
         print(f"mocap-gpdm {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except (_UserError, MocapFormatError, ModelFileError, FolderBusyError, ValueError, FileNotFoundError) as exc:
+    except (_UserError, InputError, FolderBusyError, FileNotFoundError) as exc:  # the user's input
         print(f"mocap-gpdm {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"mocap-gpdm {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - anything else is a bug: say so, with the traceback
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)
+        print(
+            f"mocap-gpdm {args.command}: internal error ({type(exc).__name__}): this is a bug in mocap_gpdm "
+            f"{__version__}, not a problem with your input; please report it with the traceback above",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
+from .errors import InputError
 
 __all__ = ["FORMATS", "INPUT_SUFFIXES", "Conversion", "plan_conversion", "convert_files", "load_observation_set"]
 
@@ -57,27 +58,27 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
     write the same output.
     """
     if to not in FORMATS:
-        raise ValueError(f"to: expected one of {', '.join(FORMATS)}, got {to!r}")
+        raise InputError(f"to: expected one of {', '.join(FORMATS)}, got {to!r}")
     out = Path(out)
     pairs: list[Conversion] = []
     for item in map(Path, inputs):
         if item.is_dir():
             found = sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in INPUT_SUFFIXES)
             if not found:
-                raise ValueError(f"{item}: no {', '.join(INPUT_SUFFIXES)} files in this folder")
+                raise InputError(f"{item}: no {', '.join(INPUT_SUFFIXES)} files in this folder")
             pairs += [Conversion(p, (out / p.relative_to(item)).with_suffix(f".{to}")) for p in found]
         elif item.is_file():
             if item.suffix.lower() not in INPUT_SUFFIXES:
-                raise ValueError(f"{item}: not a clip file (expected {', '.join(INPUT_SUFFIXES)})")
+                raise InputError(f"{item}: not a clip file (expected {', '.join(INPUT_SUFFIXES)})")
             pairs.append(Conversion(item, (out / item.name).with_suffix(f".{to}")))
         else:
-            raise ValueError(f"{item}: no such file or folder")
+            raise InputError(f"{item}: no such file or folder")
     targets: dict[Path, Path] = {}
     for c in pairs:
         if c.target in targets:
-            raise ValueError(f"{c.source} and {targets[c.target]} would both be written to {c.target}")
+            raise InputError(f"{c.source} and {targets[c.target]} would both be written to {c.target}")
         if c.target.resolve() == c.source.resolve():
-            raise ValueError(f"{c.source}: converting it to {to} in place would overwrite it; choose another --out")
+            raise InputError(f"{c.source}: converting it to {to} in place would overwrite it; choose another --out")
         targets[c.target] = c.source
     return pairs
 
@@ -177,7 +178,7 @@ def load_observation_set(path: str | os.PathLike[str]):
     with np.load(path, allow_pickle=False) as files:
         meta = json.loads(str(files["meta"]))
         if meta.get("format") != "mocap_gpdm.observations":
-            raise ValueError(f"{path}: not a mocap_gpdm observation set")
+            raise InputError(f"{path}: not a mocap_gpdm observation set")
         spec = dict(meta["spec"])
         spec.update({k.split("/", 1)[1]: files[k] for k in files.files if k.startswith("spec/")})
         return np.asarray(files["Y"]), FeatureSpec.from_dict(spec), meta

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InputError
 from .geometry import dual_quaternion_from_rotation_translation, quaternion_from_euler
 from .model.gp import GaussianProcess
 from .model.kernels import RBF, MagKernel, SE3Kernel
@@ -79,9 +80,9 @@ def ground_truth(states: npt.ArrayLike, c: float, truth: str = "paper") -> np.nd
     """
     s = np.asarray(states, dtype=np.float64)
     if s.ndim != 2 or s.shape[1] != 6:
-        raise ValueError(f"states: expected shape (n, 6), got {s.shape}")
+        raise InputError(f"states: expected shape (n, 6), got {s.shape}")
     if not c > 0:
-        raise ValueError(f"c: expected a positive constant, got {c}")
+        raise InputError(f"c: expected a positive constant, got {c}")
     x, y, z = s[:, 0], s[:, 1], s[:, 2]
     if truth == "paper":
         R, _P, Y = s[:, 3], s[:, 4], s[:, 5]
@@ -89,7 +90,7 @@ def ground_truth(states: npt.ArrayLike, c: float, truth: str = "paper") -> np.nd
         M = rotation_matrices(s)
         R, _P, Y = 3.0 * M[:, 2, 1], 3.0 * M[:, 0, 2], 3.0 * M[:, 1, 0]
     else:
-        raise ValueError(f"truth: expected one of {TRUTHS}, got {truth!r}")
+        raise InputError(f"truth: expected one of {TRUTHS}, got {truth!r}")
     return np.stack(
         [
             np.cos(x) + np.sin(y + R),
@@ -167,7 +168,7 @@ def make_model(
             variance=1.0, rotation_length_scale=1.0, translation_length_scale=1.0, rotation_distance="chordal"
         )
     else:
-        raise ValueError(f"model: expected one of {MODELS}, got {name!r}")
+        raise InputError(f"model: expected one of {MODELS}, got {name!r}")
     return GaussianProcess(
         kernel, noise_variance=1e-2, noise_bounds=(1e-6, 1.0), per_output=per_output, n_restarts=n_restarts,
         max_iter=max_iter, seed=seed,

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InputError
 from .io.skeleton import Clip
 from .kinematics import joint_positions
 from .model.gpdm import GPDM
@@ -76,7 +77,7 @@ def forecast_observations(model: GPDM, n_steps: int, start_row: int = -1) -> Arr
     n_steps = _check_steps(n_steps)
     X = model.latent_points
     if not -X.shape[0] <= start_row < X.shape[0]:
-        raise ValueError(f"start_row: the model has {X.shape[0]} latent states, got row {start_row}")
+        raise InputError(f"start_row: the model has {X.shape[0]} latent states, got row {start_row}")
     return model.reconstruct(model.simulate(X[start_row], n_steps)[1:])
 
 
@@ -131,7 +132,7 @@ def constant_velocity_forecast(Y: npt.ArrayLike, n_steps: int, rates: npt.ArrayL
     if rates is not None:
         rates = np.asarray(rates, dtype=bool)
         if rates.shape != (Y.shape[1],):
-            raise ValueError(f"rates: expected {Y.shape[1]} flags, one per column, got shape {rates.shape}")
+            raise InputError(f"rates: expected {Y.shape[1]} flags, one per column, got shape {rates.shape}")
         step = np.where(rates, 0.0, step)
     return Y[-1] + np.arange(1, n_steps + 1)[:, None] * step
 
@@ -181,16 +182,16 @@ def nearest_neighbour_forecast(
     T = Y.shape[0]
     starts = np.unique(np.asarray(sequence_starts, dtype=np.intp))
     if starts.size == 0 or starts[0] != 0 or starts[-1] >= T:
-        raise ValueError(f"sequence_starts: expected increasing starts from 0 below {T}, got {list(starts)}")
+        raise InputError(f"sequence_starts: expected increasing starts from 0 below {T}, got {list(starts)}")
     if isinstance(context, bool) or int(context) != context or context < 1:
-        raise ValueError(f"context: expected a positive number of rows, got {context!r}")
+        raise InputError(f"context: expected a positive number of rows, got {context!r}")
     if features is None:
         std = Y.std(axis=0)
         Z = Y / np.where(std > 0, std, 1.0)
     else:
         Z = np.asarray(features, dtype=np.float64)
         if Z.ndim < 2 or Z.shape[0] != T or not np.all(np.isfinite(Z)):
-            raise ValueError(f"features: expected finite rows, one per row of Y ({T}), got shape {Z.shape}")
+            raise InputError(f"features: expected finite rows, one per row of Y ({T}), got shape {Z.shape}")
         Z = Z.reshape(T, -1)
     ends = np.append(starts[1:], T)
     rows = np.arange(T)
@@ -200,7 +201,7 @@ def nearest_neighbour_forecast(
     c = int(min(context, before[-1] + 1))
     candidates = (successors >= 1) & (before >= c - 1)
     if not candidates.any():
-        raise ValueError("nearest_neighbour_forecast: no training window other than the last has a successor")
+        raise InputError("nearest_neighbour_forecast: no training window other than the last has a successor")
     # squared distance of every window ending at row t to the window ending at row q:
     # sum over lags k < c of |Z[t-k] - Z[q-k]|², from one matrix of row-to-row distances
     out: list[Array] = []
@@ -264,11 +265,11 @@ def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
         clip with no observed marker.
     """
     if predicted_clip.n_frames != observed_clip.n_frames:
-        raise ValueError(
+        raise InputError(
             f"mpjpe: {predicted_clip.n_frames} predicted frames against {observed_clip.n_frames} observed ones"
         )
     if predicted_clip.skeleton.joint_names != observed_clip.skeleton.joint_names:
-        raise ValueError("mpjpe: the predicted and observed clips have different joints")
+        raise InputError("mpjpe: the predicted and observed clips have different joints")
     mm = 1000.0 * observed_clip.skeleton.metres_per_unit
     if observed_clip.skeleton.is_marker_set:
         dist = np.linalg.norm(joint_positions(predicted_clip) - joint_positions(observed_clip), axis=2)
@@ -278,7 +279,7 @@ def mpjpe_per_frame(predicted_clip: Clip, observed_clip: Clip) -> Array:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(count > 0, total / np.maximum(count, 1), np.nan) * mm
     if observed_clip.skeleton.n_joints < 2:
-        raise ValueError("mpjpe: needs a skeleton with joints besides the root")
+        raise InputError("mpjpe: needs a skeleton with joints besides the root")
     diff = root_relative_positions(predicted_clip)[:, 1:] - root_relative_positions(observed_clip)[:, 1:]
     return np.linalg.norm(diff, axis=2).mean(axis=1) * mm
 
@@ -302,7 +303,7 @@ def observation_rmse(
     """
     a, b = _check_rows(predicted), _check_rows(observed)
     if a.shape != b.shape:
-        raise ValueError(f"predicted {a.shape} and observed {b.shape} rows differ in shape")
+        raise InputError(f"predicted {a.shape} and observed {b.shape} rows differ in shape")
     diff = a - b
     if angle_columns is not None:
         cols = np.asarray(angle_columns)
@@ -338,7 +339,7 @@ def forecast_errors(
     """
     predicted, observed = _check_rows(predicted), _check_rows(observed)
     if predicted.shape != observed.shape:
-        raise ValueError(f"predicted {predicted.shape} and observed {observed.shape} rows differ in shape")
+        raise InputError(f"predicted {predicted.shape} and observed {observed.shape} rows differ in shape")
     k = min(FIRST_FRAMES, predicted.shape[0])
     out: dict[str, Any] = {
         "rmse": observation_rmse(predicted, observed, angle_columns),
@@ -358,12 +359,12 @@ def rmse(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
 
 def _check_steps(n_steps: int) -> int:
     if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
-        raise ValueError(f"n_steps: expected a positive number of frames, got {n_steps!r}")
+        raise InputError(f"n_steps: expected a positive number of frames, got {n_steps!r}")
     return int(n_steps)
 
 
 def _check_rows(Y: npt.ArrayLike) -> Array:
     Y = np.asarray(Y, dtype=np.float64)
     if Y.ndim != 2 or Y.shape[0] < 1 or not np.all(np.isfinite(Y)):
-        raise ValueError(f"expected a finite (frames, D) matrix with at least one row, got shape {Y.shape}")
+        raise InputError(f"expected a finite (frames, D) matrix with at least one row, got shape {Y.shape}")
     return Y

@@ -213,3 +213,30 @@ def test_rerun_verifies_every_recording_the_cli_writes(trained, tmp_path):
     files.append(tmp_path / "conv" / "sample_walk.rrd")
     proc = subprocess.run(["rerun", "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("bug", [TypeError("unsupported operand"), ValueError("operands could not be broadcast")])
+def test_a_bug_is_an_internal_error_with_its_traceback(monkeypatch, capsys, tmp_path, bug):
+    """Only validation (InputError) is the user's mistake; a numpy ValueError inside is a bug."""
+    import mocap_gpdm.viz as viz
+
+    def broken(*args, **kwargs):
+        raise bug
+
+    monkeypatch.setattr(viz, "write_recording", broken)
+    assert main(["view", str(SAMPLE), "--rrd", str(tmp_path / "x.rrd")]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and str(bug) in err
+    assert f"internal error ({type(bug).__name__}): this is a bug in mocap_gpdm" in err
+
+
+def test_validation_errors_are_input_errors():
+    from mocap_gpdm import InputError
+    from mocap_gpdm.geometry import quaternion_product
+    from mocap_gpdm.io import MocapFormatError
+    from mocap_gpdm.model.persistence import ModelFileError
+
+    assert issubclass(MocapFormatError, InputError) and issubclass(ModelFileError, InputError)
+    assert issubclass(InputError, ValueError)  # callers catching ValueError keep working
+    with pytest.raises(InputError):
+        quaternion_product(np.zeros(3), np.zeros(4))

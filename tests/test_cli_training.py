@@ -132,8 +132,8 @@ def test_an_output_that_is_a_folder_is_refused_before_training(tmp_path, capsys,
 
 
 def test_a_failing_model_write_keeps_the_model(tmp_path, capsys, monkeypatch):
-    from mocap_gpdm.training import files as training
     from mocap_gpdm.atomic import OutputError
+    from mocap_gpdm.training import files as training
 
     real = training.save_gpdm
 

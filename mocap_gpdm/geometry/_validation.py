@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
+
 __all__ = [
     "UNIT_NORM_ATOL",
     "check_array",
@@ -56,13 +58,13 @@ def check_array(
     try:
         arr = np.asarray(a, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a numeric {what}, got {type(a).__name__} ({exc})") from None
+        raise InputError(f"{name}: expected a numeric {what}, got {type(a).__name__} ({exc})") from None
     shape_text = "(..., " + ", ".join(map(str, trailing)) + ")"
     if arr.ndim < len(trailing) or arr.shape[arr.ndim - len(trailing) :] != trailing:
-        raise ValueError(f"{name}: expected {what} of shape {shape_text}, got shape {arr.shape}")
+        raise InputError(f"{name}: expected {what} of shape {shape_text}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr)))
-        raise ValueError(f"{name}: expected finite values, got {bad} NaN or infinite entries")
+        raise InputError(f"{name}: expected finite values, got {bad} NaN or infinite entries")
     return arr
 
 
@@ -75,7 +77,7 @@ def _check_unit(sq_norm: np.ndarray, name: str, what: str, atol: float) -> None:
         return
     dev = np.abs(np.sqrt(sq_norm) - 1.0)
     worst = np.unravel_index(int(np.argmax(dev)), dev.shape) if dev.ndim else ()
-    raise ValueError(
+    raise InputError(
         f"{name}: expected unit {what} (|norm - 1| <= {atol:g}), got norm {float(np.sqrt(sq_norm[worst])):.9g}"
         + (f" at index {tuple(int(i) for i in worst)}" if worst else "")
         + "; normalise the input first"
@@ -145,7 +147,7 @@ def check_dual_quaternion(
         _check_unit(np.einsum("...i,...i->...", real, real), name, "dual quaternion real part", atol)
         dot = np.abs(np.einsum("...i,...i->...", real, arr[..., 4:]))
         if dot.size and float(dot.max()) > atol:
-            raise ValueError(
+            raise InputError(
                 f"{name}: expected a unit dual quaternion whose dual part is orthogonal to its real part "
                 f"(|<q_r, q_d>| <= {atol:g}), got {float(dot.max()):.3g}; normalise the input first"
             )
@@ -167,9 +169,9 @@ def check_finite(a: npt.ArrayLike, name: str, what: str = "values") -> np.ndarra
     try:
         arr = np.asarray(a, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected numeric {what}, got {type(a).__name__} ({exc})") from None
+        raise InputError(f"{name}: expected numeric {what}, got {type(a).__name__} ({exc})") from None
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite {what}")
+        raise InputError(f"{name}: expected finite {what}")
     return arr
 
 
@@ -177,10 +179,10 @@ def check_time_axis(arr: np.ndarray, axis: int, name: str) -> int:
     """Normalise the time axis of a trajectory ``(..., T, ..., k)``; it must not be the last axis."""
     if arr.ndim < 2:
         k = arr.shape[-1] if arr.ndim else "k"
-        raise ValueError(f"{name}: expected a trajectory of shape (T, ..., {k}), got shape {arr.shape}")
+        raise InputError(f"{name}: expected a trajectory of shape (T, ..., {k}), got shape {arr.shape}")
     if not -arr.ndim <= axis < arr.ndim:
-        raise ValueError(f"axis: {axis} is out of range for {name} of shape {arr.shape}")
+        raise InputError(f"axis: {axis} is out of range for {name} of shape {arr.shape}")
     ax = axis % arr.ndim
     if ax == arr.ndim - 1:
-        raise ValueError("axis: the time axis cannot be the component axis (the last one)")
+        raise InputError("axis: the time axis cannot be the component axis (the last one)")
     return ax

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ._blocked import blockwise
 from ._validation import check_array, check_dual_quaternion, check_finite, check_quaternion, check_time_axis
 from .quaternion import _SMALL_ANGLE, _canonical, _qconj, _qexp, _qlog, _qmul, _rotate, _smooth_signs
@@ -305,7 +306,7 @@ def normalize_dual_quaternion(dq: npt.ArrayLike) -> Array:
     dq = check_dual_quaternion(dq, unit=False)
     n = np.linalg.norm(dq[..., :4], axis=-1, keepdims=True)
     if np.any(n <= np.finfo(np.float64).tiny):
-        raise ValueError("dq: cannot normalise a dual quaternion whose real part is zero")
+        raise InputError("dq: cannot normalise a dual quaternion whose real part is zero")
     qr = dq[..., :4] / n
     qd = dq[..., 4:] / n
     qd = qd - np.sum(qr * qd, axis=-1, keepdims=True) * qr

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ._blocked import blockwise
 from ._validation import check_array, check_quaternion
 from .quaternion import _canonical
@@ -41,22 +42,22 @@ _GIMBAL_EPS = 1e-7
 def _parse_sequence(seq: str, *, min_len: int = 1) -> tuple[list[int], bool]:
     """Return axis indices (0, 1, 2) and whether the sequence is extrinsic."""
     if not isinstance(seq, str):
-        raise ValueError(f"seq: expected a string such as 'ZXY' or 'xyz', got {type(seq).__name__}")
+        raise InputError(f"seq: expected a string such as 'ZXY' or 'xyz', got {type(seq).__name__}")
     if not (min_len <= len(seq) <= 3):
         need = "exactly 3" if min_len == 3 else f"{min_len} to 3"
-        raise ValueError(f"seq: expected {need} axes, got {seq!r}")
+        raise InputError(f"seq: expected {need} axes, got {seq!r}")
     if seq.isupper():
         extrinsic = False
     elif seq.islower():
         extrinsic = True
     else:
-        raise ValueError(f"seq: use all upper case (intrinsic) or all lower case (extrinsic) axes, got {seq!r}")
+        raise InputError(f"seq: use all upper case (intrinsic) or all lower case (extrinsic) axes, got {seq!r}")
     try:
         axes = [_AXIS_INDEX[c] for c in seq.lower()]
     except KeyError:
-        raise ValueError(f"seq: axes must be x, y or z, got {seq!r}") from None
+        raise InputError(f"seq: axes must be x, y or z, got {seq!r}") from None
     if any(a == b for a, b in zip(axes[:-1], axes[1:], strict=False)):
-        raise ValueError(f"seq: consecutive axes must differ, got {seq!r}")
+        raise InputError(f"seq: consecutive axes must differ, got {seq!r}")
     return axes, extrinsic
 
 
@@ -218,7 +219,7 @@ def euler_sequence_from_bvh_channels(channels: Sequence[str]) -> str:
             seq.append(_BVH_ROTATION_CHANNELS[name])
         elif name not in _BVH_POSITION_CHANNELS:
             known = ", ".join(sorted(_BVH_ROTATION_CHANNELS) + sorted(_BVH_POSITION_CHANNELS))
-            raise ValueError(f"channels: unknown BVH channel {name!r} (known: {known})")
+            raise InputError(f"channels: unknown BVH channel {name!r} (known: {known})")
     result = "".join(seq)
     if result:
         _parse_sequence(result)
@@ -251,7 +252,7 @@ def euler_sequence_from_asf_order(order: str | Sequence[str]) -> str:
     if isinstance(order, str):
         seq = order.strip().lower()
         if any(c not in _AXIS_INDEX for c in seq):
-            raise ValueError(f"order: expected ASF axis letters such as 'XYZ', got {order!r}")
+            raise InputError(f"order: expected ASF axis letters such as 'XYZ', got {order!r}")
     else:
         parts = []
         for dof in order:
@@ -259,7 +260,7 @@ def euler_sequence_from_asf_order(order: str | Sequence[str]) -> str:
             if d in ("rx", "ry", "rz"):
                 parts.append(d[1])
             elif d not in ("tx", "ty", "tz", "l"):
-                raise ValueError(f"order: unknown ASF dof {dof!r} (expected rx, ry, rz, tx, ty, tz or l)")
+                raise InputError(f"order: unknown ASF dof {dof!r} (expected rx, ry, rz, tx, ty, tz or l)")
         seq = "".join(parts)
     if seq:
         _parse_sequence(seq)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ._blocked import blockwise
 from ._validation import check_array, check_finite, check_quaternion, check_time_axis
 
@@ -217,7 +218,7 @@ def quaternion_inverse(q: npt.ArrayLike) -> Array:
     q = check_quaternion(q, unit=False)
     n2 = np.sum(q * q, axis=-1, keepdims=True)
     if np.any(n2 == 0.0):
-        raise ValueError("q: the zero quaternion has no inverse")
+        raise InputError("q: the zero quaternion has no inverse")
     return _qconj(q) / n2
 
 
@@ -241,7 +242,7 @@ def normalize_quaternion(q: npt.ArrayLike) -> Array:
     q = check_quaternion(q, unit=False)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n <= np.finfo(np.float64).tiny):
-        raise ValueError("q: cannot normalise a zero quaternion")
+        raise InputError("q: cannot normalise a zero quaternion")
     return q / n
 
 

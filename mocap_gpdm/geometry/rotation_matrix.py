@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ._blocked import blockwise
 from ._validation import check_array, check_quaternion
 from .quaternion import _canonical, _qnormalize
@@ -125,10 +126,10 @@ def quaternion_from_matrix(R: npt.ArrayLike, *, atol: float = 1e-6) -> Array:
     R = check_array(R, (3, 3), "R", what="rotation matrix")
     err = blockwise(_rotation_matrix_error, (R,), (2,), (2,))
     if np.any(err[..., 0] > atol):
-        raise ValueError(
+        raise InputError(
             f"R: expected orthonormal rotation matrices (|RᵀR - I| <= {atol:g}), got deviation {err[..., 0].max():.3g}"
         )
     if np.any(np.abs(err[..., 1]) > atol):
         worst = float(1.0 + err[..., 1].flat[np.argmax(np.abs(err[..., 1]))])
-        raise ValueError(f"R: expected determinant +1 (a rotation, not a reflection), got {worst:.6g}")
+        raise InputError(f"R: expected determinant +1 (a rotation, not a reflection), got {worst:.6g}")
     return blockwise(_from_matrix, (R,), (2,), (4,))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ._blocked import blockwise
 from ._validation import check_array, check_dual_quaternion, check_quaternion
 from .dual_quaternion import _from_rt, _translation
@@ -83,7 +84,7 @@ def _check_in_chart(q: Array, p: Array, name: str) -> None:
     dot = np.abs(np.sum(q * p, axis=-1))
     if np.any(dot < _CHART_EDGE):
         n = int(np.count_nonzero(dot < _CHART_EDGE))
-        raise ValueError(
+        raise InputError(
             f"{name}: {n} rotation(s) lie at angle π from the chart centre (<q, p> = 0), "
             "where the central projection is undefined"
         )
@@ -236,12 +237,12 @@ class ProjectedGaussian:
         mean = check_array(self.mean, k, "mean", what=f"{k}-D tangent mean")
         cov = check_array(self.cov, (k, k), "cov", what=f"{k}×{k} covariance")
         if not np.allclose(cov, np.swapaxes(cov, -1, -2), rtol=1e-10, atol=1e-12):
-            raise ValueError("cov: expected symmetric covariance matrices")
+            raise InputError("cov: expected symmetric covariance matrices")
         try:
             chol = np.linalg.cholesky(cov)
         except np.linalg.LinAlgError:
             min_eig = float(np.min(np.linalg.eigvalsh(cov)))
-            raise ValueError(
+            raise InputError(
                 f"cov: expected positive definite covariances, smallest eigenvalue {min_eig:.3g}"
             ) from None
         object.__setattr__(self, "base", base)
@@ -286,7 +287,7 @@ class ProjectedGaussian:
             Unit quaternions in the hemisphere of ``base`` (or unit dual quaternions).
         """
         if not isinstance(n, (int, np.integer)) or n < 0:
-            raise ValueError(f"n: expected a non-negative integer, got {n!r}")
+            raise InputError(f"n: expected a non-negative integer, got {n!r}")
         v = self.sample_tangent(rng, int(n))
         return _h(self.base, v) if self.on_se3 else _project(self.base, v)
 

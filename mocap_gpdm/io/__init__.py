@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..errors import InputError
 from .asf_amc import DEFAULT_AMC_FRAME_RATE, find_asf, read_amc, read_asf
 from .bvh import bvh_clip_from_clip, read_bvh, write_bvh
 from .errors import MocapFormatError
@@ -80,9 +81,9 @@ def load_clip(
     p = Path(path)
     suffix = p.suffix.lower()
     if frame_rate is not None and not (float(frame_rate) > 0 and float(frame_rate) < float("inf")):
-        raise ValueError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
+        raise InputError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
     if skeleton is not None and suffix != ".amc":
-        raise ValueError(f"skeleton= applies to .amc files only, not {suffix or 'a file without suffix'}")
+        raise InputError(f"skeleton= applies to .amc files only, not {suffix or 'a file without suffix'}")
     if p.is_dir():
         raise MocapFormatError(str(p), f"is a folder, not a {suffix or 'mocap'} file")
     if suffix == ".bvh":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry.euler import _euler_from_quat, euler_sequence_from_bvh_channels
 from .skeleton import POSITION_CHANNELS, Clip, Skeleton
 
@@ -67,10 +68,10 @@ def bvh_clip_from_clip(clip: Clip) -> Clip:
         return clip
     roots = np.flatnonzero(sk.parents < 0)
     if roots.size != 1:
-        raise ValueError(f"bvh_clip_from_clip: a BVH file holds one root; this skeleton has {roots.size}")
+        raise InputError(f"bvh_clip_from_clip: a BVH file holds one root; this skeleton has {roots.size}")
     joint_frame = sk.offset_frame == "joint"
     if joint_frame and any(sk.channel_columns(j, "position") for j in range(sk.n_joints) if sk.parents[j] >= 0):
-        raise ValueError("bvh_clip_from_clip: position channels on non-root joints of an ASF skeleton")
+        raise InputError("bvh_clip_from_clip: position channels on non-root joints of an ASF skeleton")
     q = local_rotations(clip)
     axes = [2, 1, 0]  # Z, Y, X
     channels: list[tuple[str, ...]] = []

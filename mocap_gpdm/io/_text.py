@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .errors import MocapFormatError
 
 __all__ = ["read_bytes", "read_text", "plain_float", "plain_int", "plain_floats", "json_depth"]
@@ -97,10 +98,10 @@ def plain_float(token: str) -> float:
         ``'1e999' is too large``), for anything else.
     """
     if not _PLAIN_FLOAT.fullmatch(token):
-        raise ValueError(f"{token!r} is not a plain decimal number")
+        raise InputError(f"{token!r} is not a plain decimal number")
     value = float(token)
     if not math.isfinite(value):
-        raise ValueError(f"{token!r} is too large (not a finite float)")
+        raise InputError(f"{token!r} is too large (not a finite float)")
     return value
 
 
@@ -113,7 +114,7 @@ def plain_int(token: str) -> int:
         With a reason for the user, for anything else.
     """
     if not _PLAIN_INT.fullmatch(token):
-        raise ValueError(f"{token!r} is not a non-negative integer")
+        raise InputError(f"{token!r} is not a non-negative integer")
     return int(token)
 
 

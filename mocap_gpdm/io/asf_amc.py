@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ._amc import _amc_frames, _amc_values
 from ._asf import _read_asf
 from ._checks import check_finite_positions
@@ -129,9 +130,9 @@ def read_amc(
         skeleton, asf_angle = _read_asf(skeleton)
     rate = DEFAULT_AMC_FRAME_RATE if frame_rate is None else float(frame_rate)
     if not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
+        raise InputError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
     if angle_unit not in (None, "deg", "rad"):
-        raise ValueError(f"angle_unit: expected 'deg' or 'rad', got {angle_unit!r}")
+        raise InputError(f"angle_unit: expected 'deg' or 'rad', got {angle_unit!r}")
     lines = read_text(spath).split("\n")
     if lines and lines[-1] == "":
         lines.pop()

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write_text
+from ..errors import InputError
 from ..geometry.euler import euler_sequence_from_bvh_channels
 from ._bvh_convert import bvh_clip_from_clip, is_bvh_skeleton
 from ._bvh_units import figure_extent, infer_length_unit, infer_up_axis
@@ -278,7 +279,7 @@ def _parse_motion_header(path: str, lines: Sequence[str], i: int) -> tuple[int, 
     words = text[len("Frame Time:") :].split()
     try:
         if len(words) != 1:
-            raise ValueError(f"expected one number, got {len(words)} tokens")
+            raise InputError(f"expected one number, got {len(words)} tokens")
         frame_time = plain_float(words[0])
     except ValueError as exc:
         raise MocapFormatError(path, f"'Frame Time:' is not followed by a number of seconds ({exc})", i + 1) from None
@@ -375,9 +376,9 @@ def read_bvh(
     """
     spath = str(path)
     if length_unit is not None and length_unit not in LENGTH_UNITS_TO_METRES:
-        raise ValueError(f"length_unit: expected one of {sorted(LENGTH_UNITS_TO_METRES)}, got {length_unit!r}")
+        raise InputError(f"length_unit: expected one of {sorted(LENGTH_UNITS_TO_METRES)}, got {length_unit!r}")
     if up_axis is not None and up_axis not in ("x", "y", "z"):
-        raise ValueError(f"up_axis: expected 'x', 'y' or 'z', got {up_axis!r}")
+        raise InputError(f"up_axis: expected 'x', 'y' or 'z', got {up_axis!r}")
     text = read_text(spath)
     lines = text.split("\n")
     if lines[-1] == "":
@@ -508,19 +509,19 @@ def write_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
     """
     sk = clip.skeleton
     if sk.n_joints == 0 or int(np.sum(sk.parents < 0)) != 1:
-        raise ValueError(f"write_bvh: a BVH file holds one skeleton with one root; this clip has "
+        raise InputError(f"write_bvh: a BVH file holds one skeleton with one root; this clip has "
                          f"{int(np.sum(sk.parents < 0))} roots")  # fmt: skip
     if not is_bvh_skeleton(sk):
-        raise ValueError(
+        raise InputError(
             "write_bvh: the skeleton is not BVH-shaped (ASF offsets, axis rotations or extrinsic Euler "
             "sequences); convert it first, e.g. with mocap_gpdm.io.save_bvh"
         )
     if not np.all(np.isfinite(clip.values)):
-        raise ValueError("write_bvh: BVH cannot hold missing (NaN) or infinite values")
+        raise InputError("write_bvh: BVH cannot hold missing (NaN) or infinite values")
     for name in sk.joint_names:
         words = name.split()
         if not words or name != " ".join(words) or "{" in words or "}" in words:
-            raise ValueError(f"write_bvh: joint name {name!r} would not read back (empty, odd whitespace or braces)")
+            raise InputError(f"write_bvh: joint name {name!r} would not read back (empty, odd whitespace or braces)")
     order = _preorder(sk)
     starts = sk.channel_starts
     cols = np.concatenate([np.arange(starts[j], starts[j] + len(sk.channels[j])) for j in order]).astype(np.intp)

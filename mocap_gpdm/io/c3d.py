@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ._checks import check_frame_time
 from ._text import read_bytes
 from .errors import MocapFormatError
@@ -118,7 +119,7 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
     (450, 26, 50.0)
     """
     if up_axis is not None and up_axis not in ("x", "y", "z"):
-        raise ValueError(f"up_axis: expected 'x', 'y' or 'z', got {up_axis!r}")
+        raise InputError(f"up_axis: expected 'x', 'y' or 'z', got {up_axis!r}")
     path = Path(path)
     data = read_bytes(path)
     name = path.name

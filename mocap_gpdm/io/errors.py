@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from os import PathLike
 
+from ..errors import InputError
+
 __all__ = ["MocapFormatError"]
 
 
-class MocapFormatError(ValueError):
+class MocapFormatError(InputError):
     """A mocap file (or a pair such as ASF + AMC) that cannot be read as it claims to be.
 
     The message names the file, the line (1-based) when there is one, and what is

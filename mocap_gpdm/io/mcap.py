@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import InputError
 from ._checks import check_finite_positions, check_frame_time
 from ._text import json_depth, plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
@@ -113,7 +114,7 @@ class _CdrReader:
 
     def __init__(self, data: bytes) -> None:
         if bytes(data[:4]) != _CDR_LE:
-            raise ValueError("not little-endian CDR")
+            raise InputError("not little-endian CDR")
         self.data, self.pos = memoryview(data), 4
 
     def _align(self, size: int) -> None:
@@ -122,7 +123,7 @@ class _CdrReader:
     def _take(self, size: int) -> int:
         start, self.pos = self.pos, self.pos + size
         if self.pos > len(self.data):
-            raise ValueError(f"message of {len(self.data)} bytes ends inside a field at byte {start}")
+            raise InputError(f"message of {len(self.data)} bytes ends inside a field at byte {start}")
         return start
 
     def u32(self) -> int:
@@ -140,7 +141,7 @@ class _CdrReader:
         if n:
             self._align(8)
         if self.pos + 8 * n > len(self.data):
-            raise ValueError(f"message of {len(self.data)} bytes is shorter than its array of {n} float64")
+            raise InputError(f"message of {len(self.data)} bytes is shorter than its array of {n} float64")
         start = self._take(8 * n)
         return np.frombuffer(self.data[start : self.pos], dtype="<f8").astype(np.float64)
 

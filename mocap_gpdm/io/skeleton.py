@@ -40,6 +40,8 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
+
 __all__ = [
     "POSITION_CHANNELS",
     "ROTATION_CHANNELS",
@@ -117,7 +119,7 @@ class Skeleton:
         n = len(names)
         if len(set(names)) != n:
             dup = sorted(x for x, k in Counter(names).items() if k > 1)
-            raise ValueError(f"joint_names: duplicate joint names {dup}")
+            raise InputError(f"joint_names: duplicate joint names {dup}")
         parents = np.asarray(self.parents, dtype=np.intp).reshape(-1)
         offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3) if n else np.zeros((0, 3))
         axis = np.asarray(self.axis_rotations, dtype=np.float64).reshape(-1, 4) if n else np.zeros((0, 4))
@@ -127,31 +129,31 @@ class Skeleton:
                             ("channels", len(channels)), ("euler_sequences", len(seqs)),
                             ("axis_rotations", axis.shape[0])):  # fmt: skip
             if size != n:
-                raise ValueError(f"{label}: expected one entry per joint ({n}), got {size}")
+                raise InputError(f"{label}: expected one entry per joint ({n}), got {size}")
         wrong = np.flatnonzero((parents != -1) & ((parents < 0) | (parents >= np.arange(n))))
         if wrong.size:
             j = int(wrong[0])
-            raise ValueError(
+            raise InputError(
                 f"parents: joint {names[j]!r} has parent index {parents[j]}; parents must precede children"
             )
         for j, ch in enumerate(channels):
             unknown = [c for c in ch if c not in _KNOWN_CHANNELS]
             if unknown:
-                raise ValueError(f"channels: joint {names[j]!r} has unknown channels {unknown}")
+                raise InputError(f"channels: joint {names[j]!r} has unknown channels {unknown}")
             if len(set(ch)) != len(ch):
-                raise ValueError(f"channels: joint {names[j]!r} lists a channel twice: {list(ch)}")
+                raise InputError(f"channels: joint {names[j]!r} lists a channel twice: {list(ch)}")
         if self.offset_frame not in ("parent", "joint"):
-            raise ValueError(f"offset_frame: expected 'parent' or 'joint', got {self.offset_frame!r}")
+            raise InputError(f"offset_frame: expected 'parent' or 'joint', got {self.offset_frame!r}")
         if self.up_axis not in ("x", "y", "z"):
-            raise ValueError(f"up_axis: expected 'x', 'y' or 'z', got {self.up_axis!r}")
+            raise InputError(f"up_axis: expected 'x', 'y' or 'z', got {self.up_axis!r}")
         if not (np.isfinite(self.metres_per_unit) and self.metres_per_unit > 0):
-            raise ValueError(f"metres_per_unit: expected a positive factor, got {self.metres_per_unit!r}")
+            raise InputError(f"metres_per_unit: expected a positive factor, got {self.metres_per_unit!r}")
         esp = np.asarray(self.end_site_parents, dtype=np.intp).reshape(-1)
         eso = np.asarray(self.end_site_offsets, dtype=np.float64).reshape(-1, 3)
         if esp.shape[0] != eso.shape[0]:
-            raise ValueError("end_site_parents and end_site_offsets must have the same length")
+            raise InputError("end_site_parents and end_site_offsets must have the same length")
         if esp.size and (esp.min() < 0 or esp.max() >= n):
-            raise ValueError("end_site_parents: index out of range")
+            raise InputError("end_site_parents: index out of range")
         for attr, value in (("joint_names", names), ("parents", parents), ("offsets", offsets),
                             ("channels", channels), ("euler_sequences", seqs), ("axis_rotations", axis),
                             ("end_site_parents", esp), ("end_site_offsets", eso)):  # fmt: skip
@@ -229,11 +231,11 @@ class Clip:
     def __post_init__(self) -> None:
         values = np.asarray(self.values, dtype=np.float64)
         if values.ndim != 2 or values.shape[1] != self.skeleton.n_channels:
-            raise ValueError(
+            raise InputError(
                 f"values: expected shape (frames, {self.skeleton.n_channels}) for this skeleton, got {values.shape}"
             )
         if not (np.isfinite(self.frame_time) and self.frame_time > 0):
-            raise ValueError(f"frame_time: expected a positive number of seconds, got {self.frame_time!r}")
+            raise InputError(f"frame_time: expected a positive number of seconds, got {self.frame_time!r}")
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "frame_time", float(self.frame_time))
@@ -257,7 +259,7 @@ class Clip:
     def subsample(self, every: int = 1, start: int = 0, stop: int | None = None) -> Clip:
         """Frames ``start:stop:every`` as a new clip (frame time scaled by ``every``)."""
         if every < 1:
-            raise ValueError(f"every: expected a positive integer, got {every}")
+            raise InputError(f"every: expected a positive integer, got {every}")
         return Clip(self.skeleton, self.values[start:stop:every], self.frame_time * every, self.source)
 
     def with_values(self, values: npt.ArrayLike) -> Clip:

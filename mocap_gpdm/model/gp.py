@@ -27,6 +27,7 @@ import numpy.typing as npt
 from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
+from ..errors import InputError
 from .kernels import Kernel
 from .linalg import CholeskyFactor, KernelMatrixError, blas_threads_for, jittered_cholesky, min_eigenvalue
 
@@ -116,9 +117,9 @@ class GaussianProcess:
         if not isinstance(kernel, Kernel):
             raise TypeError(f"kernel: expected a Kernel, got {type(kernel).__name__}")
         if not (noise_variance > 0 and np.isfinite(noise_variance)):
-            raise ValueError(f"noise_variance: expected a positive number, got {noise_variance!r}")
+            raise InputError(f"noise_variance: expected a positive number, got {noise_variance!r}")
         if not 0 < noise_bounds[0] < noise_bounds[1]:
-            raise ValueError(f"noise_bounds: expected 0 < low < high, got {noise_bounds}")
+            raise InputError(f"noise_bounds: expected 0 < low < high, got {noise_bounds}")
         self.kernel = kernel
         self.noise_variance = float(noise_variance)
         self.noise_bounds = (float(noise_bounds[0]), float(noise_bounds[1]))
@@ -142,7 +143,7 @@ class GaussianProcess:
         """Set the log hyperparameters (kernel θ, then log σ_n² if optimised), e.g. to warm-start a fit."""
         theta = np.asarray(theta, dtype=np.float64).reshape(-1)
         if theta.size != self.theta.size:
-            raise ValueError(f"theta: expected {self.theta.size} values, got {theta.size}")
+            raise InputError(f"theta: expected {self.theta.size} values, got {theta.size}")
         self.kernel, self.noise_variance = self._with_theta(theta)
 
     @property
@@ -164,11 +165,11 @@ class GaussianProcess:
         if Y.ndim == 1:
             Y = Y[:, None]
         if Y.ndim != 2 or Y.shape[0] != X.shape[0]:
-            raise ValueError(f"Y: expected shape ({X.shape[0]}, m) to match X, got {Y.shape}")
+            raise InputError(f"Y: expected shape ({X.shape[0]}, m) to match X, got {Y.shape}")
         if not np.all(np.isfinite(Y)):
-            raise ValueError("Y: expected finite targets")
+            raise InputError("Y: expected finite targets")
         if X.shape[0] < 2:
-            raise ValueError(f"X: need at least two training points, got {X.shape[0]}")
+            raise InputError(f"X: need at least two training points, got {X.shape[0]}")
         return X, Y
 
     # ------------------------------------------------------------------ objective
@@ -205,7 +206,7 @@ class GaussianProcess:
         """
         self._check_fitted()
         if self.per_output:
-            raise ValueError("log_marginal_likelihood of a per-output GP: call it on each of .outputs_")
+            raise InputError("log_marginal_likelihood of a per-output GP: call it on each of .outputs_")
         theta = self.theta if theta is None else np.asarray(theta, dtype=np.float64)
         out = self._nlml(theta, self.X_train_, self._Yn, eval_gradient)
         return (-out[0], -out[1]) if eval_gradient else -out
@@ -236,7 +237,7 @@ class GaussianProcess:
         starts = None if initial_theta is None else np.atleast_2d(np.asarray(initial_theta, dtype=np.float64))
         if self.per_output and Y.shape[1] > 1:
             if starts is not None and starts.shape[0] not in (1, Y.shape[1]):
-                raise ValueError(f"initial_theta: expected 1 or {Y.shape[1]} rows, got {starts.shape[0]}")
+                raise InputError(f"initial_theta: expected 1 or {Y.shape[1]} rows, got {starts.shape[0]}")
             self.outputs_ = []
             for j in range(Y.shape[1]):
                 gp = copy.deepcopy(self)

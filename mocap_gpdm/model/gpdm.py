@@ -43,6 +43,7 @@ import numpy.typing as npt
 from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
+from ..errors import InputError
 from ..geometry.quaternion import _qexp
 from ..geometry.tangent import ProjectedGaussian
 from .gpdm_objective import GPDMObjective, ObjectiveParts, transition_indices
@@ -78,7 +79,7 @@ def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
            "se3_arc": {"rotation_length_scale": ARC_LENGTH_SCALE}}  # fmt: skip
     kernel = make_kernel(name, dim=lat.dof, **arc.get(name, {}))
     if kernel.space != lat.kernel_space:
-        raise ValueError(f"kernel {name!r} works on {kernel.space.name}, not on the {lat.name} latent space")
+        raise InputError(f"kernel {name!r} works on {kernel.space.name}, not on the {lat.name} latent space")
     return kernel
 
 
@@ -246,7 +247,7 @@ class GPDM:
         """
         Y = np.asarray(Y, dtype=np.float64)
         if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
-            raise ValueError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
         start_params = None
         previous_history: list[float] = []
         if resume is not None:
@@ -257,9 +258,9 @@ class GPDM:
 
                 previous, _, _ = load_gpdm(resume)
             if previous.params_ is None:
-                raise ValueError("resume: the model to resume from is not fitted")
+                raise InputError("resume: the model to resume from is not fitted")
             if previous.latent != self.latent or previous.params_.shape[0] != Y.shape[0]:
-                raise ValueError(
+                raise InputError(
                     f"resume: {resume} holds a {previous.latent.name} model of {previous.params_.shape[0]} frames, "
                     f"not one for these {Y.shape[0]} frames"
                 )
@@ -343,7 +344,7 @@ class GPDM:
         """
         Y = np.asarray(Y, dtype=np.float64)
         if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
-            raise ValueError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
         *_, obj = self._objective_for(Y, sequence_starts)
         x0 = obj.pack(self.initial_params(Y))
         best = np.inf
@@ -431,7 +432,7 @@ class GPDM:
         additive translation step) of seed eqs. 6 and 20.
         """
         if self.latent.name == "euclidean":
-            raise ValueError("step_distribution needs a rotation or pose latent (so3, se3)")
+            raise InputError("step_distribution needs a rotation or pose latent (so3, se3)")
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         mean, var = self.dynamics_predictive(X)
         cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)

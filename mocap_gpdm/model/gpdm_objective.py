@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from .kernels import Kernel
 from .latent import LatentSpace
 from .linalg import jittered_cholesky
@@ -95,21 +96,21 @@ class GPDMObjective:
         self.latent = latent
         self.Y = np.asarray(Y, dtype=np.float64)
         if self.Y.ndim != 2 or not np.all(np.isfinite(self.Y)):
-            raise ValueError(f"Y: expected a finite (N, D) matrix, got shape {self.Y.shape}")
+            raise InputError(f"Y: expected a finite (N, D) matrix, got shape {self.Y.shape}")
         self.N, self.D = self.Y.shape
         starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
         if starts.size == 0 or starts[0] != 0 or starts[-1] >= self.N:
-            raise ValueError(
+            raise InputError(
                 f"sequence_starts: expected increasing starts from 0 below {self.N}, got {list(sequence_starts)}"
             )
         ends = np.append(starts[1:], self.N)
         if np.any(ends - starts < 2):
-            raise ValueError("every sequence needs at least two frames")
+            raise InputError("every sequence needs at least two frames")
         self.starts = starts
         self.prev_idx, self.next_idx = transition_indices(starts, self.N)
         for k, name in ((observation_kernel, "observation_kernel"), (dynamics_kernel, "dynamics_kernel")):
             if k.space != latent.kernel_space:
-                raise ValueError(
+                raise InputError(
                     f"{name}: works on {k.space}, but the {latent.name} latent gives {latent.kernel_space}"
                 )
         self.k_Y, self.k_X = observation_kernel, dynamics_kernel
@@ -161,7 +162,7 @@ class GPDMObjective:
             out[name] = x[i : i + size]
             i += size
         if i != x.size:
-            raise ValueError(f"x: expected {i} values, got {x.size}")
+            raise InputError(f"x: expected {i} values, got {x.size}")
         out["latent"] = out["latent"].reshape(self.N, self.latent.param_dim)
         return out
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ..geometry.quaternion import _qconj, _qmul
 from .spaces import Euclidean, Space, UnitDualQuaternions, UnitQuaternions
 
@@ -266,4 +267,4 @@ def make_latent(name: str, dim: int = 3) -> LatentSpace:
         return SO3Latent()
     if name == "se3":
         return SE3Latent()
-    raise ValueError(f"latent: expected one of {LATENT_NAMES}, got {name!r}")
+    raise InputError(f"latent: expected one of {LATENT_NAMES}, got {name!r}")

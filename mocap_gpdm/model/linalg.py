@@ -18,6 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import linalg as sla
 
+from ..errors import InputError
+
 __all__ = [
     "DEFAULT_JITTER",
     "SMALL_MATRIX",
@@ -177,7 +179,7 @@ def jittered_cholesky(
     """
     K = np.asarray(K, dtype=np.float64)
     if K.ndim != 2 or K.shape[0] != K.shape[1]:
-        raise ValueError(f"K: expected a square matrix, got shape {K.shape}")
+        raise InputError(f"K: expected a square matrix, got shape {K.shape}")
     if not np.all(np.isfinite(K)):
         raise KernelMatrixError("K: the kernel matrix has NaN or infinite entries; check inputs and hyperparameters")
     n = K.shape[0]

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import InputError
 from ..io._text import json_depth
 from .gpdm import GPDM, GPDMReport
 from .kernels import kernel_from_dict
@@ -47,7 +48,7 @@ VERSION = 1
 _ARRAYS = ("params", "Yn", "y_mean", "y_std", "scales", "sequence_starts")
 
 
-class ModelFileError(ValueError):
+class ModelFileError(InputError):
     """A file that is not a mocap_gpdm model (or is damaged), with the reason."""
 
 
@@ -66,7 +67,7 @@ def save_gpdm(model: GPDM, path: str | os.PathLike[str], extra: dict[str, Any] |
         Numeric arrays stored as ``extra/<name>``.
     """
     if model.params_ is None:
-        raise ValueError("model: only a fitted GPDM can be saved")
+        raise InputError("model: only a fitted GPDM can be saved")
     r = model.report_
     meta = {
         "format": FORMAT,
@@ -98,7 +99,7 @@ def save_gpdm(model: GPDM, path: str | os.PathLike[str], extra: dict[str, Any] |
     for name, value in (extra_arrays or {}).items():
         arr = np.asarray(value)
         if arr.dtype == object:
-            raise ValueError(f"extra_arrays[{name!r}]: object arrays cannot be stored (no pickling)")
+            raise InputError(f"extra_arrays[{name!r}]: object arrays cannot be stored (no pickling)")
         arrays[f"extra/{name}"] = arr
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -173,7 +174,7 @@ def load_gpdm(path: str | os.PathLike[str]) -> tuple[GPDM, dict[str, Any], dict[
         )
         Yn = np.asarray(files["Yn"], dtype=np.float64)
         if model.params_.shape != (Yn.shape[0], latent.param_dim):
-            raise ValueError(f"latent parameters of shape {model.params_.shape} do not fit {Yn.shape[0]} frames")
+            raise InputError(f"latent parameters of shape {model.params_.shape} do not fit {Yn.shape[0]} frames")
         model._condition(Yn)
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelFileError(f"{path}: damaged model file ({exc})") from None
@@ -253,7 +254,7 @@ def _read_member(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo) ->
         try:
             shape, fortran, dtype = read_header(f)
         except tokenize.TokenError as exc:  # numpy's header filter lets this escape for unbalanced brackets
-            raise ValueError(f"cannot parse the .npy header ({exc.args[0]})") from None
+            raise InputError(f"cannot parse the .npy header ({exc.args[0]})") from None
         if dtype.hasobject or dtype.kind not in _KINDS or dtype.fields is not None:
             raise ModelFileError(f"{path}: array {name!r} has dtype {dtype} (numbers or text only; no pickles)")
         nbytes = math.prod(shape) * dtype.itemsize

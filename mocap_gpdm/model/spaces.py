@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ..geometry import dual_quaternion_from_rotation_translation, mag_distance, random_quaternions
 from ..geometry.distances import _arc
 
@@ -35,15 +36,15 @@ class Space:
         try:
             X = np.asarray(X, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name}: expected a numeric array of points, got {type(X).__name__} ({exc})") from None
+            raise InputError(f"{name}: expected a numeric array of points, got {type(X).__name__} ({exc})") from None
         if X.ndim == 1 and self.dim == 1:
             X = X[:, None]
         if X.ndim != 2 or X.shape[1] != self.dim:
-            raise ValueError(
+            raise InputError(
                 f"{name}: expected points of {self.name} as an array of shape (n, {self.dim}), got {X.shape}"
             )
         if not np.all(np.isfinite(X)):
-            raise ValueError(f"{name}: expected finite values, got NaN or infinite entries")
+            raise InputError(f"{name}: expected finite values, got NaN or infinite entries")
         return X
 
     def random(self, rng: np.random.Generator, n: int) -> np.ndarray:  # pragma: no cover - abstract
@@ -112,5 +113,5 @@ def space_from_dict(d: dict) -> Space:
     try:
         kind = kinds[d["type"]]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown space description {d!r}") from None
+        raise InputError(f"unknown space description {d!r}") from None
     return kind(int(d["dim"])) if kind is Euclidean else kind()

@@ -13,6 +13,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
+
 __all__ = ["_check_matrix", "_check_vector", "_check_scalar", "_check_sequence_index"]
 
 Array = npt.NDArray[np.float64]
@@ -22,18 +24,18 @@ def _check_matrix(Y: npt.ArrayLike, width: int, name: str) -> Array:
     try:
         arr = np.asarray(Y, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a numeric matrix, got {type(Y).__name__} ({exc})") from None
+        raise InputError(f"{name}: expected a numeric matrix, got {type(Y).__name__} ({exc})") from None
     if arr.ndim != 2 or arr.shape[1] != width:
-        raise ValueError(f"{name}: expected shape (frames, {width}), got {arr.shape}")
+        raise InputError(f"{name}: expected shape (frames, {width}), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, got {int(np.count_nonzero(~np.isfinite(arr)))} NaN or inf")
+        raise InputError(f"{name}: expected finite values, got {int(np.count_nonzero(~np.isfinite(arr)))} NaN or inf")
     return arr
 
 
 def _check_vector(v: npt.ArrayLike, size: int, name: str) -> Array:
     arr = np.asarray(v, dtype=np.float64).reshape(-1)
     if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected {size} finite numbers, got {np.shape(v)}")
+        raise InputError(f"{name}: expected {size} finite numbers, got {np.shape(v)}")
     return arr
 
 
@@ -41,13 +43,13 @@ def _check_scalar(x: float, name: str) -> float:
     try:
         value = float(x)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {type(x).__name__}") from None
+        raise InputError(f"{name}: expected a number, got {type(x).__name__}") from None
     if not math.isfinite(value):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+        raise InputError(f"{name}: expected a finite number, got {value!r}")
     return value
 
 
 def _check_sequence_index(i: int, n: int) -> int:
     if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not -n <= i < n:
-        raise ValueError(f"sequence: expected an index in [0, {n}), got {i!r}")
+        raise InputError(f"sequence: expected an index in [0, {n}), got {i!r}")
     return int(i) % n

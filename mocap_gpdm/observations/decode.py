@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ..geometry import quaternion_from_euler, quaternion_product
 from ..io.skeleton import POSITION_CHANNELS, Clip
 from ._checks import _check_matrix, _check_scalar, _check_sequence_index, _check_vector
@@ -86,7 +87,7 @@ def _wrapped_degrees(angles: Array) -> Array:
 def clips_from_observations(obs: Observations) -> list[Clip]:
     """Decode every sequence of ``obs``, shape (N_i, C) values each."""
     if not isinstance(obs, Observations):
-        raise ValueError(f"obs: expected Observations, got {type(obs).__name__}")
+        raise InputError(f"obs: expected Observations, got {type(obs).__name__}")
     return [clip_from_observations(obs, sequence=i) for i in range(obs.n_sequences)]
 
 
@@ -124,10 +125,10 @@ def _rows_and_spec(obs_or_Y, spec, sequence):
     if isinstance(obs_or_Y, Observations):
         spec = obs_or_Y.spec if spec is None else spec
         if not isinstance(spec, FeatureSpec):
-            raise ValueError(f"spec: expected a FeatureSpec, got {type(spec).__name__}")
+            raise InputError(f"spec: expected a FeatureSpec, got {type(spec).__name__}")
         if sequence is None:
             if obs_or_Y.n_sequences > 1:
-                raise ValueError(
+                raise InputError(
                     f"sequence: the observations hold {obs_or_Y.n_sequences} sequences; pass sequence=i "
                     "or use clips_from_observations"
                 )
@@ -135,14 +136,14 @@ def _rows_and_spec(obs_or_Y, spec, sequence):
         rows = obs_or_Y.sequence(sequence)
     else:
         if spec is None:
-            raise ValueError("spec: a FeatureSpec is needed to decode a plain matrix")
+            raise InputError("spec: a FeatureSpec is needed to decode a plain matrix")
         if not isinstance(spec, FeatureSpec):
-            raise ValueError(f"spec: expected a FeatureSpec, got {type(spec).__name__}")
+            raise InputError(f"spec: expected a FeatureSpec, got {type(spec).__name__}")
         rows = _check_matrix(obs_or_Y, spec.n_features, "Y")
         sequence = 0 if sequence is None else sequence
     seq = _check_sequence_index(sequence, spec.n_sequences)
     if rows.shape[0] < 1:
-        raise ValueError("Y: expected at least one row")
+        raise InputError("Y: expected at least one row")
     return rows, spec, seq
 
 
@@ -173,7 +174,7 @@ def _decode(rows: Array, spec: FeatureSpec, seq: int, initial_position, initial_
             values[:, block.src] = np.degrees(angles)
     if spec.root != "heading_velocity":
         if initial_position is not None or initial_heading is not None:
-            raise ValueError("initial_position / initial_heading apply to root='heading_velocity' observations only")
+            raise InputError("initial_position / initial_heading apply to root='heading_velocity' observations only")
         return values, positions, headings
     p0 = spec.initial_positions[seq]
     if initial_position is not None:
@@ -214,5 +215,5 @@ def _decode_root(values: Array, blocks, spec: FeatureSpec, p0: Array, h0: float,
 def _normalised(q: Array, what: str) -> Array:
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
-        raise ValueError(f"Y: the {what} have (near) zero norm in some rows; cannot decode a rotation")
+        raise InputError(f"Y: the {what} have (near) zero norm in some rows; cannot decode a rotation")
     return q / norm

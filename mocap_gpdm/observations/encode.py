@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ..geometry import canonical_quaternion, quaternion_from_euler, quaternion_product, smooth_quaternion_trajectory
 from ..io.skeleton import Clip, Skeleton
 from .root import (
@@ -142,31 +143,31 @@ def stack_observations(
     """
     clips = list(clips) if not isinstance(clips, Clip) else [clips]
     if not clips:
-        raise ValueError("clips: expected at least one clip")
+        raise InputError("clips: expected at least one clip")
     for i, c in enumerate(clips):
         if not isinstance(c, Clip):
-            raise ValueError(f"clips[{i}]: expected a Clip, got {type(c).__name__}")
+            raise InputError(f"clips[{i}]: expected a Clip, got {type(c).__name__}")
         if c.n_frames < 1:
-            raise ValueError(f"clips[{i}] ({_clip_label(c, i)}): the clip has no frames")
+            raise InputError(f"clips[{i}] ({_clip_label(c, i)}): the clip has no frames")
     if root not in _ROOT_MODES:
-        raise ValueError(f"root: expected one of {_ROOT_MODES}, got {root!r}")
+        raise InputError(f"root: expected one of {_ROOT_MODES}, got {root!r}")
     if max_gap is not None and (isinstance(max_gap, bool) or not isinstance(max_gap, (int, np.integer)) or max_gap < 0):
-        raise ValueError(f"max_gap: expected a non-negative integer or None, got {max_gap!r}")
+        raise InputError(f"max_gap: expected a non-negative integer or None, got {max_gap!r}")
     skeleton = clips[0].skeleton
     for i, c in enumerate(clips[1:], start=1):
         diff = _skeleton_difference(skeleton, c.skeleton)
         if diff:
-            raise ValueError(
+            raise InputError(
                 f"clips: {_clip_label(c, i)} does not share the skeleton of {_clip_label(clips[0], 0)}: {diff}"
             )
         if not math.isclose(c.frame_time, clips[0].frame_time, rel_tol=1e-9, abs_tol=0.0):
-            raise ValueError(
+            raise InputError(
                 f"clips: {_clip_label(c, i)} has frame time {c.frame_time!r} s, {_clip_label(clips[0], 0)} "
                 f"{clips[0].frame_time!r} s; resample them to one rate first"
             )
     has_rotations = bool(_rotation_channel_columns(skeleton))
     if not euler_features and not quaternion_features and has_rotations:
-        raise ValueError("euler_features=False needs quaternion_features=True: rotations need some feature")
+        raise InputError("euler_features=False needs quaternion_features=True: rotations need some feature")
     root_joint = -1
     if root == "heading_velocity":
         root_joint = _heading_root(skeleton)
@@ -192,7 +193,7 @@ def stack_observations(
     if partial.any():
         names = _layout_names(skeleton, layout)
         bad = [names[i] for i in np.flatnonzero(partial)[:5]]
-        raise ValueError(
+        raise InputError(
             f"clips: features {bad} are NaN in some frames (a channel never observed in one clip but seen in "
             "another, or missing root positions in heading mode); fill or leave out those channels"
         )
@@ -229,11 +230,11 @@ def stack_observations(
 
 def _heading_root(skeleton: Skeleton) -> int:
     if skeleton.is_marker_set:
-        raise ValueError(
+        raise InputError(
             "root='heading_velocity' needs a skeleton with a root joint; a marker clip has none: use root='absolute'"
         )
     if skeleton.n_joints == 0 or skeleton.parents[0] != -1:
-        raise ValueError("root='heading_velocity': joint 0 of the skeleton is not a root")
+        raise InputError("root='heading_velocity': joint 0 of the skeleton is not a root")
     return 0
 
 
@@ -345,7 +346,7 @@ def _fill_gaps(clip: Clip, max_gap: int | None, label: str) -> tuple[Array, np.n
     """Channel values with NaN position samples filled (or refused); and the filled mask."""
     values = np.array(clip.values, dtype=np.float64)
     if np.isinf(values).any():
-        raise ValueError(f"{label}: channel values hold infinities")
+        raise InputError(f"{label}: channel values hold infinities")
     missing = np.isnan(values)
     if not missing.any():
         return values, missing
@@ -354,7 +355,7 @@ def _fill_gaps(clip: Clip, max_gap: int | None, label: str) -> tuple[Array, np.n
     rot = _rotation_channel_columns(sk)
     if missing[:, rot].any():
         col = int(np.flatnonzero(missing[:, rot].any(axis=0))[0])
-        raise ValueError(f"{label}: rotation channel {names[rot[col]]} holds NaN; only position channels can be filled")
+        raise InputError(f"{label}: rotation channel {names[rot[col]]} holds NaN; only position channels can be filled")
     frames = np.arange(values.shape[0])
     never = missing.all(axis=0)
     missing &= ~never  # never observed: left NaN, dropped as a constant NaN column later
@@ -373,7 +374,7 @@ def _fill_gaps(clip: Clip, max_gap: int | None, label: str) -> tuple[Array, np.n
     n_bad = int(missing.any(axis=0).sum())
     frames_text = f"{length} frame{'s' if length != 1 else ''}"
     current = f" (currently max_gap={max_gap})" if max_gap else ""
-    raise ValueError(
+    raise InputError(
         f"{label}: {int(missing.sum())} position samples in {n_bad} channels are missing (NaN); the longest gap is "
         f"{names[col]}, {frames_text} from frame {first}. Pass max_gap={length} (or None) to fill gaps by linear "
         f"interpolation{current}"

@@ -19,6 +19,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import InputError
 from ..io.skeleton import Skeleton, skeleton_from_dict, skeleton_to_dict
 from ._checks import _check_matrix, _check_sequence_index
 from .root import _AXES, _heading_sequence
@@ -137,18 +138,18 @@ class FeatureSpec:
 
     def __post_init__(self) -> None:
         if not isinstance(self.skeleton, Skeleton):
-            raise ValueError(f"skeleton: expected a Skeleton, got {type(self.skeleton).__name__}")
+            raise InputError(f"skeleton: expected a Skeleton, got {type(self.skeleton).__name__}")
         if self.root not in _ROOT_MODES:
-            raise ValueError(f"root: expected one of {_ROOT_MODES}, got {self.root!r}")
+            raise InputError(f"root: expected one of {_ROOT_MODES}, got {self.root!r}")
         if not (math.isfinite(self.frame_time) and self.frame_time > 0):
-            raise ValueError(f"frame_time: expected a positive number of seconds, got {self.frame_time!r}")
+            raise InputError(f"frame_time: expected a positive number of seconds, got {self.frame_time!r}")
         layout = _layout(
             self.skeleton, self.root, int(self.root_joint), bool(self.euler_features), bool(self.quaternion_features)
         )
         names = _layout_names(self.skeleton, layout)
         all_names = tuple(str(n) for n in self.all_names)
         if names != all_names:
-            raise ValueError(
+            raise InputError(
                 "all_names: the feature names do not match the skeleton and options "
                 f"({len(all_names)} names given, {len(names)} expected); "
                 "the spec belongs to another skeleton or version"
@@ -157,27 +158,27 @@ class FeatureSpec:
         kept = np.asarray(self.kept, dtype=bool).reshape(-1)
         constants = np.asarray(self.constants, dtype=np.float64).reshape(-1)
         if kept.shape != (d_all,) or constants.shape != (d_all,):
-            raise ValueError(f"kept, constants: expected shape ({d_all},), got {kept.shape} and {constants.shape}")
+            raise InputError(f"kept, constants: expected shape ({d_all},), got {kept.shape} and {constants.shape}")
         d = int(kept.sum())
         mean = np.asarray(self.mean, dtype=np.float64).reshape(-1)
         scale = np.asarray(self.scale, dtype=np.float64).reshape(-1)
         if mean.shape != (d,) or scale.shape != (d,):
-            raise ValueError(f"mean, scale: expected shape ({d},), got {mean.shape} and {scale.shape}")
+            raise InputError(f"mean, scale: expected shape ({d},), got {mean.shape} and {scale.shape}")
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(scale)) and np.all(scale > 0)):
-            raise ValueError("mean, scale: expected finite means and positive finite scales")
+            raise InputError("mean, scale: expected finite means and positive finite scales")
         sources = tuple(str(s) for s in self.sources)
         n_seq = len(sources)
         if n_seq < 1:
-            raise ValueError("sources: expected at least one sequence")
+            raise InputError("sources: expected at least one sequence")
         n_rot = len(_rotation_channel_columns(self.skeleton))
         p0 = np.asarray(self.initial_positions, dtype=np.float64).reshape(n_seq, 3)
         h0 = np.asarray(self.initial_headings, dtype=np.float64).reshape(n_seq)
         ref = np.asarray(self.reference_angles, dtype=np.float64).reshape(n_seq, n_rot)
         if np.isinf(constants).any() or np.isnan(constants[kept]).any():
-            raise ValueError("constants: expected finite values (NaN only for dropped, never observed channels)")
+            raise InputError("constants: expected finite values (NaN only for dropped, never observed channels)")
         for label, value in (("initial_positions", p0), ("initial_headings", h0), ("reference_angles", ref)):
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"{label}: expected finite values")
+                raise InputError(f"{label}: expected finite values")
         for attr, value in (("all_names", all_names), ("kept", kept), ("constants", constants), ("mean", mean),
                             ("scale", scale), ("initial_positions", p0), ("initial_headings", h0),
                             ("reference_angles", ref), ("sources", sources)):  # fmt: skip
@@ -304,11 +305,11 @@ class FeatureSpec:
             For a dict of another type or version, or with missing or inconsistent entries.
         """
         if not isinstance(d, dict):
-            raise ValueError(f"d: expected a dict from FeatureSpec.to_dict, got {type(d).__name__}")
+            raise InputError(f"d: expected a dict from FeatureSpec.to_dict, got {type(d).__name__}")
         if d.get("type") != _SPEC_TYPE:
-            raise ValueError(f"d: not a FeatureSpec dict (type {d.get('type')!r}, expected {_SPEC_TYPE!r})")
+            raise InputError(f"d: not a FeatureSpec dict (type {d.get('type')!r}, expected {_SPEC_TYPE!r})")
         if d.get("version") != _SPEC_VERSION:
-            raise ValueError(f"d: FeatureSpec version {d.get('version')!r} is not supported (expected {_SPEC_VERSION})")
+            raise InputError(f"d: FeatureSpec version {d.get('version')!r} is not supported (expected {_SPEC_VERSION})")
         try:
             sk = dict(d["skeleton"])
             sk.update({k[len("skeleton_") :]: v for k, v in d.items() if k.startswith("skeleton_")})
@@ -330,7 +331,7 @@ class FeatureSpec:
                 sources=tuple(d["sources"]),
             )
         except KeyError as exc:
-            raise ValueError(f"d: missing FeatureSpec entry {exc.args[0]!r}") from None
+            raise InputError(f"d: missing FeatureSpec entry {exc.args[0]!r}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,12 +360,12 @@ class Observations:
         starts = np.asarray(self.sequence_starts, dtype=np.intp).reshape(-1)
         n = Y.shape[0]
         if starts.size != self.spec.n_sequences:
-            raise ValueError(f"sequence_starts: expected {self.spec.n_sequences} starts (one per sequence of the spec)")
+            raise InputError(f"sequence_starts: expected {self.spec.n_sequences} starts (one per sequence of the spec)")
         if starts[0] != 0 or np.any(np.diff(starts) <= 0) or starts[-1] >= n:
-            raise ValueError(f"sequence_starts: expected 0 = s_0 < s_1 < ... < {n}, got {starts.tolist()}")
+            raise InputError(f"sequence_starts: expected 0 = s_0 < s_1 < ... < {n}, got {starts.tolist()}")
         filled = np.asarray(self.filled, dtype=bool)
         if filled.shape != (n, self.spec.skeleton.n_channels):
-            raise ValueError(f"filled: expected shape {(n, self.spec.skeleton.n_channels)}, got {filled.shape}")
+            raise InputError(f"filled: expected shape {(n, self.spec.skeleton.n_channels)}, got {filled.shape}")
         for attr, value in (("Y", Y), ("sequence_starts", starts), ("filled", filled)):
             value.setflags(write=False)
             object.__setattr__(self, attr, value)
@@ -408,7 +409,7 @@ def _rotation_channel_columns(skeleton: Skeleton) -> list[int]:
 def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: bool) -> tuple[_Block, ...]:
     """The feature blocks of a skeleton under the given options, in column order."""
     if root == "heading_velocity" and not (0 <= root_joint < skeleton.n_joints):
-        raise ValueError(f"root_joint: expected a joint index for heading mode, got {root_joint}")
+        raise InputError(f"root_joint: expected a joint index for heading mode, got {root_joint}")
     blocks: list[_Block] = []
     for j in range(skeleton.n_joints):
         chans = skeleton.channels[j]
@@ -416,7 +417,7 @@ def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: b
         rot = tuple(skeleton.channel_columns(j, "rotation"))
         seq = skeleton.euler_sequences[j]
         if len(seq) != len(rot):
-            raise ValueError(
+            raise InputError(
                 f"skeleton: joint {skeleton.joint_names[j]!r} has {len(rot)} rotation channels but "
                 f"Euler sequence {seq!r}"
             )

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write_text
+from ..errors import InputError
 from ..io.skeleton import Clip
 from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
@@ -134,7 +135,7 @@ def load_trained(path: str | os.PathLike[str]) -> tuple[GPDM, FeatureSpec, dict[
 def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int) -> Clip:
     """Mean prediction of the ``n_frames`` frames after the last training frame, as a clip."""
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
-        raise ValueError(f"frames: expected a positive number of frames, got {n_frames}")
+        raise InputError(f"frames: expected a positive number of frames, got {n_frames}")
     last = extra.get("last_root", {})
     row = int(last.get("rows", model.latent_points.shape[0])) - 1
     heading = spec.root == "heading_velocity"

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..io.skeleton import Clip
 from ..model.gpdm import GPDM, observation_kernel
 from ..model.latent import make_latent
@@ -41,9 +42,9 @@ _MARKERS = {"root": "absolute", "center": False, "drop_constant": False}
 def check_training_options(latent: str, kernel: str | None, every: int, holdout: float):
     """Validate the options of :func:`train_on_clips`; returns the latent space and observation kernel."""
     if isinstance(every, bool) or int(every) != every or every < 1:
-        raise ValueError(f"every: expected a positive integer, got {every}")
+        raise InputError(f"every: expected a positive integer, got {every}")
     if not 0.0 <= holdout < 1.0:
-        raise ValueError(f"holdout: expected a fraction in [0, 1), got {holdout}")
+        raise InputError(f"holdout: expected a fraction in [0, 1), got {holdout}")
     lat = make_latent(latent)
     kern = None if kernel is None else observation_kernel(kernel, lat)
     return lat, kern
@@ -72,17 +73,17 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         gaps longer than ``max_gap``.
     """
     if not clips:
-        raise ValueError("clips: expected at least one clip")
+        raise InputError("clips: expected at least one clip")
     if isinstance(every, bool) or int(every) != every or every < 1:
-        raise ValueError(f"every: expected a positive integer, got {every}")
+        raise InputError(f"every: expected a positive integer, got {every}")
     if not 0.0 <= holdout < 1.0:
-        raise ValueError(f"holdout: expected a fraction in [0, 1), got {holdout}")
+        raise InputError(f"holdout: expected a fraction in [0, 1), got {holdout}")
     if not (np.isfinite(max_gap) and max_gap >= 0):
-        raise ValueError(f"max_gap: expected a duration in seconds >= 0, got {max_gap}")
+        raise InputError(f"max_gap: expected a duration in seconds >= 0, got {max_gap}")
     thinned = [c.subsample(int(every)) for c in clips]
     for c in thinned:
         if c.n_frames == 0:
-            raise ValueError(f"{c.source or 'clip'}: the clip has no frames")
+            raise InputError(f"{c.source or 'clip'}: the clip has no frames")
     markers = thinned[0].skeleton.is_marker_set
     options: dict[str, Any] = dict(_MARKERS if markers else _HEADING)
     if markers:
@@ -91,7 +92,7 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     for c in thinned:
         n_train = int(round(c.n_frames * (1.0 - holdout)))
         if n_train < 4:
-            raise ValueError(
+            raise InputError(
                 f"{c.source or 'clip'}: {c.n_frames} frames after --every {every} leave {n_train} "
                 "for training; need at least 4"
             )
@@ -99,7 +100,7 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         held.append(c.subsample(1, n_train) if n_train < c.n_frames else None)
     n_rows = sum(c.n_frames for c in train)
     if n_rows > MAX_MODEL_FRAMES:
-        raise ValueError(
+        raise InputError(
             f"{n_rows} training frames: the exact GPDM trains and loads at most {MAX_MODEL_FRAMES} "
             f"(its kernel matrices are frames × frames); keep fewer with --every (e.g. --every "
             f"{int(np.ceil(every * n_rows / MAX_MODEL_FRAMES))}) or train on fewer clips"
@@ -109,9 +110,9 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         for c, h in zip(thinned, held, strict=True):
             if h is not None:  # gaps in the held-out frames surface now, not after training
                 observations_from_clip(c, **options)
-    except ValueError as exc:
+    except InputError as exc:
         if markers and "gap" in str(exc):
-            raise ValueError(f"{exc} (train fills gaps up to --max-gap {max_gap:g} s; give a longer one)") from None
+            raise InputError(f"{exc} (train fills gaps up to --max-gap {max_gap:g} s; give a longer one)") from None
         raise
     return TrainingData(thinned, train, held, obs, {"every": int(every), "holdout": float(holdout), **options})
 
@@ -140,7 +141,7 @@ def fit_gpdm(
     :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
     """
     if isinstance(iters, bool) or int(iters) != iters or iters < 1:
-        raise ValueError(f"iters: expected a positive number of iterations, got {iters}")
+        raise InputError(f"iters: expected a positive number of iterations, got {iters}")
     start = time.perf_counter()
     init = model.initial_params(data.obs.Y)
     rng = np.random.default_rng(seed)

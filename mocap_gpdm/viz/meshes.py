@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import InputError
 from ..geometry import matrix_from_quaternion
 from ..io.skeleton import Clip
 from .skeleton import bone_capsules, bone_pairs, metres
@@ -40,7 +41,7 @@ def skeleton_mesh(clip: Clip, frame: int = 0, *, radius: float = 0.02):
     import trimesh
 
     if not -clip.n_frames <= frame < clip.n_frames:
-        raise ValueError(f"frame: the clip has {clip.n_frames} frames, got {frame}")
+        raise InputError(f"frame: the clip has {clip.n_frames} frames, got {frame}")
     xyz = metres(clip)[frame] @ _TO_Y_UP[clip.skeleton.up_axis].T
     parts = []
     pairs = bone_pairs(clip.skeleton.parents)
@@ -61,7 +62,7 @@ def skeleton_mesh(clip: Clip, frame: int = 0, *, radius: float = 0.02):
     for p in xyz[np.all(np.isfinite(xyz), axis=1)]:
         parts.append(sphere.copy().apply_translation(p))
     if not parts:
-        raise ValueError("skeleton_mesh: nothing to draw in this frame (no finite joint positions)")
+        raise InputError("skeleton_mesh: nothing to draw in this frame (no finite joint positions)")
     return trimesh.util.concatenate(parts)
 
 

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..atomic import atomic_path
+from ..errors import InputError
 from ..io.skeleton import Clip
 from ..predictions import mpjpe_per_frame
 from .blueprint import MODEL_CENTRE, OBSERVED_CENTRE, clip_blueprint, eye_for, model_blueprint, overview_eye
@@ -87,9 +88,9 @@ def write_recording(
     import rerun as rr
 
     if clip is None and result is None:
-        raise ValueError("write_recording: give a clip, a trained model (result), or both")
+        raise InputError("write_recording: give a clip, a trained model (result), or both")
     if clip is not None and clip.n_frames == 0:
-        raise ValueError(f"{clip.source or 'clip'}: the clip has no frames, so there is nothing to record")
+        raise InputError(f"{clip.source or 'clip'}: the clip has no frames, so there is nothing to record")
     path = Path(path)
     observed = clip if clip is not None else _observed_clip(result)
     skeleton = observed.skeleton

@@ -18,6 +18,7 @@ name                      kernel                                                
 
 import numpy as np
 
+from ...errors import InputError
 from .base import Constant, Gram, Hyperparameter, Kernel, Product, Sum, White
 from .euclidean import RBF, Linear
 from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
@@ -51,7 +52,7 @@ def make_kernel(name: str, dim: int | None = None, **kwargs) -> Kernel:
     """
     if name in ("rbf", "rbf_ard", "linear"):
         if dim is None:
-            raise ValueError(f"kernel {name!r} needs the input dimension (dim=)")
+            raise InputError(f"kernel {name!r} needs the input dimension (dim=)")
         if name == "linear":
             return Linear(dim, **kwargs)
         if name == "rbf_ard":
@@ -67,7 +68,7 @@ def make_kernel(name: str, dim: int | None = None, **kwargs) -> Kernel:
         return SE3Kernel(rotation_distance="chordal", **kwargs)
     if name == "se3_arc":
         return SE3Kernel(rotation_distance="arc", **kwargs)
-    raise ValueError(f"unknown kernel {name!r}; choose one of {', '.join(KERNEL_NAMES)}")
+    raise InputError(f"unknown kernel {name!r}; choose one of {', '.join(KERNEL_NAMES)}")
 
 
 _KERNEL_TYPES = {k.__name__: k for k in (RBF, Linear, Constant, White, ArcKernel, ChordalKernel, MagKernel, SE3Kernel)}
@@ -85,24 +86,24 @@ def kernel_from_dict(d: dict) -> Kernel:
     from .base import Hyperparameter
 
     if not isinstance(d, dict) or "type" not in d:
-        raise ValueError(f"not a kernel description: {d!r}")
+        raise InputError(f"not a kernel description: {d!r}")
     if d["type"] in ("Sum", "Product"):
         k1, k2 = kernel_from_dict(d["k1"]), kernel_from_dict(d["k2"])
         return Sum(k1, k2) if d["type"] == "Sum" else Product(k1, k2)
     kind = _KERNEL_TYPES.get(d["type"])
     if kind is None:
-        raise ValueError(f"unknown kernel type {d['type']!r}; known: {sorted(_KERNEL_TYPES)}")
+        raise InputError(f"unknown kernel type {d['type']!r}; known: {sorted(_KERNEL_TYPES)}")
     init = dict(d.get("init", {}))
     if "space" in init:
         init["space"] = space_from_dict(init["space"])
     kernel = kind(**init)
     params, bounds, fixed = d.get("params", {}), d.get("bounds", {}), set(d.get("fixed", []))
     if set(params) != set(kernel._params):
-        raise ValueError(f"{d['type']}: expected hyperparameters {sorted(kernel._params)}, got {sorted(params)}")
+        raise InputError(f"{d['type']}: expected hyperparameters {sorted(kernel._params)}, got {sorted(params)}")
     for name, values in params.items():
         arr = np.asarray(values, dtype=np.float64).reshape(-1)
         if arr.shape != kernel._params[name].shape or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError(f"{d['type']}: {name} must be {kernel._params[name].size} positive values, got {values!r}")
+            raise InputError(f"{d['type']}: {name} must be {kernel._params[name].size} positive values, got {values!r}")
         lo, hi = bounds.get(name, kernel._specs[name].bounds)
         kernel._params[name] = arr
         kernel._specs[name] = Hyperparameter(name, arr.size, (float(lo), float(hi)), name in fixed)

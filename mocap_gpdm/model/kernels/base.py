@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import InputError
 from ..linalg import definiteness_report
 from ..spaces import Euclidean, Space, space_to_dict
 
@@ -92,10 +93,10 @@ class Kernel:
     def _add_param(self, name: str, value: npt.ArrayLike, bounds: tuple[float, float], fixed: bool) -> None:
         arr = np.atleast_1d(np.asarray(value, dtype=np.float64)).copy()
         if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError(f"{type(self).__name__}: {name} must be positive and finite, got {value!r}")
+            raise InputError(f"{type(self).__name__}: {name} must be positive and finite, got {value!r}")
         lo, hi = float(bounds[0]), float(bounds[1])
         if not 0 < lo < hi:
-            raise ValueError(f"{type(self).__name__}: bounds of {name} must satisfy 0 < low < high, got {bounds}")
+            raise InputError(f"{type(self).__name__}: bounds of {name} must satisfy 0 < low < high, got {bounds}")
         self._params[name] = arr
         self._specs[name] = Hyperparameter(name, arr.size, (lo, hi), bool(fixed))
 
@@ -146,9 +147,9 @@ class Kernel:
         """A copy of the kernel with ``theta`` (log values) set."""
         theta = np.asarray(theta, dtype=np.float64).reshape(-1)
         if theta.size != self.n_theta:
-            raise ValueError(f"theta: expected {self.n_theta} values ({self.theta_names}), got {theta.size}")
+            raise InputError(f"theta: expected {self.n_theta} values ({self.theta_names}), got {theta.size}")
         if not np.all(np.isfinite(theta)):
-            raise ValueError("theta: expected finite log hyperparameters")
+            raise InputError("theta: expected finite log hyperparameters")
         if theta.size == 0:  # nothing to set (all fixed): kernels are not mutated in place
             return self
         k = copy.deepcopy(self)
@@ -213,7 +214,7 @@ class Kernel:
             g = self._gram(X)
             return (g.K, g.full_gradient()) if eval_gradient else g.K
         if eval_gradient:
-            raise ValueError("eval_gradient is only supported when Y is None")
+            raise InputError("eval_gradient is only supported when Y is None")
         return self._cross(X, self.space.check(Y, "Y"))
 
     def diag(self, X: npt.ArrayLike) -> np.ndarray:
@@ -250,7 +251,7 @@ class Kernel:
 def _as_kernel(other: Kernel | float, space: Space) -> Kernel:
     if isinstance(other, Kernel):
         if other.space != space:
-            raise ValueError(f"cannot combine kernels on different spaces: {space} and {other.space}")
+            raise InputError(f"cannot combine kernels on different spaces: {space} and {other.space}")
         return other
     if np.isscalar(other):
         return Constant(float(other), fixed=True, space=space)
@@ -285,7 +286,7 @@ class _Pair(Kernel):
 
     def __init__(self, k1: Kernel, k2: Kernel) -> None:
         if k1.space != k2.space:
-            raise ValueError(f"cannot combine kernels on different spaces: {k1.space} and {k2.space}")
+            raise InputError(f"cannot combine kernels on different spaces: {k1.space} and {k2.space}")
         self.k1, self.k2 = k1, k2
         self.space = k1.space
 

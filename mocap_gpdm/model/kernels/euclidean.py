@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ...errors import InputError
 from ..spaces import Euclidean
 from ._sqdist import sq_dist, sq_dist_contraction, sq_dist_contraction_per_dim, sq_dist_input_gradient
 from .base import Gram, Kernel
@@ -74,7 +75,7 @@ class RBF(Kernel):
         self.space = Euclidean(int(dim))
         ls = np.atleast_1d(np.asarray(length_scale, dtype=np.float64))
         if ls.size not in (1, dim):
-            raise ValueError(f"length_scale: expected 1 or {dim} values, got {ls.size}")
+            raise InputError(f"length_scale: expected 1 or {dim} values, got {ls.size}")
         self.ard = ls.size > 1
         self._add_param("variance", variance, variance_bounds, "variance" in fixed)
         self._add_param("length_scale", ls, length_scale_bounds, "length_scale" in fixed)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...errors import InputError
 from ...geometry.quaternion import _qconj, _qmul
 from ..spaces import UnitDualQuaternions, UnitQuaternions
 from ._sqdist import sq_dist, sq_dist_contraction, sq_dist_input_gradient
@@ -164,7 +165,7 @@ class _PoseKernel(Kernel):
     def __init__(self, rotation_distance: str) -> None:
         super().__init__()
         if rotation_distance not in ROTATION_DISTANCES:
-            raise ValueError(f"rotation_distance: expected one of {ROTATION_DISTANCES}, got {rotation_distance!r}")
+            raise InputError(f"rotation_distance: expected one of {ROTATION_DISTANCES}, got {rotation_distance!r}")
         self.rotation_distance = rotation_distance
 
     def _init_args(self) -> dict:
