@@ -167,6 +167,26 @@ def test_each_3d_view_follows_an_entity_of_its_own(result, clip, tmp_path, rrd_v
     assert not view_query_matches(model["model: reconstruction, then forecast"]["contents"], OBSERVED_CENTRE)
 
 
+def test_the_demo_recordings_cameras_follow_their_own_skeletons(tmp_path, rrd_views, rrd_rows, view_query_matches):
+    """`mocap-gpdm demo` itself (CMU 07_01): both skeleton views track a one-point entity of their own contents."""
+    from mocap_gpdm.cli import main
+
+    assert main(["demo", "--iters", "20", "--out", str(tmp_path / "demo")]) == 0
+    path = tmp_path / "demo" / "recording.rrd"
+    views = rrd_views(path)
+    rows = rrd_rows(path)
+    n_frames = 158  # 316 frames of 07_01 at --every 2: 126 reconstructed, then 32 forecast
+    for name in ("observed", "model: reconstruction, then forecast"):
+        view = views[name]
+        entity = view["tracking_entity"]
+        assert view_query_matches(view["contents"], entity, view["origin"]), (name, entity)
+        frames = [
+            f for f, r in rows["/" + entity.strip("/")] if f is not None and len(r.get("Points3D:positions", [])) == 1
+        ]
+        assert frames == list(range(n_frames)), name
+    assert views["observed"]["tracking_entity"] != views["model: reconstruction, then forecast"]["tracking_entity"]
+
+
 @pytest.mark.parametrize("name", ["clip.rbl", "model_se3.rbl", "model_so3.rbl", "model_euclidean.rbl"])
 def test_committed_layouts_follow_their_skeletons(name, rrd_views, view_query_matches):
     views = rrd_views(ROOT / "viewers" / name)
