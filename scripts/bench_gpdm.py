@@ -56,7 +56,7 @@ def objective_ratio(n: int, d: int, args) -> list[dict]:
     sides = {"two Choleskys": lambda: (np.linalg.cholesky(Ka), np.linalg.cholesky(Kb))}
     for latent in ("euclidean", "se3"):
         model = GPDM(latent)
-        obj = GPDMObjective(model.latent, Yn, [0], model.observation_kernel, model.dynamics_kernel)
+        obj = GPDMObjective(model.latent, Yn, [0], *model.initial_kernels())
         x = obj.pack(model.initial_params(Y))
         sides[f"objective {latent}"] = lambda obj=obj, x=x: obj(x)
         if latent == "euclidean":

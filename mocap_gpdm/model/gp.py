@@ -24,16 +24,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
 from ..errors import InputError
+from .conditioning import ConditionedGP
 from .kernels import Kernel
-from .linalg import CholeskyFactor, KernelMatrixError, blas_threads_for, jittered_cholesky, min_eigenvalue
+from .linalg import KernelMatrixError, blas_threads_for, min_eigenvalue
 
 __all__ = ["GaussianProcess", "FitReport"]
-
-_LOG_2PI = float(np.log(2.0 * np.pi))
 
 
 @dataclass
@@ -177,18 +175,11 @@ class GaussianProcess:
         """Negative log marginal likelihood (and gradient) of normalised targets Y."""
         kernel, noise = self._with_theta(theta)
         gram = kernel._gram(X)
-        n, m = Y.shape
-        Ky = gram.K.copy()
-        Ky[np.diag_indices(n)] += noise
-        chol = jittered_cholesky(Ky, warn=False)  # R&W Alg. 2.1 line 2
-        alpha = chol.solve(Y)  # line 3
-        lml = -0.5 * np.sum(Y * alpha) - 0.5 * m * chol.logdet() - 0.5 * n * m * _LOG_2PI  # line 8
+        gp = ConditionedGP(gram.K, Y, noise, warn=False)  # R&W Alg. 2.1 lines 2-3
+        lml = gp.log_marginal_likelihood()  # line 8
         if not eval_gradient:
             return -lml
-        # eq. 5.9: W = α αᵀ - m K_y⁻¹ (summed over the m outputs)
-        W = chol.inverse()
-        W *= -m
-        W += alpha @ alpha.T
+        W = gp.gradient_weights()  # eq. 5.9: W = α αᵀ - m K_y⁻¹ (summed over the m outputs)
         grad = 0.5 * gram.theta_gradient(W)
         if self.optimize_noise:
             grad = np.concatenate([grad, [0.5 * noise * np.trace(W)]])
@@ -274,12 +265,9 @@ class GaussianProcess:
             self._condition(X, Yn)
         report.theta = self.theta
         # from the factor _condition just computed, not a second factorisation (R&W Alg. 2.1 line 8)
-        n, m = Yn.shape
-        report.log_marginal_likelihood = float(
-            -0.5 * np.sum(Yn * self._alpha) - 0.5 * m * self._chol.logdet() - 0.5 * n * m * _LOG_2PI
-        )
-        report.jitter = self._chol.jitter
-        if self.check_definiteness or self._chol.jitter > 0:
+        report.log_marginal_likelihood = self.posterior_.log_marginal_likelihood()
+        report.jitter = self.posterior_.jitter
+        if self.check_definiteness or self.posterior_.jitter > 0:
             report.min_eig = min_eigenvalue(self.kernel._gram(X).K)
         report.seconds = time.perf_counter() - start
         self.report_ = report
@@ -334,10 +322,7 @@ class GaussianProcess:
         )  # fmt: skip
 
     def _condition(self, X: np.ndarray, Yn: np.ndarray) -> None:
-        Ky = self.kernel._gram(X).K.copy()
-        Ky[np.diag_indices(X.shape[0])] += self.noise_variance
-        self._chol: CholeskyFactor = jittered_cholesky(Ky)
-        self._alpha = self._chol.solve(Yn)
+        self.posterior_ = ConditionedGP(self.kernel._gram(X).K, Yn, self.noise_variance)
         self.X_train_, self._Yn = X, Yn
         self._fitted = True
 
@@ -363,22 +348,17 @@ class GaussianProcess:
                 return np.hstack([p[0] for p in parts]), np.hstack([p[1] for p in parts])
             return np.hstack(parts)
         X = self.kernel.space.check(X, "X")
-        mean = np.empty((X.shape[0], self._alpha.shape[1]))
+        post = self.posterior_
+        mean = np.empty((X.shape[0], post.m))
         var = np.empty(X.shape[0]) if return_var else None
         for s in range(0, X.shape[0], 2048):  # bounded memory for large test sets
             Ks = self.kernel._cross(X[s : s + 2048], self.X_train_)
-            mean[s : s + 2048] = Ks @ self._alpha  # R&W Alg. 2.1 line 4
+            mean[s : s + 2048] = post.mean(Ks)  # R&W Alg. 2.1 line 4
             if return_var:
-                v = solve_triangular(self._chol.L, Ks.T, lower=True, check_finite=False)  # line 5
-                var[s : s + 2048] = self.kernel._diag(X[s : s + 2048]) - np.sum(v * v, axis=0)  # line 6
+                var[s : s + 2048] = post.variance(Ks, self.kernel._diag(X[s : s + 2048]))  # lines 5-6
         mean = mean * self._y_std + self._y_mean
         if not return_var:
             return mean
-        if np.any(var < 0):
-            warnings.warn(
-                f"clipped {int(np.sum(var < 0))} negative predictive variances to 0", RuntimeWarning, stacklevel=2
-            )
-            var = np.maximum(var, 0.0)
         return mean, var[:, None] * self._y_std**2
 
     def _check_fitted(self) -> None:

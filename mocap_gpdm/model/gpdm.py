@@ -37,19 +37,19 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
 from ..errors import InputError
-from ..geometry.quaternion import _qexp
 from ..geometry.tangent import ProjectedGaussian
+from .conditioning import ConditionedGP
 from .gpdm_objective import GPDMObjective, ObjectiveParts, transition_indices
-from .kernels import RBF, Kernel, Linear, make_kernel
-from .latent import LatentSpace, make_latent
-from .linalg import blas_threads_for, jittered_cholesky
+from .kernels import Kernel, kernel_from_dict, make_kernel
+from .latent import LatentSpace, latent_from_dict, make_latent
+from .linalg import blas_threads_for
 
 __all__ = ["GPDM", "GPDMReport", "default_kernels", "observation_kernel", "ARC_LENGTH_SCALE"]
 
@@ -84,21 +84,12 @@ def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
 
 
 def default_kernels(latent: LatentSpace) -> tuple[Kernel, Kernel]:
-    """Observation and dynamics kernels of a latent space (the dynamics one fixed).
+    """Observation and dynamics kernels of a latent space (:meth:`LatentSpace.default_kernels`).
 
     Euclidean: RBF observation kernel, RBF + linear dynamics kernel (Wang et al.).
     so3/se3: the positive definite chordal kernels (DESIGN.md errata 1).
     """
-    if latent.name == "euclidean":
-        d = latent.dof
-        dyn = RBF(d, variance=1.0, length_scale=1.0, fixed=("variance", "length_scale")) + Linear(d, 1.0, fixed=True)
-        return RBF(d, variance=1.0, length_scale=1.0), dyn
-    if latent.name == "so3":
-        dyn = make_kernel("chordal", variance=1.0, length_scale=1.0, fixed=("variance", "length_scale"))
-        return make_kernel("chordal", variance=1.0, length_scale=1.0), dyn
-    fixed = ("variance", "rotation_length_scale", "translation_length_scale")
-    dyn = make_kernel("se3", variance=1.0, rotation_length_scale=1.0, translation_length_scale=1.0, fixed=fixed)
-    return make_kernel("se3"), dyn
+    return latent.default_kernels()
 
 
 @dataclass
@@ -159,12 +150,9 @@ class GPDM:
         learn_observation_kernel: bool = False,
     ) -> None:
         self.latent = make_latent(latent, latent_dim) if isinstance(latent, str) else latent
-        ky, kx = default_kernels(self.latent)
-        self.observation_kernel = observation_kernel or ky
+        self.observation_kernel = observation_kernel
+        self.dynamics_kernel = dynamics_kernel
         self.learn_observation_kernel = bool(learn_observation_kernel)
-        if not self.learn_observation_kernel:
-            self.observation_kernel = self.observation_kernel.with_fixed(lambda name: True)
-        self.dynamics_kernel = dynamics_kernel or kx
         self.observation_noise = float(observation_noise)
         self.dynamics_noise = float(dynamics_noise)
         self.learn_dynamics = bool(learn_dynamics)
@@ -172,26 +160,26 @@ class GPDM:
         self.noise_floor = float(noise_floor)
         self.params_: Array | None = None
 
+    def initial_kernels(self) -> tuple[Kernel, Kernel]:
+        """The observation and dynamics kernels a fit starts from.
+
+        The constructor's, or the latent space's defaults
+        (:meth:`~mocap_gpdm.model.latent.LatentSpace.default_kernels`), with the observation
+        kernel's hyperparameters fixed unless ``learn_observation_kernel`` (the gauges of
+        the module docstring). The constructor's arguments are never changed: a fit stores
+        what it learned in ``observation_kernel_``, ``dynamics_kernel_``,
+        ``observation_noise_`` and ``dynamics_noise_``.
+        """
+        ky, kx = self.latent.default_kernels()
+        k_Y = self.observation_kernel if self.observation_kernel is not None else ky
+        if not self.learn_observation_kernel:
+            k_Y = k_Y.with_fixed(lambda name: True)
+        return k_Y, self.dynamics_kernel if self.dynamics_kernel is not None else kx
+
     # ------------------------------------------------------------------ initialisation
     def initial_params(self, Y: Array) -> Array:
-        """PCA of the (centred) observations mapped into the latent space; see the module docstring."""
-        Yc = Y - Y.mean(axis=0)
-        U, S, _ = np.linalg.svd(Yc, full_matrices=False)
-        k = min(6, U.shape[1])
-        Z = np.zeros((Y.shape[0], 6))
-        Z[:, :k] = U[:, :k] * S[:k]
-        if self.latent.name == "euclidean":
-            d = self.latent.dof
-            Zd = np.zeros((Y.shape[0], d))
-            m = min(d, U.shape[1])
-            Zd[:, :m] = U[:, :m] * S[:m]
-            return Zd / max(float(np.std(Zd[:, 0])), 1e-12)
-        radius = float(np.max(np.linalg.norm(Z[:, :3], axis=1)))
-        Z = Z * ((np.pi / 2) / radius if radius > 0 else 0.0)  # one factor: keeps the PCA proportions
-        q = _qexp(0.5 * Z[:, :3])
-        if self.latent.name == "so3":
-            return q
-        return np.concatenate([q, Z[:, 3:6]], axis=1)
+        """PCA of the (centred) observations mapped into the latent space (:meth:`LatentSpace.initial_params`)."""
+        return self.latent.initial_params(np.asarray(Y, dtype=np.float64))
 
     # ------------------------------------------------------------------ fitting
     def fit(
@@ -250,25 +238,21 @@ class GPDM:
             raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
         start_params = None
         previous_history: list[float] = []
+        start = (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
         if resume is not None:
-            if isinstance(resume, GPDM):
-                previous = resume
-            else:
-                from .persistence import load_gpdm
-
-                previous, _, _ = load_gpdm(resume)
-            if previous.params_ is None:
-                raise InputError("resume: the model to resume from is not fitted")
+            if not isinstance(resume, GPDM) or resume.params_ is None:
+                raise InputError("resume: expected a fitted GPDM to continue from (load a model file with load_gpdm)")
+            previous = resume
             if previous.latent != self.latent or previous.params_.shape[0] != Y.shape[0]:
                 raise InputError(
-                    f"resume: {resume} holds a {previous.latent.name} model of {previous.params_.shape[0]} frames, "
+                    f"resume: the model holds a {previous.latent.name} fit of {previous.params_.shape[0]} frames, "
                     f"not one for these {Y.shape[0]} frames"
                 )
-            self.observation_kernel, self.dynamics_kernel = previous.observation_kernel, previous.dynamics_kernel
-            self.observation_noise, self.dynamics_noise = previous.observation_noise, previous.dynamics_noise
+            start = (previous.observation_kernel_, previous.dynamics_kernel_, previous.observation_noise_,
+                     previous.dynamics_noise_)  # fmt: skip
             start_params, start_scales = previous.params_, previous.scales_
             previous_history = list(previous.report_.history)
-        self.y_mean_, self.y_std_, Yn, self.sequence_starts_, obj = self._objective_for(Y, sequence_starts)
+        self.y_mean_, self.y_std_, Yn, self.sequence_starts_, obj = self._objective_for(Y, sequence_starts, start)
         if start_params is not None:
             obj.scales = start_scales.copy()
             P0 = start_params
@@ -298,12 +282,7 @@ class GPDM:
             if checkpoint is not None and (len(history) - resumed_at) % max(1, int(checkpoint_every)) == 0:
                 self._store(obj, Yn, best["x"], best["value"], None, history, started,
                             "checkpoint of an unfinished fit", len(history), 0, False)  # fmt: skip
-                if callable(checkpoint):
-                    checkpoint(self)
-                else:
-                    from .persistence import save_gpdm
-
-                    save_gpdm(self, checkpoint)
+                checkpoint(self)
 
         message, nit, nfev, success = "", 0, 0, False
         try:
@@ -320,17 +299,21 @@ class GPDM:
         self._finish(obj, Yn, x_final, history, started, message, nit, nfev, success)
         return self
 
-    def _objective_for(self, Y: Array, sequence_starts) -> tuple[Array, Array, Array, npt.NDArray[np.intp],
-                                                                   GPDMObjective]:  # fmt: skip
-        """Standardise ``Y`` and build the objective: mean, std, Yn, sequence starts, objective."""
+    def _objective_for(self, Y: Array, sequence_starts, start: tuple | None = None
+                       ) -> tuple[Array, Array, Array, npt.NDArray[np.intp], GPDMObjective]:  # fmt: skip
+        """Standardise ``Y`` and build the objective: mean, std, Yn, sequence starts, objective.
+
+        ``start``: the kernels and noises to start from (default: :meth:`initial_kernels`
+        and the constructor's noises).
+        """
+        k_Y, k_X, noise_Y, noise_X = start or (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
         mean = Y.mean(axis=0)
         std = Y.std(axis=0)
         std = np.where(std > 0, std, 1.0)
         Yn = (Y - mean) / std
         starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
         obj = GPDMObjective(
-            self.latent, Yn, starts, self.observation_kernel, self.dynamics_kernel,
-            observation_noise=self.observation_noise, dynamics_noise=self.dynamics_noise,
+            self.latent, Yn, starts, k_Y, k_X, observation_noise=noise_Y, dynamics_noise=noise_X,
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced,
         )  # fmt: skip
         return mean, std, Yn, starts, obj
@@ -371,8 +354,8 @@ class GPDM:
         self.objective_ = obj
         self._Yn = Yn
         self.params_ = obj.unpack(x)["latent"].copy()
-        self.observation_kernel, self.dynamics_kernel = obj.k_Y, obj.k_X
-        self.observation_noise, self.dynamics_noise = obj.noise_Y, obj.noise_X
+        self.observation_kernel_, self.dynamics_kernel_ = obj.k_Y, obj.k_X
+        self.observation_noise_, self.dynamics_noise_ = obj.noise_Y, obj.noise_X
         self.scales_ = obj.scales.copy()
         self.report_ = GPDMReport(
             objective=float(value), parts=parts, iterations=nit, evaluations=nfev, converged=success,
@@ -380,19 +363,88 @@ class GPDM:
         )  # fmt: skip
 
     def _condition(self, Yn: Array) -> None:
-        """Factorise both GPs at the learned state, for predictions (after fit or load)."""
+        """Condition both GPs on the learned state, for predictions (after fit or load)."""
         self._Yn = Yn
         X = self.latent_points
-        K = self.observation_kernel(X) + self.observation_noise * np.eye(X.shape[0])
-        self._chol_Y = jittered_cholesky(K)
-        self._alpha_Y = self._chol_Y.solve(Yn)
+        self.observation_gp_ = ConditionedGP(self.observation_kernel_(X), Yn, self.observation_noise_)
         prev_idx, next_idx = transition_indices(self.sequence_starts_, X.shape[0])
         X_in = X[prev_idx]
         V = self.latent.targets(self.params_[prev_idx], self.params_[next_idx])
-        Kx = self.dynamics_kernel(X_in) + self.dynamics_noise * np.eye(X_in.shape[0])
-        self._chol_X = jittered_cholesky(Kx)
-        self._alpha_X = self._chol_X.solve(V)
+        self.dynamics_gp_ = ConditionedGP(self.dynamics_kernel_(X_in), V, self.dynamics_noise_)
         self._X_in = X_in
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> tuple[dict[str, Array], dict[str, Any]]:
+        """The fitted model as numeric arrays and JSON-able metadata (what a model file holds).
+
+        Returns
+        -------
+        arrays : dict of str to ndarray
+            ``params`` (N, param_dim), ``Yn`` (N, D) standardised observations, ``y_mean``
+            and ``y_std`` (D,), ``scales`` (D,), ``sequence_starts``, ``history``.
+        meta : dict
+            The latent space (:meth:`LatentSpace.to_dict`), the fitted kernels
+            (:meth:`Kernel.to_dict`) and noises, the options and the fit report.
+        """
+        if self.params_ is None:
+            raise InputError("model: only a fitted GPDM has a state to save")
+        r = self.report_
+        arrays = {
+            "params": self.params_, "Yn": self._Yn, "y_mean": self.y_mean_, "y_std": self.y_std_,
+            "scales": self.scales_, "sequence_starts": self.sequence_starts_,
+            "history": np.asarray(r.history, dtype=np.float64),
+        }  # fmt: skip
+        meta = {
+            "latent": self.latent.to_dict(),
+            "observation_kernel": self.observation_kernel_.to_dict(),
+            "dynamics_kernel": self.dynamics_kernel_.to_dict(),
+            "observation_noise": self.observation_noise_,
+            "dynamics_noise": self.dynamics_noise_,
+            "learn_dynamics": self.learn_dynamics,
+            "balanced": self.balanced,
+            "learn_observation_kernel": self.learn_observation_kernel,
+            "noise_floor": self.noise_floor,
+            "report": {k: getattr(r, k) for k in ("objective", "iterations", "evaluations", "converged", "message",
+                                                    "seconds")},
+        }  # fmt: skip
+        return arrays, meta
+
+    @classmethod
+    def from_state(cls, arrays: dict[str, npt.ArrayLike], meta: dict[str, Any]) -> GPDM:
+        """A fitted model from :meth:`get_state`'s arrays and metadata, conditioned and ready to predict.
+
+        Raises
+        ------
+        InputError, KeyError, TypeError
+            For metadata or arrays that do not describe a fitted GPDM.
+        """
+        latent = latent_from_dict(meta["latent"])
+        k_Y, k_X = kernel_from_dict(meta["observation_kernel"]), kernel_from_dict(meta["dynamics_kernel"])
+        model = cls(
+            latent, observation_kernel=k_Y, dynamics_kernel=k_X, observation_noise=float(meta["observation_noise"]),
+            dynamics_noise=float(meta["dynamics_noise"]), learn_dynamics=bool(meta["learn_dynamics"]),
+            balanced=bool(meta["balanced"]), learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
+            noise_floor=float(meta.get("noise_floor", 1e-3)),
+        )  # fmt: skip
+        model.observation_kernel_, model.dynamics_kernel_ = k_Y, k_X
+        model.observation_noise_, model.dynamics_noise_ = model.observation_noise, model.dynamics_noise
+        params = np.asarray(arrays["params"], dtype=np.float64)
+        Yn = np.asarray(arrays["Yn"], dtype=np.float64)
+        if Yn.ndim != 2 or params.shape != (Yn.shape[0], latent.param_dim):
+            raise InputError(f"latent parameters of shape {params.shape} do not fit observations of shape {Yn.shape}")
+        model.params_ = params
+        model.y_mean_ = np.asarray(arrays["y_mean"], dtype=np.float64)
+        model.y_std_ = np.asarray(arrays["y_std"], dtype=np.float64)
+        model.scales_ = np.asarray(arrays["scales"], dtype=np.float64)
+        model.sequence_starts_ = np.asarray(arrays["sequence_starts"], dtype=np.intp)
+        history = np.asarray(arrays["history"], dtype=np.float64).tolist() if "history" in arrays else []
+        report = meta["report"]
+        model.report_ = GPDMReport(
+            **{k: report[k] for k in ("objective", "iterations", "evaluations", "converged", "message", "seconds")},
+            history=history,
+        )
+        model._condition(Yn)
+        return model
 
     # ------------------------------------------------------------------ prediction
     @property
@@ -405,12 +457,12 @@ class GPDM:
     def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
         """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""
         X = self.latent_points if X is None else np.asarray(X, dtype=np.float64)
-        Ks = self.observation_kernel(X, self.latent_points)
-        return Ks @ self._alpha_Y * self.y_std_ + self.y_mean_
+        Ks = self.observation_kernel_(X, self.latent_points)
+        return self.observation_gp_.mean(Ks) * self.y_std_ + self.y_mean_
 
     def dynamics_mean(self, X: npt.ArrayLike) -> Array:
         """Mean dynamics targets ``μ_v(X)`` (k, m)."""
-        return self.dynamics_kernel(np.atleast_2d(X), self._X_in) @ self._alpha_X
+        return self.dynamics_gp_.mean(self.dynamics_kernel_(np.atleast_2d(X), self._X_in))
 
     def dynamics_predictive(self, X: npt.ArrayLike) -> tuple[Array, Array]:
         """Mean (k, m) and variance (k,) of the dynamics GP at latent states ``X``.
@@ -419,10 +471,8 @@ class GPDM:
         ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of the targets.
         """
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        Ks = self.dynamics_kernel(X, self._X_in)
-        v = solve_triangular(self._chol_X.L, Ks.T, lower=True, check_finite=False)
-        var = self.dynamics_kernel.diag(X) - np.sum(v * v, axis=0)
-        return Ks @ self._alpha_X, np.maximum(var, 0.0)
+        Ks = self.dynamics_kernel_(X, self._X_in)
+        return self.dynamics_gp_.mean(Ks), self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(X))
 
     def step_distribution(self, X: npt.ArrayLike) -> ProjectedGaussian:
         """The projected Gaussian of the next state from each of the states ``X`` (so3/se3 latents).
@@ -431,8 +481,8 @@ class GPDM:
         (mean and ``var · I``), pushed through the central projection (and, on SE(3), the
         additive translation step) of seed eqs. 6 and 20.
         """
-        if self.latent.name == "euclidean":
-            raise InputError("step_distribution needs a rotation or pose latent (so3, se3)")
+        if not self.latent.projected:
+            raise InputError(f"step_distribution needs a rotation or pose latent (so3, se3), not {self.latent.name}")
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         mean, var = self.dynamics_predictive(X)
         cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)

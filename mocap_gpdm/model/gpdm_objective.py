@@ -29,9 +29,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
+from .conditioning import ConditionedGP
 from .kernels import Kernel
 from .latent import LatentSpace
-from .linalg import jittered_cholesky
 
 __all__ = ["GPDMObjective", "ObjectiveParts", "transition_indices"]
 
@@ -257,13 +257,5 @@ def _gp_term(kernel: Kernel, X: Array, T: Array, noise: float):
     factorisation needed.
     """
     gram = kernel._gram(X)
-    K = gram.K.copy()
-    K[np.diag_indices_from(K)] += noise
-    chol = jittered_cholesky(K, warn=False)
-    alpha = chol.solve(T)
-    c = T.shape[1]
-    value = 0.5 * c * chol.logdet() + 0.5 * float(np.sum(T * alpha))
-    W = chol.inverse()
-    W *= -c
-    W += alpha @ alpha.T
-    return value, W, gram, alpha, chol.jitter
+    gp = ConditionedGP(gram.K, T, noise, warn=False)  # the jitter is reported by the caller
+    return gp.data_term(), gp.gradient_weights(), gram, gp.alpha, gp.jitter

@@ -14,24 +14,80 @@ a kernel (DESIGN.md §4), so no retraction is needed and q/-q never matter: ever
 kernel and the inverse of h are blind to the sign. The first-state prior is
 ``½ ||log dq_1||²`` with the rotation part ``|log q̂|`` = half its angle (canonical
 sign) and the translation part ``|t_1|``.
+
+A :class:`LatentSpace` owns everything about itself that the rest of the package needs:
+its PCA initialisation (:meth:`~LatentSpace.initial_params`), its default observation and
+dynamics kernels (:meth:`~LatentSpace.default_kernels`), its dynamics target, how a state
+is shown in a recording (:meth:`~LatentSpace.display`, :attr:`~LatentSpace.view_name`)
+and its JSON description (:meth:`~LatentSpace.to_dict`). Spaces are found by name in a
+registry (:func:`register_latent`, :func:`make_latent`, :func:`latent_from_dict`): a space
+defined in a user's own module and registered there trains, saves, loads and records
+like the built-in ones, with no edit anywhere else.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from ..geometry.quaternion import _qconj, _qmul
+from ..geometry.dual_quaternion import rotation_translation_from_dual_quaternion
+from ..geometry.quaternion import _qconj, _qexp, _qmul, rotation_vector_from_quaternion
+from .kernels import RBF, Kernel, Linear, make_kernel
 from .spaces import Euclidean, Space, UnitDualQuaternions, UnitQuaternions
 
-__all__ = ["LatentSpace", "EuclideanLatent", "SO3Latent", "SE3Latent", "make_latent", "LATENT_NAMES"]
+__all__ = [
+    "LatentSpace",
+    "LatentDisplay",
+    "EuclideanLatent",
+    "SO3Latent",
+    "SE3Latent",
+    "make_latent",
+    "latent_from_dict",
+    "register_latent",
+    "latent_names",
+    "LATENT_NAMES",
+]
 
 Array = npt.NDArray[np.float64]
+#: The built-in latent spaces (the command line's ``--latent`` choices).
 LATENT_NAMES = ("euclidean", "so3", "se3")
 _SMALL = 1e-8
+
+
+class LatentDisplay(NamedTuple):
+    """How latent states are drawn: a position each and, for rotation latents, an orientation.
+
+    Attributes
+    ----------
+    positions : ndarray, shape (n, 3)
+        Latent units.
+    rotations : ndarray, shape (n, 4) or None
+        Unit quaternions (w, x, y, z) of the states' frames; None for vector latents.
+    """
+
+    positions: Array
+    rotations: Array | None
+
+
+def _pca(Y: Array, k: int) -> tuple[Array, int]:
+    """The first ``k`` principal-component scores of ``Y`` (rows centred), zero-padded; and how many exist."""
+    Yc = Y - Y.mean(axis=0)
+    U, S, _ = np.linalg.svd(Yc, full_matrices=False)
+    m = min(k, U.shape[1])
+    Z = np.zeros((Y.shape[0], k))
+    Z[:, :m] = U[:, :m] * S[:m]
+    return Z, m
+
+
+def _rotation_scores(Y: Array) -> Array:
+    """Six PCA scores scaled by one factor so that the first three reach 90° as a rotation vector."""
+    Z, _ = _pca(Y, 6)
+    radius = float(np.max(np.linalg.norm(Z[:, :3], axis=1)))
+    return Z * ((np.pi / 2) / radius if radius > 0 else 0.0)  # one factor: keeps the PCA proportions
 
 
 def _normalise(p: Array) -> tuple[Array, Array]:
@@ -74,15 +130,55 @@ def _log_angle(q: Array) -> tuple[Array, Array]:
 
 @dataclass(frozen=True)
 class LatentSpace:
-    """Base class; see the module docstring for the three spaces."""
+    """Base class of the GPDM's latent spaces; see the module docstring.
+
+    A subclass sets ``name`` (its registry name), ``dof`` (m, the dimension of a dynamics
+    target) and ``param_dim``, implements the parametrisation (:meth:`points`,
+    :meth:`targets`, :meth:`step`, their vector-Jacobian products, the first-state
+    penalty) and says what it is for the rest of the package: :meth:`initial_params`,
+    :meth:`default_kernels`, :attr:`dynamics_target`, :meth:`display`. Register it with
+    :func:`register_latent` to make it loadable from model files.
+    """
 
     name: str = ""
     dof: int = 0
     param_dim: int = 0
 
+    #: What the dynamics GP predicts: ``"next state"`` or ``"velocity"`` (the map h⁻¹, eq. 20).
+    dynamics_target = "velocity"
+    #: Whether a step's distribution is a projected Gaussian (:meth:`GPDM.step_distribution`).
+    projected = False
+    #: Whether the dynamics GP's 2σ ball around the next state's drawn position means something.
+    position_uncertainty = True
+    #: Title of the latent view of a recording.
+    view_name = "latent space"
+    #: Name of :meth:`default_kernels`' observation kernel (for reports).
+    default_kernel_name = ""
+
     @property
     def kernel_space(self) -> Space:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def initial_params(self, Y: Array) -> Array:
+        """Initial parameters (N, param_dim) from the observations ``Y`` (N, D): a PCA, deterministic."""
+        raise NotImplementedError
+
+    def default_kernels(self) -> tuple[Kernel, Kernel]:
+        """The observation kernel and the (fixed) dynamics kernel of a GPDM on this space."""
+        raise NotImplementedError
+
+    def display(self, X: Array) -> LatentDisplay:
+        """Where the states with kernel inputs ``X`` (n, point_dim) are drawn, and their frames."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON description; :func:`latent_from_dict` rebuilds the space from it."""
+        return {"name": self.name, "dim": int(self.dof)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> LatentSpace:
+        """The space of a :meth:`to_dict` description (``name`` already matched)."""
+        return cls()
 
     def points(self, P: Array) -> Array:
         """Kernel inputs of the parameters ``P`` (N, param_dim)."""
@@ -121,14 +217,41 @@ class EuclideanLatent(LatentSpace):
     dof: int = 3
     param_dim: int = 3
 
+    dynamics_target = "next state"
+    view_name = "latent R^d"
+    default_kernel_name = "rbf"
+
     def __init__(self, dim: int = 3) -> None:
+        if isinstance(dim, bool) or int(dim) != dim or dim < 1:
+            raise InputError(f"dim: expected a positive latent dimension, got {dim!r}")
         object.__setattr__(self, "name", "euclidean")
         object.__setattr__(self, "dof", int(dim))
         object.__setattr__(self, "param_dim", int(dim))
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EuclideanLatent:
+        return cls(int(d.get("dim", 3)))
+
     @property
     def kernel_space(self) -> Space:
         return Euclidean(self.dof)
+
+    def initial_params(self, Y: Array) -> Array:
+        """The first ``d`` principal-component scores, scaled to unit spread of the first."""
+        Zd, _ = _pca(Y, self.dof)
+        return Zd / max(float(np.std(Zd[:, 0])), 1e-12)
+
+    def default_kernels(self) -> tuple[Kernel, Kernel]:
+        """RBF observation kernel, RBF + linear dynamics kernel (Wang et al.)."""
+        d = self.dof
+        dyn = RBF(d, variance=1.0, length_scale=1.0, fixed=("variance", "length_scale")) + Linear(d, 1.0, fixed=True)
+        return RBF(d, variance=1.0, length_scale=1.0), dyn
+
+    def display(self, X: Array) -> LatentDisplay:
+        """The first three coordinates (zero-padded)."""
+        pos = np.zeros((X.shape[0], 3))
+        pos[:, : min(3, X.shape[1])] = X[:, :3]
+        return LatentDisplay(pos, None)
 
     def points(self, P: Array) -> Array:
         return P
@@ -160,9 +283,27 @@ class SO3Latent(LatentSpace):
     dof: int = 3
     param_dim: int = 4
 
+    projected = True
+    position_uncertainty = False  # a rotation vector's ball is not the next state's spread
+    view_name = "latent SO(3): rotation vectors"
+    default_kernel_name = "chordal"
+
     @property
     def kernel_space(self) -> Space:
         return UnitQuaternions()
+
+    def initial_params(self, Y: Array) -> Array:
+        """The first three PCA scores as a rotation vector, scaled to at most 90°."""
+        return _qexp(0.5 * _rotation_scores(Y)[:, :3])
+
+    def default_kernels(self) -> tuple[Kernel, Kernel]:
+        """The positive definite chordal kernel for both (DESIGN.md errata 1)."""
+        dyn = make_kernel("chordal", variance=1.0, length_scale=1.0, fixed=("variance", "length_scale"))
+        return make_kernel("chordal", variance=1.0, length_scale=1.0), dyn
+
+    def display(self, X: Array) -> LatentDisplay:
+        """At its rotation vector (radians), with its own frame."""
+        return LatentDisplay(rotation_vector_from_quaternion(X), X)
 
     def points(self, P: Array) -> Array:
         return _normalise(P)[0]
@@ -201,9 +342,29 @@ class SE3Latent(LatentSpace):
     dof: int = 6
     param_dim: int = 7
 
+    projected = True
+    view_name = "latent SE(3): translations"
+    default_kernel_name = "se3"
+
     @property
     def kernel_space(self) -> Space:
         return UnitDualQuaternions()
+
+    def initial_params(self, Y: Array) -> Array:
+        """PCA scores 1-3 as a rotation vector (at most 90°), 4-6 with the same factor as translation."""
+        Z = _rotation_scores(Y)
+        return np.concatenate([_qexp(0.5 * Z[:, :3]), Z[:, 3:6]], axis=1)
+
+    def default_kernels(self) -> tuple[Kernel, Kernel]:
+        """The positive definite SE(3) kernel (chordal rotation × RBF translation) for both."""
+        fixed = ("variance", "rotation_length_scale", "translation_length_scale")
+        dyn = make_kernel("se3", variance=1.0, rotation_length_scale=1.0, translation_length_scale=1.0, fixed=fixed)
+        return make_kernel("se3"), dyn
+
+    def display(self, X: Array) -> LatentDisplay:
+        """At its translation, with its rotation's frame."""
+        q, t = rotation_translation_from_dual_quaternion(X)
+        return LatentDisplay(t, q)
 
     @staticmethod
     def _split(P: Array) -> tuple[Array, Array, Array]:
@@ -259,12 +420,50 @@ class SE3Latent(LatentSpace):
         return np.concatenate([q, t], axis=1)
 
 
+_REGISTRY: dict[str, type[LatentSpace]] = {}
+_L = TypeVar("_L", bound=type[LatentSpace])
+
+
+def register_latent(cls: _L) -> _L:
+    """Register a :class:`LatentSpace` subclass under its ``name`` (usable as a class decorator).
+
+    The class must be constructible without arguments (its name is read from an
+    instance) and rebuild itself with :meth:`LatentSpace.from_dict`. Registering a name
+    again replaces the earlier class (e.g. when a module is reloaded).
+    """
+    if not (isinstance(cls, type) and issubclass(cls, LatentSpace)):
+        raise InputError(f"register_latent: expected a LatentSpace subclass, got {cls!r}")
+    name = cls().name
+    if not isinstance(name, str) or not name:
+        raise InputError(f"register_latent: {cls.__name__} has no name")
+    _REGISTRY[name] = cls
+    return cls
+
+
+def latent_names() -> tuple[str, ...]:
+    """Names of the registered latent spaces (the built-in ones first)."""
+    return tuple(_REGISTRY)
+
+
+def latent_from_dict(d: dict[str, Any]) -> LatentSpace:
+    """The latent space of a :meth:`LatentSpace.to_dict` description, found by name in the registry."""
+    if not isinstance(d, dict) or not isinstance(d.get("name"), str):
+        raise InputError(f"latent: expected a description with a name, got {d!r}")
+    cls = _REGISTRY.get(d["name"])
+    if cls is None:
+        raise InputError(
+            f"latent: no latent space named {d['name']!r} is registered (known: {', '.join(_REGISTRY)}); "
+            "import the module that registers it first"
+        )
+    return cls.from_dict(d)
+
+
 def make_latent(name: str, dim: int = 3) -> LatentSpace:
-    """``"euclidean"`` (R^dim), ``"so3"`` or ``"se3"``."""
-    if name == "euclidean":
-        return EuclideanLatent(dim)
-    if name == "so3":
-        return SO3Latent()
-    if name == "se3":
-        return SE3Latent()
-    raise InputError(f"latent: expected one of {LATENT_NAMES}, got {name!r}")
+    """A registered latent space by name: ``"euclidean"`` (R^dim), ``"so3"``, ``"se3"`` or a user's."""
+    if name not in _REGISTRY:
+        raise InputError(f"latent: expected one of {latent_names()}, got {name!r}")
+    return latent_from_dict({"name": name, "dim": dim})
+
+
+for _cls in (EuclideanLatent, SO3Latent, SE3Latent):
+    register_latent(_cls)

@@ -28,9 +28,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..errors import InputError
 from ..io._text import json_depth
-from .gpdm import GPDM, GPDMReport
-from .kernels import kernel_from_dict
-from .latent import make_latent
+from .gpdm import GPDM
 
 __all__ = [
     "FORMAT",
@@ -68,34 +66,8 @@ def save_gpdm(model: GPDM, path: str | os.PathLike[str], extra: dict[str, Any] |
     """
     if model.params_ is None:
         raise InputError("model: only a fitted GPDM can be saved")
-    r = model.report_
-    meta = {
-        "format": FORMAT,
-        "version": VERSION,
-        "latent": {"name": model.latent.name, "dim": int(model.latent.dof)},
-        "observation_kernel": model.observation_kernel.to_dict(),
-        "dynamics_kernel": model.dynamics_kernel.to_dict(),
-        "observation_noise": model.observation_noise,
-        "dynamics_noise": model.dynamics_noise,
-        "learn_dynamics": model.learn_dynamics,
-        "balanced": model.balanced,
-        "learn_observation_kernel": model.learn_observation_kernel,
-        "noise_floor": model.noise_floor,
-        "report": {
-            "objective": r.objective,
-            "iterations": r.iterations,
-            "evaluations": r.evaluations,
-            "converged": r.converged,
-            "message": r.message,
-            "seconds": r.seconds,
-        },  # fmt: skip
-        "extra": extra or {},
-    }
-    arrays = {
-        "params": model.params_, "Yn": model._Yn, "y_mean": model.y_mean_, "y_std": model.y_std_,
-        "scales": model.scales_, "sequence_starts": model.sequence_starts_,
-        "history": np.asarray(r.history, dtype=np.float64),
-    }  # fmt: skip
+    arrays, state = model.get_state()
+    meta = {"format": FORMAT, "version": VERSION, **state, "extra": extra or {}}
     for name, value in (extra_arrays or {}).items():
         arr = np.asarray(value)
         if arr.dtype == object:
@@ -151,31 +123,7 @@ def load_gpdm(path: str | os.PathLike[str]) -> tuple[GPDM, dict[str, Any], dict[
             "(an exact GPDM factorises an N x N matrix of them)"
         )
     try:
-        latent = make_latent(meta["latent"]["name"], int(meta["latent"]["dim"]))
-        model = GPDM(
-            latent, observation_kernel=kernel_from_dict(meta["observation_kernel"]),
-            dynamics_kernel=kernel_from_dict(meta["dynamics_kernel"]),
-            observation_noise=float(meta["observation_noise"]), dynamics_noise=float(meta["dynamics_noise"]),
-            learn_dynamics=bool(meta["learn_dynamics"]), balanced=bool(meta["balanced"]),
-            learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
-            noise_floor=float(meta.get("noise_floor", 1e-3)),
-        )  # fmt: skip
-        model.params_ = np.asarray(files["params"], dtype=np.float64)
-        model.y_mean_ = np.asarray(files["y_mean"], dtype=np.float64)
-        model.y_std_ = np.asarray(files["y_std"], dtype=np.float64)
-        model.scales_ = np.asarray(files["scales"], dtype=np.float64)
-        model.sequence_starts_ = np.asarray(files["sequence_starts"], dtype=np.intp)
-        model.report_ = GPDMReport(
-            **{
-                k: meta["report"][k]
-                for k in ("objective", "iterations", "evaluations", "converged", "message", "seconds")
-            },
-            history=np.asarray(files["history"], dtype=np.float64).tolist() if "history" in files else [],
-        )
-        Yn = np.asarray(files["Yn"], dtype=np.float64)
-        if model.params_.shape != (Yn.shape[0], latent.param_dim):
-            raise InputError(f"latent parameters of shape {model.params_.shape} do not fit {Yn.shape[0]} frames")
-        model._condition(Yn)
+        model = GPDM.from_state(files, meta)
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelFileError(f"{path}: damaged model file ({exc})") from None
     extra_arrays = {k.split("/", 1)[1]: v for k, v in files.items() if k.startswith("extra/")}

@@ -61,8 +61,8 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
     reconstructed = clip_from_observations(recon_Y[first], spec, sequence=0)
     report: dict[str, Any] = {
         "latent": settings.get("latent", model.latent.name),
-        "kernel": settings.get("kernel") or {"se3": "se3", "so3": "chordal", "euclidean": "rbf"}[model.latent.name],
-        "dynamics_kernel": model.dynamics_kernel.describe(),
+        "kernel": settings.get("kernel") or model.latent.default_kernel_name,
+        "dynamics_kernel": model.dynamics_kernel_.describe(),
         "solver": "exact",
         "inducing_points": None,
         "n_clips": len(data.clips),
@@ -89,10 +89,10 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
     # the paper's kernels are indefinite (DESIGN.md errata 1): say how much, never hide it
     X = model.latent_points
     for name, kern, points in (
-        ("observation", model.observation_kernel, X),
-        ("dynamics", model.dynamics_kernel, X[:-1]),
+        ("observation", model.observation_kernel_, X),
+        ("dynamics", model.dynamics_kernel_, X[:-1]),
     ):
-        if not getattr(kern, "positive_definite", True):
+        if not kern.positive_definite:  # sums and products with a paper kernel too
             report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))
     report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..model.latent import LatentSpace, make_latent
+
 __all__ = [
     "clip_blueprint",
     "model_blueprint",
@@ -150,7 +152,7 @@ def clip_blueprint(name: str = "observed", eye=None):
 
 
 def model_blueprint(
-    latent: str = "se3",
+    latent: str | LatentSpace = "se3",
     observed_eye=None,
     model_eye=None,
     error_range: tuple[float, float] | None = None,
@@ -160,8 +162,8 @@ def model_blueprint(
 
     Parameters
     ----------
-    latent : {"se3", "so3", "euclidean"}
-        Latent space (names the latent view).
+    latent : str or LatentSpace
+        The latent space, or its registered name; its ``view_name`` titles the latent view.
     observed_eye, model_eye : rerun.blueprint.EyeControls3D, optional
         Cameras of the observed and the model view (:func:`eye_for`); by default eyes that
         follow :data:`OBSERVED_CENTRE` and :data:`MODEL_CENTRE`.
@@ -173,7 +175,7 @@ def model_blueprint(
     """
     import rerun.blueprint as rrb
 
-    space = {"se3": "latent SE(3): translations", "so3": "latent SO(3): rotation vectors"}.get(latent, "latent R^d")
+    space = (make_latent(latent) if isinstance(latent, str) else latent).view_name
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(

@@ -16,8 +16,9 @@ kernel's length scale):
   rotation (so3, se3; seed eqs. 6, 20) drawn as the tips of the rotated frame axes
   (red x, green y, blue z) around the predicted next position.
 
-Where a state sits: se3, its translation; so3, its rotation vector (radians); euclidean,
-its first three coordinates.
+Where a state sits and how it is turned is the latent space's to say
+(:meth:`~mocap_gpdm.model.latent.LatentSpace.display`): se3, its translation and rotation;
+so3, its rotation vector (radians) and rotation; euclidean, its first three coordinates.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ..geometry import rotate_vectors, rotation_translation_from_dual_quaternion, rotation_vector_from_quaternion
+from ..geometry import rotate_vectors
 from ..model.gpdm import GPDM
 
 __all__ = ["latent_frames", "latent_states", "log_latent", "clipped_radii"]
@@ -37,15 +38,7 @@ _AXIS_COLORS = np.array([[230, 60, 60], [60, 200, 60], [60, 110, 240]], dtype=np
 def latent_frames(model: GPDM, X: npt.ArrayLike | None = None) -> tuple[Array, Array | None]:
     """Positions (n, 3) and orientations (n, 4, wxyz, or None for Euclidean) of latent states ``X``."""
     X = model.latent_points if X is None else np.atleast_2d(np.asarray(X, dtype=np.float64))
-    name = model.latent.name
-    if name == "se3":
-        q, t = rotation_translation_from_dual_quaternion(X)
-        return t, q
-    if name == "so3":
-        return rotation_vector_from_quaternion(X), X
-    pos = np.zeros((X.shape[0], 3))
-    pos[:, : min(3, X.shape[1])] = X[:, :3]
-    return pos, None
+    return tuple(model.latent.display(X))
 
 
 def latent_states(model: GPDM, rows: int | None = None, n_forecast: int = 0) -> tuple[Array, int]:
@@ -175,7 +168,7 @@ def log_latent(
     mean, var = model.dynamics_predictive(X)
     sigma = np.sqrt(var)
     nxt = _next_positions(model, X, mean)
-    if model.latent.name != "so3":
+    if model.latent.position_uncertainty:
         extent = float(np.max(np.ptp(pos_all, axis=0))) if len(pos_all) else 0.0
         drawn, clipped = clipped_radii(2.0 * sigma, extent, max_radius)
         labels = [f"2σ = {r:.3g} (clipped to {max_radius * extent:.2g})" for r in (2.0 * sigma)[clipped]]
@@ -190,7 +183,7 @@ def log_latent(
                 *rr.Ellipsoids3D.columns(labels=labels).partition(clipped.astype(np.int64)),
             ],
         )
-    if model.latent.name != "euclidean" and samples > 0:
+    if model.latent.projected and samples > 0:
         draws = model.step_distribution(X).sample(np.random.default_rng(seed), int(samples))  # (S, n, 4|8)
         qs = draws[..., :4]
         tips = nxt[None, :, None, :] + axis_length * rotate_vectors(qs[:, :, None, :], axes[None, None, :, :])

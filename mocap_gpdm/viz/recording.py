@@ -107,7 +107,7 @@ def write_recording(
         top = max((float(np.max(e)) for _, e in errors.values() if e.size), default=0.0)
         error_range = (0.0, 1.1 * top) if np.isfinite(top) and top > 0 else None
         blueprint = model_blueprint(
-            result.model.latent.name, observed_eye=_eye(observed, OBSERVED_CENTRE),
+            result.model.latent, observed_eye=_eye(observed, OBSERVED_CENTRE),
             model_eye=_eye(result.reconstructed, MODEL_CENTRE), error_range=error_range,
             latent_eye=overview_eye(in_view),
         )  # fmt: skip

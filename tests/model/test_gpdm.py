@@ -8,6 +8,7 @@ import pytest
 from mocap_gpdm.geometry import quaternion_from_rotation_vector
 from mocap_gpdm.model.gpdm import GPDM
 from mocap_gpdm.model.gpdm_objective import GPDMObjective
+from mocap_gpdm.model.persistence import ModelFileError, load_gpdm, save_gpdm
 
 NOISE = 0.01
 
@@ -42,11 +43,12 @@ def test_fixed_dynamics_alone_leaves_the_latent_scale_degenerate(trajectory):
     and lowers the rest without bound (DESIGN.md errata 3): why GPDM fixes its kernel."""
     model = GPDM("euclidean", learn_observation_kernel=True)
     Y = (trajectory - trajectory.mean(0)) / trajectory.std(0)
-    obj = GPDMObjective(model.latent, Y, [0], model.observation_kernel, model.dynamics_kernel)
+    k_Y, k_X = model.initial_kernels()
+    obj = GPDMObjective(model.latent, Y, [0], k_Y, k_X)
     P = model.initial_params(trajectory)
     values, observation = [], []
     for s in (1.0, 0.3, 0.1, 0.03):
-        obj.k_Y = model.observation_kernel.clone_with_theta([0.0, np.log(s)])  # variance 1, ℓ = s
+        obj.k_Y = k_Y.clone_with_theta([0.0, np.log(s)])  # variance 1, ℓ = s
         value, _, parts = obj.evaluate(obj.pack(s * P))
         values.append(value)
         observation.append(parts.observation)
@@ -95,8 +97,6 @@ def test_errors():
 
 
 def test_save_load_predicts_the_same(trajectory, tmp_path):
-    from mocap_gpdm.model.persistence import load_gpdm, save_gpdm
-
     model = GPDM("se3").fit(trajectory[:40], max_iter=40)
     path = save_gpdm(model, tmp_path / "model.npz", extra={"note": "test"}, extra_arrays={"mean": np.arange(3.0)})
     loaded, extra, arrays = load_gpdm(path)
@@ -110,8 +110,6 @@ def test_save_load_predicts_the_same(trajectory, tmp_path):
 
 
 def test_load_rejects_other_files(tmp_path):
-    from mocap_gpdm.model.persistence import ModelFileError, load_gpdm
-
     bad = tmp_path / "not_a_model.npz"
     bad.write_bytes(b"hello")
     with pytest.raises(ModelFileError, match="not a mocap_gpdm model file"):
@@ -133,12 +131,12 @@ def test_step_distribution_is_a_projected_gaussian(trajectory):
 
 def test_checkpoint_and_resume(trajectory, tmp_path):
     ckpt = tmp_path / "ckpt.npz"
-    first = GPDM("se3").fit(trajectory[:40], max_iter=20, checkpoint=ckpt, checkpoint_every=5)
+    first = GPDM("se3").fit(trajectory[:40], max_iter=20, checkpoint=lambda m: save_gpdm(m, ckpt), checkpoint_every=5)
     assert ckpt.exists()
-    resumed = GPDM("se3").fit(trajectory[:40], max_iter=20, resume=ckpt)
+    resumed = GPDM("se3").fit(trajectory[:40], max_iter=20, resume=load_gpdm(ckpt)[0])
     assert resumed.report_.objective <= first.report_.history[4] + 1e-9  # starts from the checkpoint, then improves
     with pytest.raises(ValueError, match="resume"):
-        GPDM("se3").fit(trajectory[:30], resume=ckpt)
+        GPDM("se3").fit(trajectory[:30], resume=load_gpdm(ckpt)[0])
 
 
 def test_ctrl_c_keeps_the_best_state(trajectory):
@@ -182,7 +180,7 @@ def test_evaluation_seconds_times_one_evaluation_without_fitting(trajectory):
 
 def test_noise_floor_is_respected(trajectory):
     model = GPDM("euclidean", noise_floor=5e-2).fit(trajectory[:40], max_iter=50)
-    assert model.observation_noise >= 5e-2 * (1 - 1e-9)
+    assert model.observation_noise_ >= 5e-2 * (1 - 1e-9)
 
 
 def test_small_fits_run_on_one_blas_thread(trajectory):

@@ -85,6 +85,11 @@ class Kernel:
 
     space: Space = _REAL_LINE
 
+    @property
+    def positive_definite(self) -> bool:
+        """True when the kernel is positive definite on every set of inputs (overridden by the paper's)."""
+        return True
+
     def __init__(self) -> None:
         self._params: dict[str, np.ndarray] = {}
         self._specs: dict[str, Hyperparameter] = {}
@@ -312,6 +317,11 @@ class _Pair(Kernel):
     def _fix(self, predicate) -> None:
         self.k1._fix(predicate)
         self.k2._fix(predicate)
+
+    @property
+    def positive_definite(self) -> bool:
+        """Sums and products of positive definite kernels are; one indefinite factor spoils it."""
+        return self.k1.positive_definite and self.k2.positive_definite
 
     def to_dict(self) -> dict:
         return {"type": type(self).__name__, "k1": self.k1.to_dict(), "k2": self.k2.to_dict()}
