@@ -7,7 +7,14 @@ import pytest
 
 from mocap_gpdm.geometry import central_projection, velocity_from_dual_quaternions
 from mocap_gpdm.geometry.testing import assert_dual_quaternion_equal, assert_quaternion_equal
-from mocap_gpdm.model.latent import LATENT_NAMES, make_latent
+from mocap_gpdm.model.latent import (
+    LATENT_NAMES,
+    EuclideanLatent,
+    latent_from_dict,
+    latent_names,
+    make_latent,
+    register_latent,
+)
 
 EPS = 1e-6
 
@@ -96,3 +103,53 @@ def test_targets_ignore_the_sign_of_q(rng):
 def test_unknown_latent():
     with pytest.raises(ValueError, match="latent"):
         make_latent("sphere")
+
+
+# ------------------------------------------------------------------ a user's own latent space
+@register_latent
+class ReversedPCALatent(EuclideanLatent):
+    """R^d whose initialisation takes the principal components in reverse order: a user's space."""
+
+    def __init__(self, dim: int = 3) -> None:
+        super().__init__(dim)
+        object.__setattr__(self, "name", "reversed_pca")
+
+    def initial_params(self, Y):
+        return super().initial_params(Y)[:, ::-1].copy()
+
+
+def test_every_latent_space_describes_itself():
+    for name in LATENT_NAMES:
+        latent = make_latent(name)
+        assert latent_from_dict(latent.to_dict()) == latent
+        k_Y, k_X = latent.default_kernels()
+        assert k_Y.space == latent.kernel_space and k_X.space == latent.kernel_space
+        assert latent.dynamics_target in ("next state", "velocity") and latent.view_name
+        X = latent.points(latent.initial_params(np.random.default_rng(0).normal(size=(20, 8))))
+        shown = latent.display(X)
+        assert shown.positions.shape == (20, 3)
+        assert (shown.rotations is None) == (not latent.projected)
+    assert make_latent("euclidean", 5).to_dict() == {"name": "euclidean", "dim": 5}
+    with pytest.raises(ValueError, match="no latent space named 'nope' is registered"):
+        latent_from_dict({"name": "nope"})
+    with pytest.raises(ValueError, match="LatentSpace subclass"):
+        register_latent(dict)
+
+
+def test_a_users_latent_space_trains_saves_loads_predicts_and_records(tmp_path):
+    """Defined and registered in this file only: nothing else in the package names it."""
+    from mocap_gpdm.io import load_clip, sample_clip_path
+    from mocap_gpdm.training import load_trained, predict_clip, result_from_model_file, save_training, train_on_clips
+    from mocap_gpdm.viz import write_recording
+
+    assert "reversed_pca" in latent_names()
+    clip = load_clip(sample_clip_path()).subsample(1, 0, 160)
+    result = train_on_clips([clip], latent="reversed_pca", every=4, holdout=0.2, iters=30)
+    assert isinstance(result.model.latent, ReversedPCALatent) and result.report["latent"] == "reversed_pca"
+    paths = save_training(result, tmp_path)
+    model, spec, extra = load_trained(paths["model"])
+    assert isinstance(model.latent, ReversedPCALatent)
+    np.testing.assert_array_equal(model.reconstruct(), result.model.reconstruct())
+    forecast = predict_clip(model, spec, extra, 5)
+    assert forecast.n_frames == 5 and np.all(np.isfinite(forecast.values))
+    assert write_recording(tmp_path / "again.rrd", result=result_from_model_file(paths["model"])).stat().st_size > 0

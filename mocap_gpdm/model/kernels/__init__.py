@@ -37,12 +37,42 @@ __all__ = [
     "ChordalKernel",
     "MagKernel",
     "SE3Kernel",
+    "KERNELS",
     "KERNEL_NAMES",
     "make_kernel",
     "kernel_from_dict",
 ]
 
-KERNEL_NAMES = ("rbf", "rbf_ard", "linear", "arc", "chordal", "mag", "se3", "se3_arc")
+
+def _euclidean(name: str, factory):
+    """A constructor of the kernel ``name`` on R^dim (the kernels that need ``dim``)."""
+
+    def build(dim: int | None, **kwargs) -> Kernel:
+        if dim is None:
+            raise InputError(f"kernel {name!r} needs the input dimension (dim=)")
+        return factory(dim, **kwargs)
+
+    return build
+
+
+def _rbf_ard(dim: int, **kwargs) -> Kernel:
+    kwargs.setdefault("length_scale", [1.0] * dim)
+    return RBF(dim, **kwargs)
+
+
+#: The kernels by the names the command line and model files use: name → constructor
+#: ``f(dim, **kwargs)`` (the table in the module docstring).
+KERNELS = {
+    "rbf": _euclidean("rbf", RBF),
+    "rbf_ard": _euclidean("rbf_ard", _rbf_ard),
+    "linear": _euclidean("linear", Linear),
+    "arc": lambda dim, **kw: ArcKernel(**kw),
+    "chordal": lambda dim, **kw: ChordalKernel(**kw),
+    "mag": lambda dim, **kw: MagKernel(**kw),
+    "se3": lambda dim, **kw: SE3Kernel(rotation_distance="chordal", **kw),
+    "se3_arc": lambda dim, **kw: SE3Kernel(rotation_distance="arc", **kw),
+}
+KERNEL_NAMES = tuple(KERNELS)
 
 
 def make_kernel(name: str, dim: int | None = None, **kwargs) -> Kernel:
@@ -50,25 +80,10 @@ def make_kernel(name: str, dim: int | None = None, **kwargs) -> Kernel:
 
     Extra keyword arguments go to the kernel's constructor (initial values, bounds, ``fixed``).
     """
-    if name in ("rbf", "rbf_ard", "linear"):
-        if dim is None:
-            raise InputError(f"kernel {name!r} needs the input dimension (dim=)")
-        if name == "linear":
-            return Linear(dim, **kwargs)
-        if name == "rbf_ard":
-            kwargs.setdefault("length_scale", [1.0] * dim)
-        return RBF(dim, **kwargs)
-    if name == "arc":
-        return ArcKernel(**kwargs)
-    if name == "chordal":
-        return ChordalKernel(**kwargs)
-    if name == "mag":
-        return MagKernel(**kwargs)
-    if name == "se3":
-        return SE3Kernel(rotation_distance="chordal", **kwargs)
-    if name == "se3_arc":
-        return SE3Kernel(rotation_distance="arc", **kwargs)
-    raise InputError(f"unknown kernel {name!r}; choose one of {', '.join(KERNEL_NAMES)}")
+    build = KERNELS.get(name)
+    if build is None:
+        raise InputError(f"unknown kernel {name!r}; choose one of {', '.join(KERNEL_NAMES)}")
+    return build(dim, **kwargs)
 
 
 _KERNEL_TYPES = {k.__name__: k for k in (RBF, Linear, Constant, White, ArcKernel, ChordalKernel, MagKernel, SE3Kernel)}
