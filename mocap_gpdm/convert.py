@@ -8,7 +8,10 @@ file that fails is reported with its error while the others go on. Temporaries t
 killed run left in the output folders are removed on start, and the worker processes
 exit when the converting process dies (they are never left converting as orphans).
 
-Formats (``to``):
+Inputs are the formats of :data:`~mocap_gpdm.io.formats.CLIP_FORMATS` marked
+``convert_input`` (:data:`INPUT_SUFFIXES`). The outputs (``to``) are :data:`TARGETS`, the
+same :class:`~mocap_gpdm.io.formats.ClipFormat` records: io's formats with a writer, and
+two outputs of the layers above io:
 
 * ``mcap``: :func:`~mocap_gpdm.io.save_mcap` (exact round trip, joints as points in rerun);
 * ``rrd``: a rerun recording of the clip (:func:`~mocap_gpdm.viz.write_recording`);
@@ -20,9 +23,14 @@ Formats (``to``):
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
+import signal
 import sys
+import threading
+import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -30,13 +38,59 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from .atomic import atomic_path, remove_stale_temporaries
+from .core.clip import Clip
 from .errors import InputError
+from .io import load_clip
+from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
+from .observations import FeatureSpec, observations_from_clip
+from .viz import write_recording
 
-__all__ = ["FORMATS", "INPUT_SUFFIXES", "Conversion", "plan_conversion", "convert_files", "load_observation_set"]
+__all__ = [
+    "FORMATS",
+    "INPUT_SUFFIXES",
+    "TARGETS",
+    "Conversion",
+    "plan_conversion",
+    "convert_files",
+    "load_observation_set",
+]
 
-FORMATS = ("mcap", "rrd", "bvh", "npz")
-INPUT_SUFFIXES = (".bvh", ".amc", ".c3d", ".mcap")
+
+def _save_observation_set(clip: Clip, path: str | os.PathLike[str]) -> None:
+    """``convert --to npz``: ``Y``, its FeatureSpec and the metadata, compressed, without pickles."""
+    obs = observations_from_clip(clip)
+    spec = obs.spec.to_dict()
+    arrays = {f"spec/{k}": v for k, v in spec.items() if isinstance(v, np.ndarray)}
+    meta = {k: v for k, v in spec.items() if not isinstance(v, np.ndarray)}
+    meta = {"format": "mocap_gpdm.observations", "version": 1, "source": str(clip.source), "spec": meta}
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as fh:
+        starts = np.asarray(obs.sequence_starts)
+        np.savez_compressed(fh, Y=obs.Y, sequence_starts=starts, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def _write_recording(clip: Clip, path: str | os.PathLike[str]) -> None:
+    """``convert --to rrd``: a recording of the clip alone."""
+    write_recording(path, clip)
+
+
+def _clip_format(name: str) -> ClipFormat:
+    return next(f for f in CLIP_FORMATS if f.name == name)
+
+
+#: What ``convert --to`` writes, in the order help and messages list them: io's formats
+#: with a writer, and the rerun recording (viz) and observation set (observations) above io.
+TARGETS: tuple[ClipFormat, ...] = (
+    _clip_format("mcap"),
+    ClipFormat("rrd", ".rrd", "rerun recording", write=_write_recording),
+    _clip_format("bvh"),
+    ClipFormat("npz", ".npz", "observation set (Y and its FeatureSpec)", write=_save_observation_set),
+)
+#: The ``--to`` names of :data:`TARGETS`.
+FORMATS: tuple[str, ...] = tuple(f.name for f in TARGETS)
+#: The suffixes of the files ``convert`` takes as inputs (any letter case).
+INPUT_SUFFIXES: tuple[str, ...] = tuple(f.suffix for f in CLIP_FORMATS if f.convert_input)
+_TARGETS_BY_NAME = {f.name: f for f in TARGETS}
 
 
 @dataclass(frozen=True)
@@ -59,6 +113,7 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
     """
     if to not in FORMATS:
         raise InputError(f"to: expected one of {', '.join(FORMATS)}, got {to!r}")
+    suffix = _TARGETS_BY_NAME[to].suffix
     out = Path(out)
     pairs: list[Conversion] = []
     for item in map(Path, inputs):
@@ -66,11 +121,11 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
             found = sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in INPUT_SUFFIXES)
             if not found:
                 raise InputError(f"{item}: no {', '.join(INPUT_SUFFIXES)} files in this folder")
-            pairs += [Conversion(p, (out / p.relative_to(item)).with_suffix(f".{to}")) for p in found]
+            pairs += [Conversion(p, (out / p.relative_to(item)).with_suffix(suffix)) for p in found]
         elif item.is_file():
             if item.suffix.lower() not in INPUT_SUFFIXES:
                 raise InputError(f"{item}: not a clip file (expected {', '.join(INPUT_SUFFIXES)})")
-            pairs.append(Conversion(item, (out / item.name).with_suffix(f".{to}")))
+            pairs.append(Conversion(item, (out / item.name).with_suffix(suffix)))
         else:
             raise InputError(f"{item}: no such file or folder")
     targets: dict[Path, Path] = {}
@@ -84,12 +139,11 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
 
 
 def _dependencies(source: Path, skeleton: Path | None) -> list[Path]:
-    if source.suffix.lower() != ".amc":
+    fmt = clip_format(source.suffix)
+    if fmt is None or fmt.find_skeleton is None:
         return [source]
-    from .io import find_asf
-
     try:
-        return [source, Path(skeleton) if skeleton is not None else Path(find_asf(source))]
+        return [source, Path(skeleton) if skeleton is not None else Path(fmt.find_skeleton(source))]
     except (ValueError, OSError):
         return [source]
 
@@ -107,15 +161,9 @@ def _worker_init() -> None:
     Linux delivers SIGTERM to the worker when its parent dies (``PR_SET_PDEATHSIG``);
     elsewhere, and if the parent died before this ran, a daemon thread polls the parent.
     """
-    import signal
-    import threading
-    import time
-
     parent = os.getppid()
     if sys.platform.startswith("linux"):
         try:
-            import ctypes
-
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):
@@ -132,49 +180,22 @@ def _worker_init() -> None:
 
 def _convert_one(source: str, target: str, to: str, skeleton: str | None) -> tuple[str, str]:
     """Worker: convert one file; returns ``(status, message)`` and never raises."""
-    import warnings
-
-    from .io import load_clip, save_bvh, save_mcap
-
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            is_amc = Path(source).suffix.lower() == ".amc"
-            clip = load_clip(source, skeleton=skeleton if is_amc else None)
+            fmt = clip_format(Path(source).suffix)
+            takes_skeleton = fmt is not None and fmt.find_skeleton is not None
+            clip = load_clip(source, skeleton=skeleton if takes_skeleton else None)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
-        if to == "mcap":
-            save_mcap(clip, target)
-        elif to == "bvh":
-            save_bvh(clip, target)
-        elif to == "rrd":
-            from .viz import write_recording
-
-            write_recording(target, clip)
-        else:
-            _save_observation_set(clip, Path(target))
+        _TARGETS_BY_NAME[to].write(clip, Path(target))
         note = "; ".join(str(w.message) for w in caught)
         return "written", f"{clip.n_frames} frames" + (f" (warning: {note})" if note else "")
     except Exception as exc:  # noqa: BLE001 - every failure is reported per file, the others go on
         return "failed", str(exc) or type(exc).__name__
 
 
-def _save_observation_set(clip, path: Path) -> None:
-    from .observations import observations_from_clip
-
-    obs = observations_from_clip(clip)
-    spec = obs.spec.to_dict()
-    arrays = {f"spec/{k}": v for k, v in spec.items() if isinstance(v, np.ndarray)}
-    meta = {k: v for k, v in spec.items() if not isinstance(v, np.ndarray)}
-    meta = {"format": "mocap_gpdm.observations", "version": 1, "source": str(clip.source), "spec": meta}
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        starts = np.asarray(obs.sequence_starts)
-        np.savez_compressed(fh, Y=obs.Y, sequence_starts=starts, meta=np.array(json.dumps(meta)), **arrays)
-
-
 def load_observation_set(path: str | os.PathLike[str]):
     """Read an ``.npz`` written by ``convert --to npz``: ``(Y, FeatureSpec, metadata)``."""
-    from .observations import FeatureSpec
-
     with np.load(path, allow_pickle=False) as files:
         meta = json.loads(str(files["meta"]))
         if meta.get("format") != "mocap_gpdm.observations":
@@ -200,8 +221,6 @@ def convert_files(
     """
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     skel = Path(skeleton) if skeleton is not None else None
-    from .atomic import remove_stale_temporaries
-
     for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
         remove_stale_temporaries(folder)
     done: dict[int, Conversion] = {}

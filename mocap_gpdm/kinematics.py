@@ -1,6 +1,6 @@
 """Forward kinematics of clips: local rotations, world rotations, positions and poses.
 
-The rules are those of :mod:`mocap_gpdm.io.skeleton` (DESIGN.md §3). With ``L_j``
+The rules are those of :mod:`mocap_gpdm.core.clip` (DESIGN.md §3). With ``L_j``
 the rotation of joint j's Euler channels, ``C_j`` its ASF ``axis`` rotation
 (identity for BVH and C3D) and ``o_j`` its offset after the position channels
 replaced the components they name:
@@ -26,10 +26,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from .core.clip import POSITION_CHANNELS, Clip, Skeleton
 from .geometry.dual_quaternion import _from_rt
 from .geometry.euler import _parse_sequence, _quat_from_euler
 from .geometry.quaternion import _qconj, _qmul, _rotate
-from .io.skeleton import POSITION_CHANNELS, Clip, Skeleton
 
 __all__ = [
     "local_rotations",

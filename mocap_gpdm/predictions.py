@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .core.clip import Clip
 from .errors import InputError
-from .io.skeleton import Clip
 from .kinematics import joint_positions
 from .model.gpdm import GPDM
 from .observations import FeatureSpec, clip_from_observations

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocap_gpdm.core import POSITION_CHANNELS, Clip, Skeleton
 from mocap_gpdm.geometry import (
     euler_from_quaternion,
     quaternion_from_euler,
@@ -17,7 +18,6 @@ from mocap_gpdm.geometry import (
     random_quaternions,
 )
 from mocap_gpdm.geometry.testing import assert_quaternion_equal
-from mocap_gpdm.io.skeleton import POSITION_CHANNELS, Clip, Skeleton
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.observations import (
     FeatureSpec,

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
+import pytest
+
 import mocap_gpdm
 import mocap_gpdm.geometry as geometry
 
@@ -36,3 +41,27 @@ def test_all_names_exist():
 def test_shared_data_folder_has_the_clips(mocap_data):
     assert (mocap_data / "SOURCES.md").is_file()
     assert any(mocap_data.glob("bvh/*.bvh"))
+
+
+def test_clip_types_live_in_core_and_are_re_exported():
+    import mocap_gpdm.core as core
+    import mocap_gpdm.io as io
+    import mocap_gpdm.io.skeleton as old  # kept until training/, viz/ and model/ import core
+
+    for name in ("Clip", "Skeleton"):
+        assert getattr(io, name) is getattr(core, name) is getattr(old, name)
+        assert name in io.__all__
+    assert set(old.__all__) == set(core.__all__)
+    assert all(getattr(old, name) is getattr(core, name) for name in core.__all__)
+
+
+@pytest.mark.parametrize(
+    ("module", "absent"),
+    [("mocap_gpdm.core", ["mocap_gpdm.io", "mocap_gpdm.kinematics", "mocap_gpdm.geometry"]),
+     ("mocap_gpdm.kinematics", ["mocap_gpdm.io", "mocap_gpdm.observations"])],
+)  # fmt: skip
+def test_core_and_kinematics_load_without_the_layers_above(module, absent):
+    """In a fresh interpreter: core imports no other layer, kinematics not io (no io ⇄ kinematics cycle)."""
+    code = f"import sys, {module}; print([m for m in {absent!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.strip() == "[]"

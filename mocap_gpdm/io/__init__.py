@@ -1,7 +1,13 @@
 """Mocap readers and writers: every format becomes a :class:`Clip` (DESIGN.md §2).
 
-* :func:`load_clip` picks the reader by suffix: ``.bvh`` (:mod:`.bvh`), ``.amc``
-  with its ASF skeleton (:mod:`.asf_amc`), ``.c3d`` marker files (:mod:`.c3d`).
+:class:`Clip` and :class:`Skeleton` live in :mod:`mocap_gpdm.core` (the layer below io
+and kinematics) and are re-exported here; the readers and writers sit above them and
+use :mod:`mocap_gpdm.kinematics` where they need positions.
+
+* :func:`load_clip` picks the reader by suffix from the table of formats
+  (:data:`~mocap_gpdm.io.formats.CLIP_FORMATS`): ``.bvh`` (:mod:`.bvh`), ``.amc`` with
+  its ASF skeleton (:mod:`.asf_amc`), ``.c3d`` marker files (:mod:`.c3d`), and the
+  ``.mcap`` files :func:`save_mcap` writes (:mod:`.mcap`).
 * :func:`save_bvh` writes any single-root clip as BVH (ASF/AMC clips are converted
   with :func:`~mocap_gpdm.io.bvh.bvh_clip_from_clip`).
 * Bad files raise :class:`MocapFormatError` naming file, line and problem.
@@ -10,14 +16,16 @@
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 from pathlib import Path
 
+from ..core.clip import Clip, Skeleton
 from ..errors import InputError
 from .asf_amc import DEFAULT_AMC_FRAME_RATE, find_asf, read_amc, read_asf
-from .bvh import bvh_clip_from_clip, read_bvh, write_bvh
+from .bvh import bvh_clip_from_clip, read_bvh, save_bvh, write_bvh
 from .errors import MocapFormatError
+from .formats import CLIP_FORMATS, SUPPORTED_SUFFIXES, clip_format
 from .mcap import read_mcap, save_mcap
-from .skeleton import Clip, Skeleton
 
 __all__ = [
     "load_clip",
@@ -38,9 +46,6 @@ __all__ = [
     "demo_clip_path",
     "DEFAULT_AMC_FRAME_RATE",
 ]
-
-#: File suffixes :func:`load_clip` reads (any letter case).
-SUPPORTED_SUFFIXES = (".bvh", ".amc", ".c3d", ".mcap")
 
 
 def load_clip(
@@ -80,31 +85,23 @@ def load_clip(
     """
     p = Path(path)
     suffix = p.suffix.lower()
+    fmt = clip_format(suffix)
     if frame_rate is not None and not (float(frame_rate) > 0 and float(frame_rate) < float("inf")):
         raise InputError(f"frame_rate: expected a positive number of frames per second, got {frame_rate!r}")
-    if skeleton is not None and suffix != ".amc":
-        raise InputError(f"skeleton= applies to .amc files only, not {suffix or 'a file without suffix'}")
+    if skeleton is not None and (fmt is None or fmt.find_skeleton is None):
+        with_skeleton = ", ".join(f.suffix for f in CLIP_FORMATS if f.find_skeleton is not None)
+        raise InputError(f"skeleton= applies to {with_skeleton} files only, not {suffix or 'a file without suffix'}")
     if p.is_dir():
         raise MocapFormatError(str(p), f"is a folder, not a {suffix or 'mocap'} file")
-    if suffix == ".bvh":
-        clip = read_bvh(p)
-    elif suffix == ".amc":
-        asf = skeleton if skeleton is not None else find_asf(p)
-        return read_amc(p, asf, frame_rate=frame_rate)
-    elif suffix == ".c3d":
-        from .c3d import read_c3d  # imported here: the C3D reader is optional at import time
-
-        clip = read_c3d(p)
-    elif suffix == ".mcap":
-        from .mcap import read_mcap
-
-        clip = read_mcap(p)
-    elif suffix == ".asf":
-        raise MocapFormatError(str(p), "an .asf file holds a skeleton only; load one of its .amc motion files")
-    else:
+    if fmt is not None and fmt.refusal:
+        raise MocapFormatError(str(p), fmt.refusal)
+    if fmt is None or fmt.read is None:
         raise MocapFormatError(
             str(p), f"unsupported file type {suffix or '(no suffix)'!r}; supported: {', '.join(SUPPORTED_SUFFIXES)}"
         )
+    if fmt.find_skeleton is not None:  # a motion file whose skeleton is another file (AMC + ASF)
+        return fmt.read(p, skeleton if skeleton is not None else fmt.find_skeleton(p), frame_rate=frame_rate)
+    clip = fmt.read(p)
     if frame_rate is not None:
         clip = Clip(clip.skeleton, clip.values, 1.0 / float(frame_rate), clip.source)
     return clip
@@ -128,31 +125,7 @@ def sample_clip_path() -> Path:
 
 
 def _package_data(name: str, what: str) -> Path:
-    from importlib.resources import files
-
     path = Path(str(files("mocap_gpdm") / "data" / name))
     if not path.is_file():  # pragma: no cover - a broken installation
         raise FileNotFoundError(f"{path}: {what} is missing from this installation of mocap_gpdm")
     return path
-
-
-def save_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
-    """Write a clip as a BVH file, atomically (temporary file, then rename).
-
-    BVH-shaped clips (from :func:`~mocap_gpdm.io.bvh.read_bvh`) are written as they
-    are and read back identically. Others (ASF/AMC) are first converted by
-    :func:`~mocap_gpdm.io.bvh.bvh_clip_from_clip`, which keeps every joint's world
-    pose. Marker clips (several roots) cannot be written as BVH.
-
-    Parameters
-    ----------
-    clip : Clip
-    path : str or PathLike
-        Destination; replaced if it exists.
-
-    Raises
-    ------
-    ValueError
-        For clips BVH cannot hold (several roots, missing values).
-    """
-    write_bvh(bvh_clip_from_clip(clip), path)

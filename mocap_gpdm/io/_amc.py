@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.clip import Skeleton
 from ._text import plain_floats
 from .errors import MocapFormatError
-from .skeleton import Skeleton
 
 __all__ = ["_amc_frames", "_amc_values"]
 

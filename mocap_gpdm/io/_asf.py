@@ -3,7 +3,7 @@
 Reads the sections of an ASF file into a parser state (units, root, bones,
 hierarchy), checking every entry and naming file and line in a
 :class:`~mocap_gpdm.io.errors.MocapFormatError`, then builds the
-:class:`~mocap_gpdm.io.skeleton.Skeleton`: bones in file order with parents first,
+:class:`~mocap_gpdm.core.clip.Skeleton`: bones in file order with parents first,
 offsets ``direction * length``, extrinsic Euler sequences from the dofs and the
 ``axis`` rotations as quaternions. The format is described in
 :mod:`mocap_gpdm.io.asf_amc`.
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.clip import LENGTH_UNITS_TO_METRES, Skeleton
 from ..geometry.euler import _parse_sequence, _quat_from_euler, euler_sequence_from_asf_order
 from ._text import plain_float, read_text
 from .errors import MocapFormatError
-from .skeleton import LENGTH_UNITS_TO_METRES, Skeleton
 
 __all__ = ["_read_asf"]
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.clip import POSITION_CHANNELS, Clip, Skeleton
 from ..errors import InputError
 from ..geometry.euler import _euler_from_quat, euler_sequence_from_bvh_channels
-from .skeleton import POSITION_CHANNELS, Clip, Skeleton
+from ..kinematics import local_rotations
 
 __all__ = ["bvh_clip_from_clip", "is_bvh_skeleton"]
 
@@ -61,8 +62,6 @@ def bvh_clip_from_clip(clip: Clip) -> Clip:
     ValueError
         For several roots, or position channels on non-root ASF joints.
     """
-    from ..kinematics import local_rotations  # here: kinematics imports io.skeleton
-
     sk = clip.skeleton
     if is_bvh_skeleton(sk):
         return clip

@@ -28,7 +28,8 @@ import math
 
 import numpy as np
 
-from .skeleton import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
+from ..core.clip import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
+from ..kinematics import joint_positions
 
 __all__ = ["infer_length_unit", "infer_up_axis", "figure_extent"]
 
@@ -62,8 +63,6 @@ def _rest_values(skeleton: Skeleton) -> np.ndarray:
 
 def figure_extent(skeleton: Skeleton, values: np.ndarray) -> np.ndarray:
     """Median over sampled frames of the posed figure's extent per axis, shape (3,), file units."""
-    from ..kinematics import joint_positions  # local: kinematics imports io.skeleton
-
     if values.shape[0] == 0:
         values = _rest_values(skeleton)
     idx = np.unique(np.linspace(0, values.shape[0] - 1, min(_POSE_SAMPLES, values.shape[0])).round().astype(int))

@@ -17,8 +17,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..core.clip import Clip
+from ..kinematics import joint_positions
 from .errors import MocapFormatError
-from .skeleton import Clip
 
 __all__ = ["MAX_FRAME_TIME", "check_frame_time", "check_finite_positions"]
 
@@ -100,8 +101,6 @@ def check_finite_positions(clip: Clip, path: str, frame_lines: Sequence[int] | N
     """
     if not np.isinf(clip.values).any() and _magnitude_bound(clip) < _SAFE_MAGNITUDE:
         return
-    from ..kinematics import joint_positions  # here: kinematics imports io.skeleton
-
     sk = clip.skeleton
     names = list(sk.joint_names) + [f"{sk.joint_names[p]} End Site" for p in sk.end_site_parents]
     for start in range(0, clip.n_frames, _BLOCK_FRAMES):

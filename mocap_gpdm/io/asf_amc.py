@@ -22,7 +22,7 @@ commas and parentheses count as whitespace (Acclaim spec v1.10).
 * all orders are **extrinsic**: ``XYZ`` (or dofs ``rx ry rz``) means ``R = Rz Ry Rx``
   (:func:`~mocap_gpdm.geometry.euler_sequence_from_asf_order`).
 
-The :class:`~mocap_gpdm.io.skeleton.Skeleton` has the joint ``root`` first, then the
+The :class:`~mocap_gpdm.core.clip.Skeleton` has the joint ``root`` first, then the
 bones in ``:bonedata`` order (reordered only where a parent would otherwise follow
 its child), ``offset_frame="joint"`` (offsets ``direction * length``, positions are
 bone tips: ``M_j = M_parent C_j L_j C_j⁻¹``, ``tip_j = tip_parent + M_j offset_j``),
@@ -51,13 +51,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.clip import Clip, Skeleton
 from ..errors import InputError
 from ._amc import _amc_frames, _amc_values
 from ._asf import _read_asf
 from ._checks import check_finite_positions
 from ._text import read_text
 from .errors import MocapFormatError
-from .skeleton import Clip, Skeleton
 
 __all__ = ["read_asf", "read_amc", "find_asf", "DEFAULT_AMC_FRAME_RATE"]
 

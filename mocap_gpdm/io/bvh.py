@@ -30,7 +30,8 @@ Writing
 -------
 :func:`write_bvh` writes BVH-shaped clips exactly (shortest round-trip ``repr`` of
 every float) and atomically; :func:`bvh_clip_from_clip` first turns ASF/AMC clips
-(and others with extrinsic orders or axis rotations) into BVH-shaped ones.
+(and others with extrinsic orders or axis rotations) into BVH-shaped ones, and
+:func:`save_bvh` (``mocap_gpdm.io.save_bvh``) does both.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write_text
+from ..core.clip import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 from ..errors import InputError
 from ..geometry.euler import euler_sequence_from_bvh_channels
 from ._bvh_convert import bvh_clip_from_clip, is_bvh_skeleton
@@ -50,9 +52,8 @@ from ._bvh_units import figure_extent, infer_length_unit, infer_up_axis
 from ._checks import check_finite_positions, check_frame_time
 from ._text import plain_float, plain_floats, plain_int, read_text
 from .errors import MocapFormatError
-from .skeleton import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
-__all__ = ["read_bvh", "write_bvh", "bvh_clip_from_clip", "infer_length_unit", "infer_up_axis"]
+__all__ = ["read_bvh", "write_bvh", "save_bvh", "bvh_clip_from_clip", "infer_length_unit", "infer_up_axis"]
 
 _CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 
@@ -354,7 +355,7 @@ def read_bvh(
         The ``.bvh`` file.
     length_unit : str, optional
         The file's length unit, a key of
-        :data:`~mocap_gpdm.io.skeleton.LENGTH_UNITS_TO_METRES`; inferred from the
+        :data:`~mocap_gpdm.core.clip.LENGTH_UNITS_TO_METRES`; inferred from the
         figure's height when omitted (see the module docstring).
     up_axis : {"x", "y", "z"}, optional
         The file's up axis; inferred (y or z) when omitted.
@@ -497,8 +498,7 @@ def write_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
         A clip whose skeleton is BVH-shaped: one root, ``offset_frame="parent"``,
         identity axis rotations and intrinsic Euler sequences matching the
         channels (what :func:`read_bvh` produces). Convert other clips (ASF/AMC)
-        with :func:`mocap_gpdm.io.asf_amc.bvh_clip_from_asf_clip` first;
-        :func:`mocap_gpdm.io.save_bvh` does that for you.
+        with :func:`bvh_clip_from_clip` first; :func:`save_bvh` does that for you.
     path : str or PathLike
         Destination ``.bvh`` file; replaced if it exists.
 
@@ -530,3 +530,25 @@ def write_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
     values = clip.values[:, cols] + 0.0  # + 0.0 turns -0.0 into 0.0
     lines += [" ".join(map(repr, row)) for row in values.tolist()]
     atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def save_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
+    """Write a clip as a BVH file, atomically (temporary file, then rename).
+
+    BVH-shaped clips (from :func:`read_bvh`) are written as they are and read back
+    identically. Others (ASF/AMC) are first converted by :func:`bvh_clip_from_clip`,
+    which keeps every joint's world pose. Marker clips (several roots) cannot be
+    written as BVH.
+
+    Parameters
+    ----------
+    clip : Clip
+    path : str or PathLike
+        Destination; replaced if it exists.
+
+    Raises
+    ------
+    ValueError
+        For clips BVH cannot hold (several roots, missing values).
+    """
+    write_bvh(bvh_clip_from_clip(clip), path)

@@ -1,4 +1,4 @@
-"""C3D marker trajectories as a :class:`~mocap_gpdm.io.skeleton.Clip`.
+"""C3D marker trajectories as a :class:`~mocap_gpdm.core.clip.Clip`.
 
 The header and parameter section are parsed by the `c3d` package (py-c3d, pure
 Python, MIT); this module decodes the point block of all frames at once with
@@ -47,13 +47,15 @@ import struct
 import warnings
 from pathlib import Path
 
+import c3d as _c3d  # py-c3d, a dependency; `c3d` alone would read as this module
 import numpy as np
+from c3d.c3d import DEC_to_IEEE_BYTES
 
+from ..core.clip import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
 from ..errors import InputError
 from ._checks import check_frame_time
 from ._text import read_bytes
 from .errors import MocapFormatError
-from .skeleton import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
 
 __all__ = ["C3DFormatWarning", "read_c3d"]
 
@@ -186,10 +188,6 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
 # ---------------------------------------------------------------------- helpers
 def _open_reader(path: Path, data: bytes, defects: list[str]):
     """Parse header and parameters with py-c3d, its warnings collected into ``defects``."""
-    try:
-        import c3d as _c3d
-    except ImportError as exc:  # pragma: no cover - c3d is a runtime dependency
-        raise ImportError("reading C3D files needs the 'c3d' package: pip install c3d") from exc
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -273,8 +271,6 @@ def _decode_points(path: Path, data: bytes, reader, layout: dict, defects: list[
         # Signalling NaNs in the file raise "invalid value" when widened; they are invalid samples (below).
         with np.errstate(invalid="ignore"):
             if layout["processor"] == "DEC":
-                from c3d.c3d import DEC_to_IEEE_BYTES
-
                 words = DEC_to_IEEE_BYTES(raw.tobytes()).astype(np.float64)
             else:
                 words = raw.view(f"{endian}f4").astype(np.float64)

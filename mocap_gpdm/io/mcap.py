@@ -4,7 +4,7 @@ Layout of a file written by :func:`save_mcap` (profile ``ros2``, messages in CDR
 as ROS 2 ``.msg`` text, so that no ROS installation is needed to read or write them):
 
 * metadata record ``mocap_gpdm.clip``: ``format``, ``version``, ``skeleton`` (JSON of
-  :func:`~mocap_gpdm.io.skeleton.skeleton_to_dict`), ``frame_time`` (seconds), ``source``,
+  :func:`~mocap_gpdm.core.clip.skeleton_to_dict`), ``frame_time`` (seconds), ``source``,
   ``n_frames``, ``n_channels``;
 * topic ``/mocap/frame``, schema ``mocap_gpdm/msg/Frame``: one message per frame with the
   frame index, its time (s), the raw channel values (float64, what the round trip reads),
@@ -32,14 +32,23 @@ import struct
 import zlib
 from pathlib import Path
 
+import lz4.frame
 import numpy as np
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Message, Metadata
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
 
+from .. import __version__
 from ..atomic import atomic_path
+from ..core.clip import ROTATION_CHANNELS, Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 from ..errors import InputError
+from ..kinematics import joint_positions, local_rotations
 from ._checks import check_finite_positions, check_frame_time
 from ._text import json_depth, plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
-from .skeleton import ROTATION_CHANNELS, Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 
 __all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC", "MAX_CHUNK_BYTES"]
 
@@ -200,11 +209,6 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
     -------
     Path
     """
-    from mcap.writer import CompressionType, Writer
-
-    from .. import __version__
-    from ..kinematics import joint_positions, local_rotations
-
     path = Path(path)
     positions = joint_positions(clip)
     rotations = local_rotations(clip) if clip.skeleton.n_joints else np.zeros((clip.n_frames, 0, 4))
@@ -292,7 +296,7 @@ _OP_MESSAGE, _OP_CHANNEL, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x05, 0x04, 0x
 MAX_CHUNK_BYTES = 256 * 2**20
 #: Deepest nesting accepted in the skeleton JSON (it needs 3).
 _MAX_JSON_DEPTH = 16
-#: The keys of :func:`~mocap_gpdm.io.skeleton.skeleton_to_dict`.
+#: The keys of :func:`~mocap_gpdm.core.clip.skeleton_to_dict`.
 _SKELETON_KEYS = frozenset(
     ("joint_names", "channels", "euler_sequences", "offset_frame", "length_unit", "metres_per_unit", "up_axis",
      "name", "parents", "offsets", "axis_rotations", "end_site_parents", "end_site_offsets")
@@ -329,10 +333,6 @@ def _read_data_section(path: str, data: bytes) -> tuple[dict[str, str] | None, d
     checks the data-section CRC; chunks are emitted whole and opened by
     :func:`_chunk_content`, which bounds the decompression.
     """
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Chunk, Message, Metadata
-    from mcap.stream_reader import StreamReader
-
     meta: dict[str, str] | None = None
     rows: dict[int, np.ndarray] = {}
     frame_channels: set[int] = set()
@@ -362,16 +362,12 @@ def _chunk_content(path: str, chunk) -> bytes:
     if chunk.compression == "":
         content = bytes(chunk.data)
     elif chunk.compression == "zstd":
-        import zstandard
-
         try:
             with zstandard.ZstdDecompressor().stream_reader(chunk.data) as stream:
                 content = _read_at_most(stream, size + 1)
         except zstandard.ZstdError as exc:
             raise MocapFormatError(path, f"a zstd chunk cannot be decompressed ({_one_line(exc)})") from None
     elif chunk.compression == "lz4":
-        import lz4.frame
-
         try:
             content = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
         except RuntimeError as exc:  # lz4.frame reports damaged data as RuntimeError
@@ -403,9 +399,6 @@ def _read_at_most(stream, limit: int) -> bytes:
 
 def _read_chunk(path: str, content: bytes, frame_channels: set[int], rows: dict[int, np.ndarray]) -> None:
     """Walk the records of a decompressed chunk: channels, and frame messages into ``rows``."""
-    from mcap.data_stream import ReadDataStream
-    from mcap.records import Channel
-
     pos, end = 0, len(content)
     while pos < end:
         if pos + 9 > end:

@@ -1,7 +1,7 @@
 """Clips ⇄ observation matrices: ``Y`` (frames × D) and the :class:`FeatureSpec` that inverts it.
 
 A GPDM sees a motion as a matrix ``Y`` with one row per frame. This module turns a
-:class:`~mocap_gpdm.io.skeleton.Clip` (or several clips of one skeleton) into such a
+:class:`~mocap_gpdm.core.clip.Clip` (or several clips of one skeleton) into such a
 matrix and back, exactly: decoding the features of a clip reproduces its channel
 values (rotations modulo 360°) and therefore its forward kinematics.
 
@@ -97,7 +97,7 @@ root
 
 from __future__ import annotations
 
-from ..io.skeleton import skeleton_from_dict, skeleton_to_dict
+from ..core.clip import skeleton_from_dict, skeleton_to_dict
 from .decode import clip_from_observations, clips_from_observations, root_trajectory
 from .encode import observations_from_clip, stack_observations
 from .root import _continuous_euler as _continuous_euler  # imported by the tests

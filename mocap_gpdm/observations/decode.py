@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..core.clip import POSITION_CHANNELS, Clip
 from ..errors import InputError
 from ..geometry import quaternion_from_euler, quaternion_product
-from ..io.skeleton import POSITION_CHANNELS, Clip
 from ._checks import _check_matrix, _check_scalar, _check_sequence_index, _check_vector
 from .root import (
     _axis_quaternion,

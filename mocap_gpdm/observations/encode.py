@@ -15,9 +15,9 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from ..core.clip import Clip, Skeleton
 from ..errors import InputError
 from ..geometry import canonical_quaternion, quaternion_from_euler, quaternion_product, smooth_quaternion_trajectory
-from ..io.skeleton import Clip, Skeleton
 from .root import (
     _axis_quaternion,
     _conjugate_by_axis,

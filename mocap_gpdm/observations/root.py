@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ..core.clip import POSITION_CHANNELS, Skeleton
 from ..geometry import euler_from_quaternion, quaternion_conjugate, quaternion_product
-from ..io.skeleton import POSITION_CHANNELS, Skeleton
 
 __all__ = [
     "_AXES",

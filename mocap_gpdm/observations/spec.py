@@ -19,8 +19,8 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ..core.clip import Skeleton, skeleton_from_dict, skeleton_to_dict
 from ..errors import InputError
-from ..io.skeleton import Skeleton, skeleton_from_dict, skeleton_to_dict
 from ._checks import _check_matrix, _check_sequence_index
 from .root import _AXES, _heading_sequence
 

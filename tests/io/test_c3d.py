@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocap_gpdm.core import POSITION_CHANNELS
 from mocap_gpdm.io.c3d import C3DFormatWarning, read_c3d
 from mocap_gpdm.io.errors import MocapFormatError
-from mocap_gpdm.io.skeleton import POSITION_CHANNELS
 
 c3d = pytest.importorskip("c3d")
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocap_gpdm.core import skeleton_to_dict
 from mocap_gpdm.io import MocapFormatError, load_clip, save_mcap
 from mocap_gpdm.io.mcap import FRAME_TOPIC, JOINTS_TOPIC, _CdrReader
-from mocap_gpdm.io.skeleton import skeleton_to_dict
 from mocap_gpdm.kinematics import joint_positions
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
