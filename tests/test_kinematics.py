@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bvhio  # the test extra (pyproject.toml): an independent BVH reader
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -169,7 +170,6 @@ def test_poses_agree_with_positions_and_rotations(rng):
 
 # --------------------------------------------------------------------------- an independent published reader
 def bvhio_positions(path, names, every: int) -> np.ndarray:
-    bvhio = pytest.importorskip("bvhio")
     root = bvhio.readAsHierarchy(str(path))
     layout = [joint for joint, _, _ in root.layout()]
     by_name = {joint.Name: joint for joint in layout}

@@ -18,6 +18,7 @@ from mocap_gpdm.geometry import (
     random_quaternions,
 )
 from mocap_gpdm.geometry.testing import assert_quaternion_equal
+from mocap_gpdm.io import load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.observations import (
     FeatureSpec,
@@ -548,7 +549,6 @@ REAL = REAL_SKELETAL + [f"c3d/{n}" for n in REAL_C3D]
 
 @pytest.fixture(scope="module")
 def real_clips(mocap_data: Path) -> dict[str, Clip]:
-    load_clip = pytest.importorskip("mocap_gpdm.io").load_clip
     clips = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # the deliberately malformed C3D files

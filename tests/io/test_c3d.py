@@ -6,14 +6,14 @@ import io
 import warnings
 from pathlib import Path
 
+import c3d
 import numpy as np
 import pytest
 
+import mocap_gpdm.io as mocap_io
 from mocap_gpdm.core import POSITION_CHANNELS
 from mocap_gpdm.io.c3d import C3DFormatWarning, read_c3d
 from mocap_gpdm.io.errors import MocapFormatError
-
-c3d = pytest.importorskip("c3d")
 
 
 def write_c3d(
@@ -287,7 +287,6 @@ def test_real_decoder_matches_py_c3d(mocap_data, real, name):
 
 
 def test_load_clip_reads_c3d(mocap_data):
-    mocap_io = pytest.importorskip("mocap_gpdm.io")
     clip = mocap_io.load_clip(mocap_data / "c3d" / "Eb015pr.c3d")
     assert clip.n_frames == 450 and clip.skeleton.n_joints == 26
 

@@ -84,7 +84,6 @@ def test_amc_against_the_wrong_skeleton(mocap_data, tmp_path):
 
 
 def test_c3d_goes_to_the_c3d_reader(mocap_data):
-    pytest.importorskip("mocap_gpdm.io.c3d")
     clip = load_clip(mocap_data / "c3d" / "Eb015pr.c3d")
     assert clip.skeleton.is_marker_set and clip.n_frames == 450
 
