@@ -226,9 +226,9 @@ def describe_hyperparameters(gp) -> str:
     first = gps[0]
     text = ", ".join(
         f"{k}={np.round(v, 3).tolist() if v.size > 1 else round(float(v[0]), 4)}"
-        for k, v in first.kernel.get_params().items()
+        for k, v in first.kernel_.get_params().items()
     )
-    return f"{mode}; out 1: {text}, noise={first.noise_variance:.2g}"
+    return f"{mode}; out 1: {text}, noise={first.noise_variance_:.2g}"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -97,6 +97,17 @@ class GaussianProcess:
         Seed of the restart draws.
     check_definiteness : bool
         Compute the smallest eigenvalue of the noise-free Gram matrix after fitting.
+
+    Attributes
+    ----------
+    kernel_, noise_variance_ : Kernel, float
+        The fitted hyperparameters (the constructor's ``kernel`` and ``noise_variance``
+        are kept as given, as in scikit-learn).
+    posterior_ : ConditionedGP
+        The GP conditioned on the (normalised) training targets.
+    outputs_ : list of GaussianProcess or None
+        The per-output fits.
+    report_ : FitReport
     """
 
     def __init__(
@@ -133,15 +144,29 @@ class GaussianProcess:
     # ------------------------------------------------------------------ helpers
     @property
     def theta(self) -> np.ndarray:
-        """Log hyperparameters: kernel θ, then log σ_n² if it is optimised."""
-        extra = [np.log(self.noise_variance)] if self.optimize_noise else []
-        return np.concatenate([self.kernel.theta, extra])
+        """Log hyperparameters: kernel θ, then log σ_n² if it is optimised; the fitted ones after :meth:`fit`.
+
+        The constructor's ``kernel`` and ``noise_variance`` are never changed by a fit
+        (as in scikit-learn): the fitted values are ``kernel_`` and ``noise_variance_``.
+        """
+        fitted = getattr(self, "kernel_", None) is not None
+        kernel, noise = (self.kernel_, self.noise_variance_) if fitted else (self.kernel, self.noise_variance)
+        return self._theta_of(kernel, noise)
+
+    def _theta_of(self, kernel: Kernel, noise: float) -> np.ndarray:
+        extra = [np.log(noise)] if self.optimize_noise else []
+        return np.concatenate([kernel.theta, extra])
 
     def set_theta(self, theta: npt.ArrayLike) -> None:
-        """Set the log hyperparameters (kernel θ, then log σ_n² if optimised), e.g. to warm-start a fit."""
+        """Set the hyperparameters a fit starts from (kernel θ, then log σ_n² if optimised), e.g. a warm start.
+
+        This changes ``kernel`` and ``noise_variance`` (what the next :meth:`fit` starts
+        from, or conditions on with ``optimize=False``).
+        """
         theta = np.asarray(theta, dtype=np.float64).reshape(-1)
-        if theta.size != self.theta.size:
-            raise InputError(f"theta: expected {self.theta.size} values, got {theta.size}")
+        n = self._theta_of(self.kernel, self.noise_variance).size
+        if theta.size != n:
+            raise InputError(f"theta: expected {n} values, got {theta.size}")
         self.kernel, self.noise_variance = self._with_theta(theta)
 
     @property
@@ -250,8 +275,12 @@ class GaussianProcess:
             )
             return self
         self.outputs_ = None
+        theta0 = self._theta_of(self.kernel, self.noise_variance)
         if starts is not None:
-            self.set_theta(starts.mean(axis=0))
+            theta0 = starts.mean(axis=0)
+            n_theta = self._theta_of(self.kernel, self.noise_variance).size
+            if theta0.size != n_theta:
+                raise InputError(f"initial_theta: expected {n_theta} values per row, got {theta0.size}")
         start = time.perf_counter()
         self._y_mean = Y.mean(axis=0) if self.normalize_y else np.zeros(Y.shape[1])
         std = Y.std(axis=0) if self.normalize_y else np.ones(Y.shape[1])
@@ -259,23 +288,27 @@ class GaussianProcess:
         Yn = (Y - self._y_mean) / self._y_std
         report = FitReport()
         with blas_threads_for(X.shape[0]):
-            if optimize and self.theta.size:
-                report = self._optimize(X, Yn)
-                self.kernel, self.noise_variance = self._with_theta(report.theta)
+            if optimize and theta0.size:
+                report = self._optimize(X, Yn, theta0)
+                self.kernel_, self.noise_variance_ = self._with_theta(report.theta)
+            elif starts is not None:
+                self.kernel_, self.noise_variance_ = self._with_theta(theta0)
+            else:  # exactly the constructor's values (exp(log x) need not be x)
+                self.kernel_, self.noise_variance_ = copy.deepcopy(self.kernel), self.noise_variance
             self._condition(X, Yn)
         report.theta = self.theta
         # from the factor _condition just computed, not a second factorisation (R&W Alg. 2.1 line 8)
         report.log_marginal_likelihood = self.posterior_.log_marginal_likelihood()
         report.jitter = self.posterior_.jitter
         if self.check_definiteness or self.posterior_.jitter > 0:
-            report.min_eig = min_eigenvalue(self.kernel._gram(X).K)
+            report.min_eig = min_eigenvalue(self.kernel_._gram(X).K)
         report.seconds = time.perf_counter() - start
         self.report_ = report
         return self
 
-    def _optimize(self, X: np.ndarray, Yn: np.ndarray) -> FitReport:
+    def _optimize(self, X: np.ndarray, Yn: np.ndarray, theta_start: np.ndarray) -> FitReport:
         bounds = self.bounds
-        theta0 = np.clip(self.theta, bounds[:, 0], bounds[:, 1])
+        theta0 = np.clip(theta_start, bounds[:, 0], bounds[:, 1])
         rng = np.random.default_rng(self.seed)
         starts = [theta0] + [
             np.clip(theta0 + rng.uniform(-2.0, 2.0, theta0.size), bounds[:, 0], bounds[:, 1])
@@ -313,7 +346,8 @@ class GaussianProcess:
             raise KernelMatrixError(
                 "every GP start gave a kernel matrix that cannot be factorised; the initial hyperparameters "
                 f"{start} (noise "
-                f"{self.noise_variance:.3g}) make it indefinite: start from shorter length scales or more noise, "
+                f"{np.exp(theta0[-1]) if self.optimize_noise else self.noise_variance:.3g}) make it indefinite: "
+                "start from shorter length scales or more noise, "
                 "or use a positive definite kernel"
             )
         return FitReport(
@@ -322,7 +356,7 @@ class GaussianProcess:
         )  # fmt: skip
 
     def _condition(self, X: np.ndarray, Yn: np.ndarray) -> None:
-        self.posterior_ = ConditionedGP(self.kernel._gram(X).K, Yn, self.noise_variance)
+        self.posterior_ = ConditionedGP(self.kernel_._gram(X).K, Yn, self.noise_variance_)
         self.X_train_, self._Yn = X, Yn
         self._fitted = True
 
@@ -347,15 +381,15 @@ class GaussianProcess:
             if return_var:
                 return np.hstack([p[0] for p in parts]), np.hstack([p[1] for p in parts])
             return np.hstack(parts)
-        X = self.kernel.space.check(X, "X")
+        X = self.kernel_.space.check(X, "X")
         post = self.posterior_
         mean = np.empty((X.shape[0], post.m))
         var = np.empty(X.shape[0]) if return_var else None
         for s in range(0, X.shape[0], 2048):  # bounded memory for large test sets
-            Ks = self.kernel._cross(X[s : s + 2048], self.X_train_)
+            Ks = self.kernel_._cross(X[s : s + 2048], self.X_train_)
             mean[s : s + 2048] = post.mean(Ks)  # R&W Alg. 2.1 line 4
             if return_var:
-                var[s : s + 2048] = post.variance(Ks, self.kernel._diag(X[s : s + 2048]))  # lines 5-6
+                var[s : s + 2048] = post.variance(Ks, self.kernel_._diag(X[s : s + 2048]))  # lines 5-6
         mean = mean * self._y_std + self._y_mean
         if not return_var:
             return mean

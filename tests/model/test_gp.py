@@ -34,7 +34,7 @@ def test_matches_scikit_learn(data):
     mean_ref, std_ref = ref.predict(Xs, return_std=True)
     np.testing.assert_allclose(mean[:, 0], mean_ref, atol=1e-5)
     # sklearn's std includes the white noise of its kernel; ours is the latent f's
-    np.testing.assert_allclose(var[:, 0] + gp.noise_variance, std_ref**2, atol=1e-5)
+    np.testing.assert_allclose(var[:, 0] + gp.noise_variance_, std_ref**2, atol=1e-5)
 
 
 def test_lml_at_fixed_hyperparameters_matches_scikit_learn(data):
@@ -181,3 +181,16 @@ def test_errors(data):
         GaussianProcess(RBF(2)).fit(X, np.full_like(Y, np.nan))
     with pytest.raises(TypeError, match="Kernel"):
         GaussianProcess("rbf")
+
+
+def test_fit_keeps_the_constructor_arguments(rng):
+    """As in scikit-learn: the fitted hyperparameters are kernel_ and noise_variance_."""
+    X = rng.uniform(-2, 2, size=(40, 1))
+    y = np.sin(2 * X[:, 0]) + 0.05 * rng.standard_normal(40)
+    kernel = RBF(1, length_scale=3.0)
+    gp = GaussianProcess(kernel, noise_variance=0.5).fit(X, y)
+    assert gp.kernel is kernel and gp.kernel.get_params()["length_scale"][0] == 3.0 and gp.noise_variance == 0.5
+    assert gp.kernel_.get_params()["length_scale"][0] != 3.0 and gp.noise_variance_ < 0.5
+    np.testing.assert_allclose(gp.theta, np.r_[gp.kernel_.theta, np.log(gp.noise_variance_)])
+    refit = GaussianProcess(kernel, noise_variance=0.5).fit(X, y)  # the same start, the same optimum
+    np.testing.assert_array_equal(refit.theta, gp.theta)

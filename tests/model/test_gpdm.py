@@ -193,3 +193,14 @@ def test_small_fits_run_on_one_blas_thread(trajectory):
 
     GPDM("euclidean").fit(trajectory[:40], max_iter=3, callback=callback)
     assert seen and set(seen) == {1}
+
+
+def test_fit_keeps_the_constructor_arguments(trajectory):
+    """The fitted kernels and noises are observation_kernel_ etc.; the constructor's stay as given."""
+    model = GPDM("euclidean", observation_noise=0.05).fit(trajectory[:40], max_iter=30)
+    assert model.observation_kernel is None and model.dynamics_kernel is None and model.observation_noise == 0.05
+    assert model.observation_noise_ != 0.05
+    k_Y, k_X = model.initial_kernels()
+    assert k_Y.describe() == model.observation_kernel_.describe()  # the gauges stay fixed
+    again = GPDM("euclidean", observation_noise=0.05).fit(trajectory[:40], max_iter=30)
+    np.testing.assert_array_equal(again.params_, model.params_)
