@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import bvhio  # the test extra (pyproject.toml): an independent BVH reader
+import warnings
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -11,6 +12,10 @@ from mocap_gpdm.geometry import quaternion_from_euler, rotation_translation_from
 from mocap_gpdm.geometry.testing import assert_quaternion_equal
 from mocap_gpdm.io import Clip, Skeleton, read_bvh
 from mocap_gpdm.kinematics import forward_kinematics, joint_poses, joint_positions, local_offsets, local_rotations
+
+with warnings.catch_warnings():  # bvhio imports PyGLM as `glm`, which PyGLM announces it will deprecate
+    warnings.simplefilter("ignore", PendingDeprecationWarning)
+    import bvhio  # the test extra (pyproject.toml): an independent BVH reader
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 ROT = {"x": "Xrotation", "y": "Yrotation", "z": "Zrotation"}
