@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,3 +30,23 @@ def mocap_data() -> Path:
     if not path.is_dir():  # e.g. the README's hint in a clone without ../shared beside it
         pytest.skip(f"{DATA_ENV}={value!r} is not a folder: real-data tests need the shared mocap folder")
     return path
+
+
+def installed_command(name: str) -> str:
+    """The console script ``name`` of an installed dependency (or of this package), never a skip.
+
+    Looked for beside the running interpreter (the virtual environment's ``bin``) and then on
+    PATH; a missing one fails the test, since ``rerun`` comes with rerun-sdk (a hard
+    dependency) and ``mocap-gpdm`` with this package.
+    """
+    beside = Path(sys.executable).parent / name
+    found = str(beside) if beside.exists() else shutil.which(name)
+    if found is None:
+        pytest.fail(f"the {name!r} command is not installed beside {sys.executable} nor on PATH")
+    return found
+
+
+@pytest.fixture(scope="session")
+def rerun_command() -> str:
+    """Path of the ``rerun`` command (installed with rerun-sdk)."""
+    return installed_command("rerun")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 
@@ -12,6 +11,7 @@ import pytest
 from mocap_gpdm import __version__
 from mocap_gpdm.cli import main
 from mocap_gpdm.io import sample_clip_path
+from tests.conftest import installed_command
 
 
 def test_help_lists_the_tool(capsys):
@@ -37,9 +37,7 @@ def test_unknown_option_is_a_clear_error(capsys):
 
 
 def test_console_script_is_installed():
-    exe = shutil.which("mocap-gpdm")
-    if exe is None:
-        pytest.skip("mocap-gpdm is not on PATH (package not installed)")
+    exe = installed_command("mocap-gpdm")
     result = subprocess.run([exe, "--help"], capture_output=True, text=True, check=False)
     assert result.returncode == 0, result.stderr
     assert "usage: mocap-gpdm" in result.stdout
@@ -203,15 +201,16 @@ def test_convert_reports_failures_and_exits_1(tmp_path, capsys):
     assert "0 written, 1 up to date" in capsys.readouterr().out
 
 
-@pytest.mark.skipif(shutil.which("rerun") is None, reason="the rerun command is not on PATH")
-def test_rerun_verifies_every_recording_the_cli_writes(trained, tmp_path):
+def test_rerun_verifies_every_recording_the_cli_writes(trained, tmp_path, rerun_command):
     files = [trained / "recording.rrd", tmp_path / "p.rrd", tmp_path / "clip.rrd", tmp_path / "model.rrd"]
     assert main(["predict", str(trained / "model.npz"), "--frames", "5", "--rrd", str(files[1])]) == 0
     assert main(["view", str(SAMPLE), "--rrd", str(files[2])]) == 0
     assert main(["view", str(trained / "model.npz"), "--rrd", str(files[3])]) == 0
     assert main(["convert", str(SAMPLE), "--to", "rrd", "--out", str(tmp_path / "conv")]) == 0
     files.append(tmp_path / "conv" / "sample_walk.rrd")
-    proc = subprocess.run(["rerun", "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [rerun_command, "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 

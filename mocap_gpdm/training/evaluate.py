@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..io.skeleton import Clip
+from ..core import Clip
 from ..kinematics import joint_positions
 from ..model.gpdm import GPDM
 from ..model.linalg import min_eigenvalue

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core import Clip
 from ..errors import InputError
-from ..io.skeleton import Clip
 from ..model.gpdm import GPDM, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES

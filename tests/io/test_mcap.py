@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import warnings
 from pathlib import Path
@@ -92,14 +91,13 @@ def test_truncated_file_is_refused(tmp_path):
         load_clip(path)
 
 
-@pytest.mark.skipif(shutil.which("rerun") is None, reason="the rerun command is not on PATH")
-def test_rerun_shows_the_joints_as_points(tmp_path):
+def test_rerun_shows_the_joints_as_points(tmp_path, rerun_command):
     from rerun.chunk import RrdReader
 
     clip = load_clip(SAMPLE).subsample(8)
     path = save_mcap(clip, tmp_path / "walk.mcap")
     rrd = tmp_path / "walk.rrd"
-    cmd = ["rerun", "mcap", "convert", str(path), "--application-id", "mocap_gpdm", "-o", str(rrd)]
+    cmd = [rerun_command, "mcap", "convert", str(path), "--application-id", "mocap_gpdm", "-o", str(rrd)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     rows, structs = 0, 0

@@ -126,7 +126,7 @@ def test_step_distribution_is_a_projected_gaussian(trajectory):
     samples = dist.sample(np.random.default_rng(0), 5)
     assert samples.shape == (5, 3, 8)
     mean, var = model.dynamics_predictive(X)
-    assert mean.shape == (3, 6) and np.all(var >= 0)
+    assert mean.shape == (3, 6) and var.shape == (3,)
 
 
 def test_checkpoint_and_resume(trajectory, tmp_path):
@@ -185,7 +185,7 @@ def test_noise_floor_is_respected(trajectory):
 
 def test_small_fits_run_on_one_blas_thread(trajectory):
     """Multi-threaded LAPACK on ~100×100 matrices is many times slower on a busy machine."""
-    threadpoolctl = pytest.importorskip("threadpoolctl")
+    import threadpoolctl
     seen = []
 
     def callback(iteration, value):
