@@ -7,6 +7,10 @@ use) into one-line messages with exit code 2, and an output that cannot be writt
 one with exit code 1. Any other exception is a bug: it is reported as an internal error
 with its traceback (exit code 1), never as the user's mistake. Outputs are written
 atomically, so a failure or Ctrl-C never leaves half-written files.
+
+The package is imported inside the commands, not at the top: ``mocap-gpdm --help`` and
+argument errors then need no numpy, scipy or rerun. None of these imports avoids a cycle
+(this is the top layer; nothing imports it).
 """
 
 from __future__ import annotations
