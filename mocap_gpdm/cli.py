@@ -405,23 +405,25 @@ def _view(args: argparse.Namespace) -> int:
 
         result = result_from_model_file(args.input)
         _check_writable(_parent(args.rrd))
-        write_recording(args.rrd, result=result)
+        write_recording(args.rrd, result.scene())
         what = f"a {result.model.latent.name} model of {result.model.params_.shape[0]} frames"
         written.append(str(args.rrd))
     else:
         clip = _load_clips([args.input], args.skeleton, None)[0]
         what = f"{clip.n_frames} frames of {clip.skeleton.n_joints} joints at {clip.frame_rate:g} Hz"
         if args.rrd is not None:
+            from .presentation import clip_scene
             from .viz import write_recording
 
             _check_writable(_parent(args.rrd))
-            write_recording(args.rrd, clip)
+            write_recording(args.rrd, clip_scene(clip))
             written.append(str(args.rrd))
         if args.glb is not None:
+            from .presentation import mesh_pose
             from .viz import export_glb
 
             _check_writable(_parent(args.glb))
-            export_glb(clip, args.glb, args.frame)
+            export_glb(mesh_pose(clip, args.frame), args.glb)
             written.append(f"{args.glb} (frame {args.frame})")
     print(f"{args.input}: {what}; wrote {', '.join(written)}")
     if args.rrd is not None:
@@ -473,10 +475,11 @@ def _predict(args: argparse.Namespace) -> int:
         save_bvh(clip, args.bvh)
         written.append(str(args.bvh))
     if args.rrd:
+        from .presentation import clip_scene
         from .viz import write_recording
 
         _check_writable(_parent(args.rrd))
-        write_recording(args.rrd, clip, name="predicted")
+        write_recording(args.rrd, clip_scene(clip, name="predicted"))
         written.append(str(args.rrd))
     print(
         f"predicted {clip.n_frames} frames at {clip.frame_rate:g} Hz"

@@ -44,6 +44,7 @@ from .errors import InputError
 from .io import load_clip
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .observations import FeatureSpec, observations_from_clip
+from .presentation import clip_scene
 from .viz import write_recording
 
 __all__ = [
@@ -71,7 +72,7 @@ def _save_observation_set(clip: Clip, path: str | os.PathLike[str]) -> None:
 
 def _write_recording(clip: Clip, path: str | os.PathLike[str]) -> None:
     """``convert --to rrd``: a recording of the clip alone."""
-    write_recording(path, clip)
+    write_recording(path, clip_scene(clip))
 
 
 def _clip_format(name: str) -> ClipFormat:

@@ -1,9 +1,11 @@
 """How fast a whole clip goes into a recording: ``send_columns`` against logging frame by frame.
 
 A 2000-frame clip (the bundled sample walk repeated, 22 joints) is written to an ``.rrd``
-by :func:`mocap_gpdm.viz.write_recording` (joints, bones and bone capsules, column-wise),
-and the same joints and bones by the per-frame loop a user would write with
-``rr.set_time`` + ``rr.log``, in the same process (target: the clip in about a second).
+by :func:`mocap_gpdm.viz.write_recording` of its :func:`mocap_gpdm.presentation.clip_scene`
+(joints, bones and bone capsules, column-wise; the scene is built inside the timing, so
+both sides include the forward kinematics), and the same joints and bones by the
+per-frame loop a user would write with ``rr.set_time`` + ``rr.log``, in the same process
+(target: the clip in about a second).
 
 Timing (``scripts/_timing.py``): warm, not cold. Each side first writes one untimed
 recording (rerun's start-up, the first ``RecordingStream`` and its file sink), then the two
@@ -28,8 +30,8 @@ import _timing as T
 import numpy as np
 
 from mocap_gpdm.io import Clip, load_clip, sample_clip_path
+from mocap_gpdm.presentation import bone_pairs, clip_scene, metres
 from mocap_gpdm.viz import write_recording
-from mocap_gpdm.viz.skeleton import bone_pairs, metres
 
 
 def per_frame(clip: Clip, path: Path) -> None:
@@ -64,10 +66,10 @@ def main(argv: list[str] | None = None) -> int:
         T.print_header(title, blas)
         tmp = Path(tmp)
         start = time.perf_counter()
-        write_recording(tmp / "cold.rrd", clip)
+        write_recording(tmp / "cold.rrd", clip_scene(clip))
         cold = time.perf_counter() - start
         sides = {
-            "write_recording": lambda: write_recording(tmp / "columns.rrd", clip),
+            "write_recording": lambda: write_recording(tmp / "columns.rrd", clip_scene(clip)),
             "per-frame rr.log": lambda: per_frame(clip, tmp / "frames.rrd"),
         }
         t = T.interleaved(sides, args.rounds, args.warmup, number=1)

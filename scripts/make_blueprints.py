@@ -1,5 +1,9 @@
 """Write the viewer layouts of ``mocap_gpdm.viz.blueprint`` as ``.rbl`` files into ``viewers/``.
 
+The model layouts are those of :func:`mocap_gpdm.presentation.model_layout` of each
+built-in latent space: no recording's camera numbers, the skeleton views following their
+body centres.
+
 Recordings embed their layout already; the files are for recordings made by other tools
 under the application id ``mocap_gpdm``, or to restore the layout after rearranging the
 panels: ``rerun recording.rrd viewers/model_se3.rbl``.
@@ -12,6 +16,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mocap_gpdm.presentation import model_layout
 from mocap_gpdm.viz.blueprint import clip_blueprint, model_blueprint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     layouts = {"clip.rbl": clip_blueprint()}
-    layouts.update({f"model_{latent}.rbl": model_blueprint(latent) for latent in ("se3", "so3", "euclidean")})
+    for latent in ("se3", "so3", "euclidean"):
+        layouts[f"model_{latent}.rbl"] = model_blueprint(model_layout(latent))
     for name, blueprint in layouts.items():
         blueprint.save(args.application_id, args.out / name)
         print(f"wrote {args.out / name}")

@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import viz
 from ..atomic import atomic_write_text
+from ..core.clip import Clip
 from ..errors import InputError
-from ..io.skeleton import Clip
 from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
 from ..observations import FeatureSpec, clip_from_observations
@@ -51,8 +52,6 @@ def save_training(result: TrainingResult, out: str | os.PathLike[str], written: 
     ``written``, if given, receives each path as soon as it is written, so that a caller
     whose later write fails knows what was saved.
     """
-    from ..viz import write_recording  # viz reads TrainingResult: imported when writing, not at import
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"model": out / "model.npz", "recording": out / "recording.rrd", "report": out / "report.json"}
@@ -60,7 +59,7 @@ def save_training(result: TrainingResult, out: str | os.PathLike[str], written: 
     save_model_file(result.model, result.spec, {"last_root": result.last_root, "report": result.report},
                     paths["model"])  # fmt: skip
     done.append(paths["model"])
-    write_recording(paths["recording"], result=result)
+    viz.write_recording(paths["recording"], result.scene())
     done.append(paths["recording"])
     atomic_write_text(paths["report"], json.dumps(result.report, indent=2) + "\n")
     done.append(paths["report"])

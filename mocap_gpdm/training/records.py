@@ -2,7 +2,8 @@
 
 :class:`TrainingData` is what :func:`~mocap_gpdm.training.prepare_training` makes of clips;
 :class:`TrainingResult` is a fitted model with its report and decoded clips, what
-:func:`~mocap_gpdm.training.save_training` writes and the recording shows.
+:func:`~mocap_gpdm.training.save_training` writes; its :meth:`~TrainingResult.scene` is
+what the recording shows (:func:`mocap_gpdm.presentation.model_scene`).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from ..io.skeleton import Clip
+from ..core.clip import Clip
 from ..model.gpdm import GPDM
 from ..observations import FeatureSpec, Observations, root_trajectory
+from ..presentation import ModelScene, model_scene, observed_clip
 
 __all__ = ["TrainingData", "TrainingResult", "clip_names", "last_root"]
 
@@ -70,6 +72,17 @@ class TrainingResult:
     reconstructed: Clip
     forecast: Clip | None
     last_root: dict[str, Any] = field(default_factory=dict)
+
+    def scene(self, **options: Any) -> ModelScene:
+        """What a recording of this result shows (:func:`~mocap_gpdm.presentation.model_scene`).
+
+        The observed clip is the first training clip followed by its held-out frames (if
+        any); ``options`` go to :func:`~mocap_gpdm.presentation.model_scene` (``text``,
+        ``samples``, ``seed``).
+        """
+        held = self.heldout_clips[0] if self.heldout_clips else None
+        observed = observed_clip(self.train_clips[0], held)
+        return model_scene(self.model, observed, self.reconstructed, self.forecast, self.report, **options)
 
 
 def clip_names(clips: list[Clip]) -> list[str]:

@@ -1,23 +1,26 @@
-"""Rerun recordings (the only package that imports rerun) and trimesh exports.
+"""Rerun recordings (the only package that imports rerun) and trimesh exports, of computed scenes.
 
-:func:`write_recording` writes a clip, a trained model, or both to an ``.rrd`` with an
-embedded layout; :mod:`~mocap_gpdm.viz.skeleton` and :mod:`~mocap_gpdm.viz.latent` log
-the parts into a recording stream of your own.
+rerun's examples compute first and log arrays only; so does this package. The scenes come
+from :mod:`mocap_gpdm.presentation` (:func:`~mocap_gpdm.presentation.clip_scene`,
+:func:`~mocap_gpdm.presentation.model_scene`, :func:`~mocap_gpdm.presentation.mesh_pose`),
+which runs the kinematics, the model and the errors; the modules here only log them.
+:func:`write_recording` writes a scene to an ``.rrd`` with an embedded layout;
+:func:`~mocap_gpdm.viz.skeleton.log_clip` and :func:`~mocap_gpdm.viz.latent.log_latent`
+log the parts into a recording stream of your own; :func:`export_glb` writes a pose as a
+mesh.
 """
 
 from .blueprint import clip_blueprint, model_blueprint
-from .latent import latent_frames, log_latent
+from .latent import log_latent
 from .meshes import export_glb, skeleton_mesh
 from .recording import write_recording
-from .skeleton import bone_capsules, bone_pairs, log_clip
+from .skeleton import log_centre, log_clip
 
 __all__ = [
     "write_recording",
     "log_clip",
+    "log_centre",
     "log_latent",
-    "latent_frames",
-    "bone_pairs",
-    "bone_capsules",
     "clip_blueprint",
     "model_blueprint",
     "skeleton_mesh",

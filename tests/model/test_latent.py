@@ -152,4 +152,4 @@ def test_a_users_latent_space_trains_saves_loads_predicts_and_records(tmp_path):
     np.testing.assert_array_equal(model.reconstruct(), result.model.reconstruct())
     forecast = predict_clip(model, spec, extra, 5)
     assert forecast.n_frames == 5 and np.all(np.isfinite(forecast.values))
-    assert write_recording(tmp_path / "again.rrd", result=result_from_model_file(paths["model"])).stat().st_size > 0
+    assert write_recording(tmp_path / "again.rrd", result_from_model_file(paths["model"]).scene()).stat().st_size > 0

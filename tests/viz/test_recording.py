@@ -12,11 +12,10 @@ import pytest
 from mocap_gpdm.io import Clip, load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.predictions import mpjpe_per_frame
+from mocap_gpdm.presentation import clip_scene, clipped_radii, latent_frames, model_text
 from mocap_gpdm.training import result_from_model_file, save_training, train_on_clips
 from mocap_gpdm.viz import write_recording
 from mocap_gpdm.viz.blueprint import MODEL_CENTRE, OBSERVED_CENTRE
-from mocap_gpdm.viz.latent import clipped_radii, latent_frames
-from mocap_gpdm.viz.recording import _model_text
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -34,7 +33,7 @@ def result(clip):
 
 
 def test_clip_recording_holds_the_skeleton_in_metres(clip, tmp_path, rrd_reader):
-    path = write_recording(tmp_path / "clip.rrd", clip)
+    path = write_recording(tmp_path / "clip.rrd", clip_scene(clip))
     data = rrd_reader(path)
     parts = ("joints", "bones", "capsules")
     assert {"/world", "/settings", *(f"/world/observed/{p}" for p in parts)} <= set(data)
@@ -50,7 +49,7 @@ def test_clip_recording_holds_the_skeleton_in_metres(clip, tmp_path, rrd_reader)
 
 
 def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
-    path = write_recording(tmp_path / "model.rrd", result=result)
+    path = write_recording(tmp_path / "model.rrd", result.scene())
     data = rrd_reader(path)
     n_train, n_ahead = result.reconstructed.n_frames, result.forecast.n_frames
     for entity in (
@@ -84,7 +83,7 @@ def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
 
 
 def test_per_frame_errors_are_mpjpe(result, tmp_path, rrd_reader):
-    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result.scene()))
     n_train, n_ahead = result.reconstructed.n_frames, result.forecast.n_frames
     errors = [v for r in data["/metrics/mpjpe_mm/forecast"]["Scalars:scalars"] if r is not None for v in r]
     np.testing.assert_allclose(errors, mpjpe_per_frame(result.forecast, result.heldout_clips[0]), rtol=1e-6)
@@ -95,7 +94,7 @@ def test_per_frame_errors_are_mpjpe(result, tmp_path, rrd_reader):
 
 def test_forecast_errors_match_the_report(result, tmp_path, rrd_reader):
     """The mean of the plotted forecast MPJPE is the report's error of the whole forecast (``report["forecast"]``)."""
-    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result.scene()))
     errors = [v for r in data["/metrics/mpjpe_mm/forecast"]["Scalars:scalars"] if r is not None for v in r]
     n_ahead = result.forecast.n_frames
     assert len(errors) == n_ahead
@@ -106,7 +105,7 @@ def test_forecast_errors_match_the_report(result, tmp_path, rrd_reader):
 
 def test_the_reconstruction_disappears_when_the_forecast_starts(result, tmp_path, rrd_rows):
     """Latest-at at the first forecast frame finds a recursive clear of ``world/reconstructed``, newer than its data."""
-    rows = rrd_rows(write_recording(tmp_path / "model.rrd", result=result))
+    rows = rrd_rows(write_recording(tmp_path / "model.rrd", result.scene()))
     n_train = result.reconstructed.n_frames
     clears = [f for f, r in rows["/world/reconstructed"] if r.get("Clear:is_recursive") == [True]]
     assert clears == [n_train]
@@ -118,7 +117,7 @@ def test_the_reconstruction_disappears_when_the_forecast_starts(result, tmp_path
 
 def test_latent_uncertainty_is_drawn_bounded(result, tmp_path, rrd_reader):
     """The drawn 2σ balls are at most 0.1 of the trajectory's extent; the clipped ones say so."""
-    data = rrd_reader(write_recording(tmp_path / "model.rrd", result=result))
+    data = rrd_reader(write_recording(tmp_path / "model.rrd", result.scene()))
     entity = data["/latent/uncertainty/translation"]
     half = np.array([r for r in entity["Ellipsoids3D:half_sizes"] if r is not None])[:, 0]
     pos = latent_frames(result.model)[0]
@@ -146,7 +145,7 @@ def test_clipped_radii():
 def test_each_3d_view_follows_an_entity_of_its_own(result, clip, tmp_path, rrd_views, rrd_rows, view_query_matches):
     """The demo's layout: every skeleton view's camera tracks an entity in its own contents, present at every frame."""
     paths = save_training(result, tmp_path / "demo")  # what mocap-gpdm demo writes
-    recordings = {"model": paths["recording"], "clip": write_recording(tmp_path / "clip.rrd", clip)}
+    recordings = {"model": paths["recording"], "clip": write_recording(tmp_path / "clip.rrd", clip_scene(clip))}
     n_frames = {"model": result.reconstructed.n_frames + result.forecast.n_frames, "clip": clip.n_frames}
     for kind, path in recordings.items():
         views = rrd_views(path)
@@ -220,7 +219,7 @@ def test_settings_panel_shows_the_forecast_table():
         ],
         "latent": "se3", "iterations": 12, "converged": True, "seconds": None,
     }  # fmt: skip
-    text = _model_text(report)
+    text = model_text(report)
     assert "forecast error (MPJPE, mm) of 07_01.amc" in text
     header = next(line for line in text.splitlines() if line.startswith("| horizon"))
     assert header.index("GPDM") < header.index("freeze") < header.index("nearest")
@@ -233,13 +232,13 @@ def test_settings_panel_shows_the_forecast_table():
 
 def test_settings_panel_names_the_clips_of_several():
     rows = [_forecast_row(c, 0.5, 30, 40.0, (50.0, 60.0, 30.0, 90.0), "nearest_neighbour") for c in ("a.bvh", "b.bvh")]
-    text = _model_text({"forecast": rows})
+    text = model_text({"forecast": rows})
     assert "| clip | horizon | GPDM |" in text and "| a.bvh | 0.5 s (30 fr.) |" in text and "| b.bvh |" in text
 
 
 def test_settings_panel_of_an_old_model_file():
     baselines = {"freeze": {"rmse": 0.28, "rmse_mm": 102.9}, "mean": {"rmse": 0.18, "rmse_mm": 71.3}}
-    text = _model_text({"latent": "se3", "forecast_rmse_mm": 92.0, "baselines": baselines})
+    text = model_text({"latent": "se3", "forecast_rmse_mm": 92.0, "baselines": baselines})
     assert "forecast baselines" in text and "| freeze | 0.28 | 102.9 |" in text
     assert "| mean pose | 0.18 | 71.3 |" in text
     assert "| forecast_rmse_mm | 92 |" in text and "MPJPE" not in text
@@ -248,7 +247,7 @@ def test_settings_panel_of_an_old_model_file():
 def test_a_clip_without_frames_is_refused(clip, tmp_path):
     empty = Clip(clip.skeleton, np.zeros((0, clip.skeleton.n_channels)), clip.frame_time, "clips/empty.bvh")
     with pytest.raises(ValueError, match=r"clips/empty\.bvh: the clip has no frames"):
-        write_recording(tmp_path / "x.rrd", empty)
+        write_recording(tmp_path / "x.rrd", clip_scene(empty))
     assert not any(tmp_path.iterdir())
 
 
@@ -258,7 +257,7 @@ def test_recording_from_a_model_file(result, tmp_path, rrd_reader):
     assert again.reconstructed.n_frames == result.reconstructed.n_frames
     np.testing.assert_allclose(again.reconstructed.values, result.reconstructed.values, atol=1e-9)
     assert again.model.report_.history == result.model.report_.history
-    data = rrd_reader(write_recording(tmp_path / "view.rrd", result=again))
+    data = rrd_reader(write_recording(tmp_path / "view.rrd", again.scene()))
     assert "/world/forecast/joints" in data and "/latent/pose" in data
 
 
@@ -270,6 +269,9 @@ def test_recording_needs_something(tmp_path):
 
 @pytest.mark.skipif(shutil.which("rerun") is None, reason="the rerun command is not on PATH")
 def test_rerun_verifies_every_recording(clip, result, tmp_path):
-    files = [write_recording(tmp_path / "clip.rrd", clip), write_recording(tmp_path / "model.rrd", result=result)]
+    files = [
+        write_recording(tmp_path / "clip.rrd", clip_scene(clip)),
+        write_recording(tmp_path / "model.rrd", result.scene()),
+    ]
     proc = subprocess.run(["rerun", "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -1,4 +1,4 @@
-"""Bone capsules and clip logging."""
+"""Bone capsules (computed in :mod:`mocap_gpdm.presentation`, logged by :mod:`mocap_gpdm.viz.skeleton`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from mocap_gpdm.geometry import rotate_vectors
-from mocap_gpdm.viz import bone_capsules, bone_pairs
+from mocap_gpdm.presentation import bone_capsules, bone_pairs
 
 
 def test_bone_pairs():
