@@ -127,7 +127,7 @@ def random_clip(rng: np.random.Generator, frame: str, n_joints: int = 9, n_frame
 
 
 def naive_positions(clip: Clip) -> np.ndarray:
-    """One frame and one joint at a time with scipy rotations: the rules of io/skeleton.py read literally."""
+    """One frame and one joint at a time with scipy rotations: the rules of core/clip.py read literally."""
     sk = clip.skeleton
     out = np.empty((clip.n_frames, sk.n_joints, 3))
     for f in range(clip.n_frames):

@@ -44,15 +44,16 @@ def test_shared_data_folder_has_the_clips(mocap_data):
 
 
 def test_clip_types_live_in_core_and_are_re_exported():
+    import importlib
+
     import mocap_gpdm.core as core
     import mocap_gpdm.io as io
-    import mocap_gpdm.io.skeleton as old  # kept until training/, viz/ and model/ import core
 
     for name in ("Clip", "Skeleton"):
-        assert getattr(io, name) is getattr(core, name) is getattr(old, name)
+        assert getattr(io, name) is getattr(core, name)
         assert name in io.__all__
-    assert set(old.__all__) == set(core.__all__)
-    assert all(getattr(old, name) is getattr(core, name) for name in core.__all__)
+    with pytest.raises(ModuleNotFoundError):  # one place for them: the old module is gone
+        importlib.import_module("mocap_gpdm.io.skeleton")
 
 
 @pytest.mark.parametrize(

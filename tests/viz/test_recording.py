@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -267,11 +266,12 @@ def test_recording_needs_something(tmp_path):
     assert not (tmp_path / "x.rrd").exists()
 
 
-@pytest.mark.skipif(shutil.which("rerun") is None, reason="the rerun command is not on PATH")
-def test_rerun_verifies_every_recording(clip, result, tmp_path):
+def test_rerun_verifies_every_recording(clip, result, tmp_path, rerun_command):
     files = [
         write_recording(tmp_path / "clip.rrd", clip_scene(clip)),
         write_recording(tmp_path / "model.rrd", result.scene()),
     ]
-    proc = subprocess.run(["rerun", "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [rerun_command, "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
