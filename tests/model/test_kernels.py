@@ -239,3 +239,13 @@ def test_kernel_from_dict_rejects_bad_descriptions():
     d["params"]["extra"] = [1.0]
     with pytest.raises(ValueError, match="expected hyperparameters"):
         kernel_from_dict(d)
+
+
+def test_sums_and_products_are_positive_definite_only_if_their_parts_are():
+    """A paper kernel inside a sum or product makes it indefinite (training reports its smallest eigenvalue)."""
+    from mocap_gpdm.model.kernels import MagKernel, Product, SE3Kernel, Sum
+
+    pd, paper = SE3Kernel(), MagKernel()
+    assert pd.positive_definite and not paper.positive_definite
+    assert Sum(pd, pd).positive_definite and Product(pd, pd).positive_definite
+    assert not Sum(pd, paper).positive_definite and not Product(paper, pd).positive_definite
