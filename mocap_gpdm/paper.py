@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import InputError
-from .geometry import dual_quaternion_from_rotation_translation, quaternion_from_euler
+from .geometry import dual_quaternion_from_rotation_translation, matrix_from_quaternion, quaternion_from_euler
 from .model.gp import GaussianProcess
 from .model.kernels import RBF, MagKernel, SE3Kernel
 
@@ -61,8 +61,6 @@ def sample_inputs(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def rotation_matrices(states: np.ndarray) -> np.ndarray:
     """``M = Rz(Y) Ry(P) Rx(R)`` of each state, shape (n, 3, 3)."""
-    from .geometry import matrix_from_quaternion
-
     return matrix_from_quaternion(quaternion_from_euler(states[:, 3:], "xyz"))
 
 

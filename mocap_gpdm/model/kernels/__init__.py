@@ -19,6 +19,7 @@ name                      kernel                                                
 import numpy as np
 
 from ...errors import InputError
+from ..spaces import space_from_dict
 from .base import Constant, Gram, Hyperparameter, Kernel, Product, Sum, White
 from .euclidean import RBF, Linear
 from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
@@ -97,9 +98,6 @@ def kernel_from_dict(d: dict) -> Kernel:
     ValueError
         For an unknown type or hyperparameters that do not fit the kernel's structure.
     """
-    from ..spaces import space_from_dict
-    from .base import Hyperparameter
-
     if not isinstance(d, dict) or "type" not in d:
         raise InputError(f"not a kernel description: {d!r}")
     if d["type"] in ("Sum", "Product"):
