@@ -32,6 +32,7 @@ __all__ = [
     "atomic_write_bytes",
     "check_writable",
     "remove_stale_temporaries",
+    "process_alive",
 ]
 
 _TAG = "mocap-gpdm"
@@ -145,7 +146,8 @@ def check_writable(folder: str | os.PathLike[str], files: tuple[str, ...] = ()) 
     return folder
 
 
-def _process_alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (another user's live process counts)."""
     if pid <= 0:
         return False
     try:
@@ -176,7 +178,7 @@ def remove_stale_temporaries(folder: str | os.PathLike[str], *, recursive: bool 
     candidates = folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp")
     for path in candidates:
         match = _TEMPORARY.match(path.name)
-        if match is None or not path.is_file() or _process_alive(int(match.group(1))):
+        if match is None or not path.is_file() or process_alive(int(match.group(1))):
             continue
         try:
             path.unlink()

@@ -15,7 +15,7 @@ import socket
 from pathlib import Path
 from types import TracebackType
 
-from .atomic import OutputError
+from .atomic import OutputError, process_alive
 
 __all__ = ["FolderLock", "FolderBusyError", "LOCK_NAME"]
 
@@ -24,16 +24,6 @@ LOCK_NAME = ".mocap-gpdm.lock"
 
 class FolderBusyError(RuntimeError):
     """Another live process holds the folder's lock; the message names it."""
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _age(path: Path) -> float:
@@ -76,7 +66,7 @@ class FolderLock:
                 owner = self._owner()
                 if owner is None and _age(self.path) < 5.0:  # being written by a run that just took it
                     raise FolderBusyError(f"{self.path.parent}: another run is just starting in this folder") from None
-                if owner is not None and owner.get("host") == socket.gethostname() and _alive(owner["pid"]):
+                if owner is not None and owner.get("host") == socket.gethostname() and process_alive(owner["pid"]):
                     raise FolderBusyError(
                         f"{self.path.parent}: in use by {owner.get('what', 'another run')} (pid {owner['pid']}); "
                         "wait for it to finish or choose another --out"

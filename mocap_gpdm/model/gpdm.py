@@ -51,7 +51,7 @@ from .kernels import Kernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import blas_threads_for
 
-__all__ = ["GPDM", "GPDMReport", "default_kernels", "observation_kernel", "ARC_LENGTH_SCALE"]
+__all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE"]
 
 Array = npt.NDArray[np.float64]
 
@@ -83,15 +83,6 @@ def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
     return kernel
 
 
-def default_kernels(latent: LatentSpace) -> tuple[Kernel, Kernel]:
-    """Observation and dynamics kernels of a latent space (:meth:`LatentSpace.default_kernels`).
-
-    Euclidean: RBF observation kernel, RBF + linear dynamics kernel (Wang et al.).
-    so3/se3: the positive definite chordal kernels (DESIGN.md errata 1).
-    """
-    return latent.default_kernels()
-
-
 @dataclass
 class GPDMReport:
     """What a fit did."""
@@ -115,7 +106,7 @@ class GPDM:
     latent_dim : int
         Dimension of the Euclidean latent space (ignored otherwise).
     observation_kernel, dynamics_kernel : Kernel, optional
-        Default: :func:`default_kernels`.
+        Default: the latent space's (:meth:`~mocap_gpdm.model.latent.LatentSpace.default_kernels`).
     observation_noise, dynamics_noise : float
         Initial σ_Y² (learned) and fixed σ_X² (learned with ``learn_dynamics``), in units
         of the standardised observations and of the dynamics targets.
@@ -341,7 +332,6 @@ class GPDM:
     def _finish(self, obj: GPDMObjective, Yn: Array, x: Array, history: list[float], started: float,
                 message: str, nit: int, nfev: int, success: bool) -> None:  # fmt: skip
         """Store the state ``x`` in the model, condition the GPs on it and write the report."""
-        obj.apply(x)
         value, _, parts = obj.evaluate(x)
         self._store(obj, Yn, x, value, parts, history, started, message, nit, nfev, success)
         self._condition(Yn)

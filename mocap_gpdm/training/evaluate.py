@@ -16,7 +16,7 @@ from ..core import Clip
 from ..kinematics import joint_positions
 from ..model.gpdm import GPDM
 from ..model.linalg import min_eigenvalue
-from ..observations import clip_from_observations, observations_from_clip
+from ..observations import clip_from_observations
 from ..predictions import (
     BASELINES,
     forecast_observations,
@@ -96,7 +96,6 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))
     report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
 
-    start_root = last_root(obs, 0, data.train[0].n_frames)
     forecast, rows_out, pooled = None, [], []
     features = [_match_features(data, j) for j in range(len(data.train))] if any(data.held) else []
     for i, held in enumerate(data.held):
@@ -117,19 +116,18 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
-    return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, start_root)
+    return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root)
 
 
 def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, features: list[np.ndarray]):
     """Clip ``i``'s forecast from its last training frame: the decoded forecast, report rows, residuals."""
     obs, spec = data.obs, data.obs.spec
-    train, held, full = data.train[i], data.held[i], data.clips[i]
+    train, held = data.train[i], data.held[i]
     starts = list(obs.sequence_starts) + [obs.Y.shape[0]]
     n_train, n_ahead = train.n_frames, held.n_frames
     heading = spec.root == "heading_velocity"
     root = last_root(obs, i, n_train) if heading else {}
-    opts = {k: data.options[k] for k in ("root", "center", "drop_constant", "max_gap") if k in data.options}
-    truth_Y = observations_from_clip(full, **opts).Y[n_train:]
+    truth_Y = data.held_Y[i]
 
     def decode(Y: np.ndarray) -> Clip:
         if not heading:
@@ -150,11 +148,12 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, f
     per_frame = {name: mpjpe_per_frame(decode(Y), held) for name, Y in predicted.items()}
     forecast = decode(predicted["gpdm"])
     frames = sorted({int(round(h / held.frame_time)) for h in HORIZONS} | {n_ahead})
+    name = clip_names(data.clips)[i]
     rows = []
     for k in (k for k in frames if 1 <= k <= n_ahead):
         mm = {name: float(np.nanmean(e[:k])) for name, e in per_frame.items()}
         rows.append({
-            "clip": clip_names(data.clips)[i], "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
+            "clip": name, "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
             "mpjpe_mm": mm["gpdm"], "baselines": {name: mm[name] for name in BASELINES},
             "best": min(mm, key=mm.get),
             "rmse": observation_rmse(predicted["gpdm"][:k], truth_Y[:k], angles),

@@ -20,7 +20,7 @@ from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
 from ..observations import FeatureSpec, clip_from_observations
 from ..predictions import forecast_clip
-from .records import TrainingData, TrainingResult, clip_names, last_root
+from .records import TrainingData, TrainingResult, clip_names
 
 __all__ = [
     "MAX_FORECAST_FRAMES",
@@ -72,13 +72,11 @@ def save_checkpoint(model: GPDM, data: TrainingData, settings: dict[str, Any], p
     Besides the model and its FeatureSpec it records the data's fingerprint and the
     options, so that :func:`load_checkpoint` can refuse to resume on other data.
     """
-    n_train = data.train[0].n_frames
-    root = last_root(data.obs, 0, n_train)
     n_ahead = data.held[0].n_frames if data.held[0] is not None else 0
     report = {"latent": model.latent.name, "iterations": model.report_.iterations, "checkpoint": True,
               "forecast_frames": n_ahead}  # fmt: skip
     extra = {
-        "last_root": root, "report": report,
+        "last_root": data.first_root, "report": report,
         "checkpoint": {"fingerprint": data.fingerprint, "settings": settings, "options": data.options,
                        "clips": clip_names(data.clips)},
     }  # fmt: skip

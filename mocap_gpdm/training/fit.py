@@ -107,14 +107,15 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         )
     try:
         obs = stack_observations(train, **options)
-        for c, h in zip(thinned, held, strict=True):
-            if h is not None:  # gaps in the held-out frames surface now, not after training
-                observations_from_clip(c, **options)
+        # the held-out rows are encoded with the whole clip, so gaps there surface now, not after training
+        held_Y = [None if h is None else observations_from_clip(c, **options).Y[t.n_frames :]
+                  for c, t, h in zip(thinned, train, held, strict=True)]  # fmt: skip
     except InputError as exc:
         if markers and "gap" in str(exc):
             raise InputError(f"{exc} (train fills gaps up to --max-gap {max_gap:g} s; give a longer one)") from None
         raise
-    return TrainingData(thinned, train, held, obs, {"every": int(every), "holdout": float(holdout), **options})
+    options = {"every": int(every), "holdout": float(holdout), **options}
+    return TrainingData(thinned, train, held, obs, options, held_Y)
 
 
 def make_gpdm(latent: str = "se3", kernel: str | None = None) -> GPDM:

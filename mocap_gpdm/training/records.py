@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,9 @@ class TrainingData:
         The training frames of all clips, stacked (one sequence per clip).
     options : dict
         ``every``, ``holdout``, ``max_gap`` and the observation options used.
+    held_Y : list
+        Per clip, the observation rows of its held-out tail (encoded with the whole clip,
+        as the training rows were), or None.
     """
 
     clips: list[Clip]
@@ -45,8 +49,14 @@ class TrainingData:
     held: list[Clip | None]
     obs: Observations
     options: dict[str, Any]
+    held_Y: list[np.ndarray | None] = field(default_factory=list)
 
-    @property
+    @cached_property
+    def first_root(self) -> dict[str, Any]:
+        """:func:`last_root` of the first clip: where its forecast, ``predict`` and the recording start."""
+        return last_root(self.obs, 0, self.train[0].n_frames)
+
+    @cached_property
     def fingerprint(self) -> str:
         """SHA-256 of the training observations and options: what a checkpoint must match."""
         h = hashlib.sha256()

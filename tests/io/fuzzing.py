@@ -236,18 +236,24 @@ def _header_edit_text(name: str, data: bytes, rng: np.random.Generator) -> bytes
     return data
 
 
+def _truncate_or_flip(data: bytes, kind: str, rng: np.random.Generator) -> bytes:
+    """A random prefix of ``data``, or 1-3 random bytes replaced (any format)."""
+    n = len(data)
+    if kind == "truncate":
+        return data[: int(rng.integers(0, n))]
+    out = bytearray(data)
+    for pos in rng.integers(0, n, size=int(rng.integers(1, 4))):
+        out[pos] = int(rng.integers(0, 256))
+    return bytes(out)
+
+
 def mutate_text(name: str, data: bytes, kind: str, rng: np.random.Generator) -> bytes:
     """One seeded mutation of a text file's bytes (``kind`` from :data:`TEXT_KINDS`)."""
     n = len(data)
     if not n:
         return data
-    if kind == "truncate":
-        return data[: int(rng.integers(0, n))]
-    if kind == "flip":
-        out = bytearray(data)
-        for pos in rng.integers(0, n, size=int(rng.integers(1, 4))):
-            out[pos] = int(rng.integers(0, 256))
-        return bytes(out)
+    if kind in ("truncate", "flip"):
+        return _truncate_or_flip(data, kind, rng)
     if kind in ("drop_token", "dup_token"):
         pos = int(rng.integers(0, n))
         while pos > 0 and not data[pos - 1 : pos].isspace():  # back to the start of the token
@@ -319,13 +325,8 @@ def mutate_binary(name: str, data: bytes, kind: str, rng: np.random.Generator) -
     n = len(data)
     if not n:
         return data
-    if kind == "truncate":
-        return data[: int(rng.integers(0, n))]
-    if kind == "flip":
-        out = bytearray(data)
-        for pos in rng.integers(0, n, size=int(rng.integers(1, 4))):
-            out[pos] = int(rng.integers(0, 256))
-        return bytes(out)
+    if kind in ("truncate", "flip"):
+        return _truncate_or_flip(data, kind, rng)
     if kind == "flip_bit":
         out = bytearray(data)
         bit = int(rng.integers(0, 8 * n))
@@ -365,8 +366,11 @@ def _mcap_parts(path: str) -> tuple[dict[str, str], list[bytes]]:
     return _MCAP_PARTS[path]
 
 
-def _write_mcap(meta: dict[str, str], frames: list[bytes]) -> bytes:
-    """A well-formed MCAP (CRCs valid) with this metadata and these frame messages."""
+def write_raw_mcap(meta: dict[str, str], frames: list[bytes], **writer_options) -> bytes:
+    """A well-formed MCAP (its CRCs valid) with this clip metadata and these frame messages.
+
+    ``writer_options`` go to :class:`mcap.writer.Writer` (e.g. ``enable_crcs=False``).
+    """
     import io
 
     from mcap.writer import CompressionType, Writer
@@ -374,8 +378,8 @@ def _write_mcap(meta: dict[str, str], frames: list[bytes]) -> bytes:
     from mocap_gpdm.io.mcap import FORMAT, FRAME_MSG, FRAME_SCHEMA, FRAME_TOPIC
 
     buf = io.BytesIO()
-    w = Writer(buf, compression=CompressionType.ZSTD, enable_data_crcs=True)
-    w.start(profile="ros2", library="fuzz")
+    w = Writer(buf, compression=CompressionType.ZSTD, **writer_options)
+    w.start(profile="ros2", library="mocap_gpdm tests")
     schema = w.register_schema(name=FRAME_SCHEMA, encoding="ros2msg", data=FRAME_MSG.encode())
     channel = w.register_channel(FRAME_TOPIC, message_encoding="cdr", schema_id=schema)
     w.add_metadata(FORMAT, meta)
@@ -447,8 +451,8 @@ def _mutate_mcap_rewrite(path: str, kind: str, rng: np.random.Generator) -> byte
             meta[key] = _pick(rng, ("2", "", "1.0"))
         else:
             meta[key] = _pick(rng, (*_ODD_COUNTS, "4470000", str(int(meta[key]) + 1), str(max(0, int(meta[key]) - 1))))
-        return _write_mcap(meta, frames)
-    return _write_mcap(meta, _mutate_frame_message(frames, rng))
+        return write_raw_mcap(meta, frames, enable_data_crcs=True)
+    return write_raw_mcap(meta, _mutate_frame_message(frames, rng), enable_data_crcs=True)
 
 
 # ----------------------------------------------------------------------------- cases

@@ -13,6 +13,7 @@ from mocap_gpdm.core import skeleton_to_dict
 from mocap_gpdm.io import MocapFormatError, load_clip, save_mcap
 from mocap_gpdm.io.mcap import FRAME_TOPIC, JOINTS_TOPIC, _CdrReader
 from mocap_gpdm.kinematics import joint_positions
+from tests.io.fuzzing import write_raw_mcap
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
 
@@ -137,19 +138,7 @@ def test_damaged_files_give_a_clear_error(tmp_path):
 # --------------------------------------------------------------------------- hostile files
 def _write_raw(path: Path, metadata: dict[str, str], frames: list[bytes], **writer_options) -> Path:
     """An MCAP file with the given clip metadata and frame messages, written by the mcap library."""
-    from mcap.writer import CompressionType, Writer
-
-    from mocap_gpdm.io.mcap import FORMAT, FRAME_MSG, FRAME_SCHEMA
-
-    with open(path, "wb") as fh:
-        w = Writer(fh, compression=CompressionType.ZSTD, **writer_options)
-        w.start(profile="ros2", library="test")
-        schema = w.register_schema(name=FRAME_SCHEMA, encoding="ros2msg", data=FRAME_MSG.encode())
-        channel = w.register_channel(FRAME_TOPIC, message_encoding="cdr", schema_id=schema)
-        w.add_metadata(FORMAT, metadata)
-        for i, data in enumerate(frames):
-            w.add_message(channel, log_time=i, publish_time=i, sequence=i, data=data)
-        w.finish()
+    path.write_bytes(write_raw_mcap(metadata, frames, **writer_options))
     return path
 
 

@@ -186,6 +186,7 @@ def test_noise_floor_is_respected(trajectory):
 def test_small_fits_run_on_one_blas_thread(trajectory):
     """Multi-threaded LAPACK on ~100×100 matrices is many times slower on a busy machine."""
     import threadpoolctl
+
     seen = []
 
     def callback(iteration, value):
