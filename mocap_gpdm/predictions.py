@@ -78,7 +78,10 @@ def forecast_observations(model: GPDM, n_steps: int, start_row: int = -1) -> Arr
     X = model.latent_points
     if not -X.shape[0] <= start_row < X.shape[0]:
         raise InputError(f"start_row: the model has {X.shape[0]} latent states, got row {start_row}")
-    return model.reconstruct(model.simulate(X[start_row], n_steps)[1:])
+    row = start_row % X.shape[0]
+    first = row in set(int(s) for s in model.sequence_starts_)
+    previous = X[row] if first else X[row - 1]  # a sequence's first state has no predecessor: at rest
+    return model.reconstruct(model.simulate(X[row], n_steps, previous=previous)[1:])
 
 
 def forecast_clip(
@@ -103,10 +106,18 @@ def forecast_clip(
     )
 
 
-def freeze_forecast(Y: npt.ArrayLike, n_steps: int) -> Array:
-    """The last row of ``Y`` (T, D) repeated ``n_steps`` times; shape (n_steps, D)."""
+def freeze_forecast(Y: npt.ArrayLike, n_steps: int, rates: npt.ArrayLike | None = None) -> Array:
+    """The last row of ``Y`` (T, D) repeated ``n_steps`` times; shape (n_steps, D).
+
+    ``rates`` (D,) flags columns that are rates (a heading-frame root's velocities): those
+    are 0, so the body stands still in the last pose instead of turning on at the last
+    heading velocity.
+    """
     Y = _check_rows(Y)
-    return np.repeat(Y[-1:], _check_steps(n_steps), axis=0)
+    out = np.repeat(Y[-1:], _check_steps(n_steps), axis=0)
+    if rates is not None:
+        out[:, _check_flags(rates, Y.shape[1])] = 0.0
+    return out
 
 
 def constant_velocity_forecast(Y: npt.ArrayLike, n_steps: int, rates: npt.ArrayLike | None = None) -> Array:
@@ -130,10 +141,7 @@ def constant_velocity_forecast(Y: npt.ArrayLike, n_steps: int, rates: npt.ArrayL
     n_steps = _check_steps(n_steps)
     step = Y[-1] - Y[-2] if Y.shape[0] > 1 else np.zeros(Y.shape[1])
     if rates is not None:
-        rates = np.asarray(rates, dtype=bool)
-        if rates.shape != (Y.shape[1],):
-            raise InputError(f"rates: expected {Y.shape[1]} flags, one per column, got shape {rates.shape}")
-        step = np.where(rates, 0.0, step)
+        step = np.where(_check_flags(rates, Y.shape[1]), 0.0, step)
     return Y[-1] + np.arange(1, n_steps + 1)[:, None] * step
 
 
@@ -224,7 +232,7 @@ def nearest_neighbour_forecast(
 #: ``options`` are ``rates`` (constant velocity), ``features`` and ``context`` (nearest
 #: neighbour); each baseline ignores the others.
 BASELINES = {
-    "freeze": lambda Y, n, starts=(0,), **_: freeze_forecast(Y, n),
+    "freeze": lambda Y, n, starts=(0,), rates=None, **_: freeze_forecast(Y, n, rates),
     "constant_velocity": lambda Y, n, starts=(0,), rates=None, **_: constant_velocity_forecast(Y, n, rates),
     "nearest_neighbour": lambda Y, n, starts=(0,), features=None, context=1, **_: nearest_neighbour_forecast(
         Y, n, starts, features=features, context=context
@@ -361,6 +369,13 @@ def _check_steps(n_steps: int) -> int:
     if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
         raise InputError(f"n_steps: expected a positive number of frames, got {n_steps!r}")
     return int(n_steps)
+
+
+def _check_flags(rates: npt.ArrayLike, width: int) -> np.ndarray:
+    rates = np.asarray(rates, dtype=bool)
+    if rates.shape != (width,):
+        raise InputError(f"rates: expected {width} flags, one per column, got shape {rates.shape}")
+    return rates
 
 
 def _check_rows(Y: npt.ArrayLike) -> Array:

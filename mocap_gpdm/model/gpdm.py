@@ -44,12 +44,12 @@ import numpy.typing as npt
 from scipy.optimize import minimize
 
 from ..errors import InputError
-from ..geometry.tangent import ProjectedGaussian
 from .conditioning import ConditionedGP
-from .gpdm_objective import GPDMObjective, ObjectiveParts, transition_indices
-from .kernels import Kernel, kernel_from_dict, make_kernel
+from .gpdm_objective import GPDMObjective, ObjectiveParts, Transitions
+from .kernels import RBF, Kernel, StateHistoryKernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import blas_threads_for
+from .prediction import GPDMPredictions
 
 __all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE"]
 
@@ -97,7 +97,7 @@ class GPDMReport:
     history: list[float] = field(default_factory=list)
 
 
-class GPDM:
+class GPDM(GPDMPredictions):
     """GPDM with latent states in R^d, SO(3) or SE(3).
 
     Parameters
@@ -124,6 +124,13 @@ class GPDM:
         Learn the observation kernel's hyperparameters too (each one a gauge of the latent
         scale or of ``w``, see the module docstring): reintroduces the degeneracy, for
         experiments only.
+    order : {1, 2}
+        First-order dynamics ``x_t → x_{t+1}``, or second-order dynamics that also see the
+        last step (Wang, Fleet and Hertzmann, PAMI 2008; on rotations and poses the last
+        velocity ``h⁻¹(x_{t-1}, x_t)``): the default dynamics kernel is then multiplied by
+        an RBF on the last step (:class:`~mocap_gpdm.model.kernels.StateHistoryKernel`).
+    history_length_scale : float
+        Length scale of that RBF, in latent units per frame (order 2, default kernels).
     """
 
     def __init__(
@@ -139,7 +146,13 @@ class GPDM:
         balanced: bool = False,
         noise_floor: float = 1e-3,
         learn_observation_kernel: bool = False,
+        order: int = 1,
+        history_length_scale: float = 0.1,
     ) -> None:
+        if order not in (1, 2):
+            raise InputError(f"order: expected 1 or 2 (first- or second-order dynamics), got {order!r}")
+        if not (np.isfinite(history_length_scale) and history_length_scale > 0):
+            raise InputError(f"history_length_scale: expected a positive length, got {history_length_scale!r}")
         self.latent = make_latent(latent, latent_dim) if isinstance(latent, str) else latent
         self.observation_kernel = observation_kernel
         self.dynamics_kernel = dynamics_kernel
@@ -149,6 +162,8 @@ class GPDM:
         self.learn_dynamics = bool(learn_dynamics)
         self.balanced = bool(balanced)
         self.noise_floor = float(noise_floor)
+        self.order = int(order)
+        self.history_length_scale = float(history_length_scale)
         self.params_: Array | None = None
 
     def initial_kernels(self) -> tuple[Kernel, Kernel]:
@@ -162,6 +177,10 @@ class GPDM:
         ``observation_noise_`` and ``dynamics_noise_``.
         """
         ky, kx = self.latent.default_kernels()
+        if self.order == 2:
+            history = RBF(self.latent.dof, variance=1.0, length_scale=self.history_length_scale,
+                          fixed=("variance", "length_scale"))  # fmt: skip
+            kx = StateHistoryKernel(kx, history)
         k_Y = self.observation_kernel if self.observation_kernel is not None else ky
         if not self.learn_observation_kernel:
             k_Y = k_Y.with_fixed(lambda name: True)
@@ -305,7 +324,7 @@ class GPDM:
         starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
         obj = GPDMObjective(
             self.latent, Yn, starts, k_Y, k_X, observation_noise=noise_Y, dynamics_noise=noise_X,
-            learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced,
+            learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
         )  # fmt: skip
         return mean, std, Yn, starts, obj
 
@@ -357,9 +376,8 @@ class GPDM:
         self._Yn = Yn
         X = self.latent_points
         self.observation_gp_ = ConditionedGP(self.observation_kernel_(X), Yn, self.observation_noise_)
-        prev_idx, next_idx = transition_indices(self.sequence_starts_, X.shape[0])
-        X_in = X[prev_idx]
-        V = self.latent.targets(self.params_[prev_idx], self.params_[next_idx])
+        self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order)
+        X_in, V = self.transitions_.inputs(self.latent, self.params_, X)
         self.dynamics_gp_ = ConditionedGP(self.dynamics_kernel_(X_in), V, self.dynamics_noise_)
         self._X_in = X_in
 
@@ -394,6 +412,8 @@ class GPDM:
             "balanced": self.balanced,
             "learn_observation_kernel": self.learn_observation_kernel,
             "noise_floor": self.noise_floor,
+            "order": self.order,
+            "history_length_scale": self.history_length_scale,
             "report": {k: getattr(r, k) for k in ("objective", "iterations", "evaluations", "converged", "message",
                                                     "seconds")},
         }  # fmt: skip
@@ -414,7 +434,8 @@ class GPDM:
             latent, observation_kernel=k_Y, dynamics_kernel=k_X, observation_noise=float(meta["observation_noise"]),
             dynamics_noise=float(meta["dynamics_noise"]), learn_dynamics=bool(meta["learn_dynamics"]),
             balanced=bool(meta["balanced"]), learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
-            noise_floor=float(meta.get("noise_floor", 1e-3)),
+            noise_floor=float(meta.get("noise_floor", 1e-3)), order=int(meta.get("order", 1)),
+            history_length_scale=float(meta.get("history_length_scale", 0.1)),
         )  # fmt: skip
         model.observation_kernel_, model.dynamics_kernel_ = k_Y, k_X
         model.observation_noise_, model.dynamics_noise_ = model.observation_noise, model.dynamics_noise
@@ -435,66 +456,3 @@ class GPDM:
         )
         model._condition(Yn)
         return model
-
-    # ------------------------------------------------------------------ prediction
-    @property
-    def latent_points(self) -> Array:
-        """Learned latent states as kernel inputs (N, point_dim): vectors, quaternions or dual quaternions."""
-        if self.params_ is None:
-            raise RuntimeError("this GPDM is not fitted yet: call fit(Y) first")
-        return self.latent.points(self.params_)
-
-    def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
-        """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""
-        X = self.latent_points if X is None else np.asarray(X, dtype=np.float64)
-        Ks = self.observation_kernel_(X, self.latent_points)
-        return self.observation_gp_.mean(Ks) * self.y_std_ + self.y_mean_
-
-    def dynamics_mean(self, X: npt.ArrayLike) -> Array:
-        """Mean dynamics targets ``μ_v(X)`` (k, m)."""
-        return self.dynamics_gp_.mean(self.dynamics_kernel_(np.atleast_2d(X), self._X_in))
-
-    def dynamics_predictive(self, X: npt.ArrayLike) -> tuple[Array, Array]:
-        """Mean (k, m) and variance (k,) of the dynamics GP at latent states ``X``.
-
-        The m target dimensions share one kernel, so their predictive covariance is
-        ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of the targets.
-        """
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        Ks = self.dynamics_kernel_(X, self._X_in)
-        return self.dynamics_gp_.mean(Ks), self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(X))
-
-    def step_distribution(self, X: npt.ArrayLike) -> ProjectedGaussian:
-        """The projected Gaussian of the next state from each of the states ``X`` (so3/se3 latents).
-
-        Its tangent Gaussian is the dynamics GP's predictive distribution of the velocity
-        (mean and ``var · I``), pushed through the central projection (and, on SE(3), the
-        additive translation step) of seed eqs. 6 and 20.
-        """
-        if not self.latent.projected:
-            raise InputError(f"step_distribution needs a rotation or pose latent (so3, se3), not {self.latent.name}")
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        mean, var = self.dynamics_predictive(X)
-        cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)
-        return ProjectedGaussian(X, mean, cov)
-
-    def simulate(self, start: npt.ArrayLike | None = None, n_steps: int = 100) -> Array:
-        """Mean prediction ``x_{t+1} = h_{x_t}(μ_v(x_t))`` for ``n_steps`` from ``start``.
-
-        Parameters
-        ----------
-        start : array_like, shape (point_dim,), optional
-            Initial latent state (default: the last learned state).
-        n_steps : int
-
-        Returns
-        -------
-        X : ndarray, shape (n_steps + 1, point_dim)
-            The start and the predicted states.
-        """
-        x = self.latent_points[-1] if start is None else np.asarray(start, dtype=np.float64)
-        out = [x]
-        for _ in range(int(n_steps)):  # inherently sequential: each step needs the previous state
-            v = self.dynamics_mean(out[-1][None, :])
-            out.append(self.latent.step(out[-1][None, :], v)[0])
-        return np.stack(out)

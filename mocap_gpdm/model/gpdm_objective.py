@@ -32,8 +32,9 @@ from ..errors import InputError
 from .conditioning import ConditionedGP
 from .kernels import Kernel
 from .latent import LatentSpace
+from .spaces import Space, StateHistory
 
-__all__ = ["GPDMObjective", "ObjectiveParts", "transition_indices"]
+__all__ = ["GPDMObjective", "ObjectiveParts", "Transitions", "transition_indices", "dynamics_space"]
 
 Array = npt.NDArray[np.float64]
 
@@ -76,6 +77,11 @@ class GPDMObjective:
     learn_observation_noise, learn_dynamics_noise, learn_scales : bool
     balanced : bool
         Weight the dynamics term by D/m (B-GPDM).
+    order : {1, 2}
+        First-order dynamics map ``x_t`` to its target; second-order dynamics (Wang et al.
+        2008) map ``[x_t, history(x_{t-1}, x_t)]`` (:class:`Transitions`), so the first
+        transition of every sequence has no dynamics term and every sequence needs three
+        frames.
     """
 
     def __init__(
@@ -92,6 +98,7 @@ class GPDMObjective:
         learn_dynamics_noise: bool = False,
         learn_scales: bool = True,
         balanced: bool = False,
+        order: int = 1,
     ) -> None:
         self.latent = latent
         self.Y = np.asarray(Y, dtype=np.float64)
@@ -103,16 +110,18 @@ class GPDMObjective:
             raise InputError(
                 f"sequence_starts: expected increasing starts from 0 below {self.N}, got {list(sequence_starts)}"
             )
+        if order not in (1, 2):
+            raise InputError(f"order: expected 1 or 2 (first- or second-order dynamics), got {order!r}")
         ends = np.append(starts[1:], self.N)
-        if np.any(ends - starts < 2):
-            raise InputError("every sequence needs at least two frames")
+        if np.any(ends - starts < order + 1):
+            raise InputError(f"every sequence needs at least {order + 1} frames for order-{order} dynamics")
         self.starts = starts
-        self.prev_idx, self.next_idx = transition_indices(starts, self.N)
-        for k, name in ((observation_kernel, "observation_kernel"), (dynamics_kernel, "dynamics_kernel")):
-            if k.space != latent.kernel_space:
-                raise InputError(
-                    f"{name}: works on {k.space}, but the {latent.name} latent gives {latent.kernel_space}"
-                )
+        self.order = int(order)
+        self.transitions = Transitions.of(starts, self.N, self.order)
+        for k, name, space in ((observation_kernel, "observation_kernel", latent.kernel_space),
+                               (dynamics_kernel, "dynamics_kernel", dynamics_space(latent, order))):  # fmt: skip
+            if k.space != space:
+                raise InputError(f"{name}: works on {k.space}, but the {latent.name} latent gives {space}")
         self.k_Y, self.k_X = observation_kernel, dynamics_kernel
         self.noise_Y, self.noise_X = float(observation_noise), float(dynamics_noise)
         self.learn_noise_Y, self.learn_noise_X = bool(learn_observation_noise), bool(learn_dynamics_noise)
@@ -209,19 +218,15 @@ class GPDMObjective:
         gX += -0.5 * g_Y.input_gradient(W_Y)
 
         # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ))
-        X_in = X[self.prev_idx]
-        V = self.latent.targets(P[self.prev_idx], P[self.next_idx])
+        tr = self.transitions
+        X_in, V = tr.inputs(self.latent, P, X)
         L_dyn, W_X, g_X, alpha_X, jitter_X = _gp_term(k_X, X_in, V, noise_X)
         lam = self.weight
         if k_X.n_theta:
             grads["theta_X"] = -0.5 * lam * g_X.theta_gradient(W_X)
         if self.learn_noise_X:
             grads["log_noise_X"] = np.array([-0.5 * lam * noise_X * np.trace(W_X)])
-        np.add.at(gX, self.prev_idx, -0.5 * lam * g_X.input_gradient(W_X))
-        gP = self.latent.points_vjp(P, gX)
-        g_prev, g_next = self.latent.targets_vjp(P[self.prev_idx], P[self.next_idx], lam * alpha_X)
-        np.add.at(gP, self.prev_idx, g_prev)
-        np.add.at(gP, self.next_idx, g_next)
+        gP = tr.inputs_vjp(self.latent, P, gX, -0.5 * lam * g_X.input_gradient(W_X), lam * alpha_X)
 
         # prior on the first state of every sequence
         L_first = 0.0
@@ -240,6 +245,60 @@ class GPDMObjective:
         parts = ObjectiveParts(L_obs, lam * L_dyn, L_first, L_hyper, jitter_Y, jitter_X)
         grad = np.concatenate([grads[name].reshape(-1) for name, _ in self.sizes()])
         return parts.total, grad, parts
+
+
+def dynamics_space(latent: LatentSpace, order: int) -> Space:
+    """Where the dynamics kernel of an order-``order`` GPDM on ``latent`` lives."""
+    return latent.kernel_space if order == 1 else StateHistory(latent.kernel_space, latent.dof)
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """The dynamics GP's training pairs: rows ``this → next``, and for second order ``before``.
+
+    Order 1: input ``x_this``; order 2: input ``[x_this, history(p_before, p_this)]``
+    (:meth:`~mocap_gpdm.model.latent.LatentSpace.history`). The target is always
+    ``targets(p_this, p_next)``.
+    """
+
+    this: np.ndarray
+    next: np.ndarray
+    before: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, starts: npt.ArrayLike, n: int, order: int = 1) -> Transitions:
+        """Every transition inside a sequence (sequences start at ``starts``, ``n`` rows in all)."""
+        this, nxt = transition_indices(starts, n)
+        if order == 1:
+            return cls(this, nxt)
+        keep = ~np.isin(this, np.asarray(starts, dtype=np.intp))  # x_this needs a predecessor
+        return cls(this[keep], nxt[keep], this[keep] - 1)
+
+    @property
+    def order(self) -> int:
+        return 1 if self.before is None else 2
+
+    def inputs(self, latent: LatentSpace, P: Array, X: Array) -> tuple[Array, Array]:
+        """Inputs (M, input_dim) and targets (M, dof) from parameters ``P`` and their kernel inputs ``X``."""
+        V = latent.targets(P[self.this], P[self.next])
+        if self.before is None:
+            return X[self.this], V
+        return np.concatenate([X[self.this], latent.history(P[self.before], P[self.this])], axis=1), V
+
+    def inputs_vjp(self, latent: LatentSpace, P: Array, gX: Array, g_inputs: Array, g_targets: Array) -> Array:
+        """Gradient on ``P`` of the gradients ``gX`` on all kernel inputs, ``g_inputs`` on the
+        dynamics inputs and ``g_targets`` on the targets (``gX`` is updated in place)."""
+        d = gX.shape[1]
+        np.add.at(gX, self.this, g_inputs[:, :d])
+        gP = latent.points_vjp(P, gX)
+        g_this, g_next = latent.targets_vjp(P[self.this], P[self.next], g_targets)
+        np.add.at(gP, self.this, g_this)
+        np.add.at(gP, self.next, g_next)
+        if self.before is not None:
+            g_before, g_this = latent.history_vjp(P[self.before], P[self.this], g_inputs[:, d:])
+            np.add.at(gP, self.before, g_before)
+            np.add.at(gP, self.this, g_this)
+        return gP
 
 
 def transition_indices(starts: npt.ArrayLike, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -196,6 +196,15 @@ class LatentSpace:
         """Gradients on ``P_prev`` and ``P_next`` of ``Σ gV ⊙ targets``."""
         raise NotImplementedError
 
+    def history(self, P_prev: Array, P_this: Array) -> Array:
+        """The last step (n, dof) that second-order dynamics see besides the state: by default
+        the dynamics target that led to ``P_this`` (the velocity ``h⁻¹(x_{t-1}, x_t)``)."""
+        return self.targets(P_prev, P_this)
+
+    def history_vjp(self, P_prev: Array, P_this: Array, gH: Array) -> tuple[Array, Array]:
+        """Gradients on ``P_prev`` and ``P_this`` of ``Σ gH ⊙ history``."""
+        return self.targets_vjp(P_prev, P_this, gH)
+
     def first_state_penalty(self, p: Array) -> tuple[float, Array]:
         """``½ ||log dq_1||²`` of one state's parameters (param_dim,) and its gradient."""
         raise NotImplementedError
@@ -264,6 +273,13 @@ class EuclideanLatent(LatentSpace):
 
     def targets_vjp(self, P_prev: Array, P_next: Array, gV: Array) -> tuple[Array, Array]:
         return np.zeros_like(P_prev), gV
+
+    def history(self, P_prev: Array, P_this: Array) -> Array:
+        """The last step ``x_t - x_{t-1}`` (with the state, the same information as Wang's ``[x_t, x_{t-1}]``)."""
+        return P_this - P_prev
+
+    def history_vjp(self, P_prev: Array, P_this: Array, gH: Array) -> tuple[Array, Array]:
+        return -gH, gH.copy()
 
     def first_state_penalty(self, p: Array) -> tuple[float, Array]:
         return 0.5 * float(p @ p), p.copy()

@@ -18,7 +18,15 @@ from ..errors import InputError
 from ..geometry import dual_quaternion_from_rotation_translation, mag_distance, random_quaternions
 from ..geometry.distances import _arc
 
-__all__ = ["Space", "Euclidean", "UnitQuaternions", "UnitDualQuaternions", "space_to_dict", "space_from_dict"]
+__all__ = [
+    "Space",
+    "Euclidean",
+    "UnitQuaternions",
+    "UnitDualQuaternions",
+    "StateHistory",
+    "space_to_dict",
+    "space_from_dict",
+]
 
 
 @dataclass(frozen=True)
@@ -102,14 +110,56 @@ class UnitDualQuaternions(Space):
         return mag_distance(X[:, None, :], Y[None, :, :])
 
 
+@dataclass(frozen=True, init=False)
+class StateHistory(Space):
+    """Inputs of second-order dynamics: a latent state and its last step, side by side.
+
+    A point is a row ``[x (state.dim), h (history_dim)]``: the state in the coordinates of
+    ``state`` and, in R^history_dim, what led to it (Wang, Fleet and Hertzmann's
+    second-order GPDM, PAMI 2008: the previous state on R^d; the last velocity
+    ``h⁻¹(x_{t-1}, x_t)`` on rotations and poses).
+    """
+
+    dim: int
+    state: Space
+    history_dim: int
+
+    def __init__(self, state: Space, history_dim: int) -> None:
+        if not isinstance(state, Space) or isinstance(state, StateHistory):
+            raise InputError(f"state: expected the space of a latent state, got {state!r}")
+        if isinstance(history_dim, bool) or int(history_dim) != history_dim or history_dim < 1:
+            raise InputError(f"history_dim: expected a positive dimension, got {history_dim!r}")
+        object.__setattr__(self, "state", state)
+        object.__setattr__(self, "history_dim", int(history_dim))
+        object.__setattr__(self, "dim", state.dim + int(history_dim))
+
+    @property
+    def name(self) -> str:
+        return f"StateHistory({self.state.name}, R^{self.history_dim})"
+
+    def random(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Random states of ``state`` with standard normal histories."""
+        return np.concatenate([self.state.random(rng, n), rng.standard_normal((n, self.history_dim))], axis=1)
+
+    def distance(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """Pairwise distance of the states (the histories do not enter), shape (n, m)."""
+        d = self.state.dim
+        return self.state.distance(X[:, :d], Y[:, :d])
+
+
 def space_to_dict(space: Space) -> dict:
     """``{"type": ..., "dim": ...}`` for model files."""
+    if isinstance(space, StateHistory):
+        return {"type": "StateHistory", "dim": space.dim, "state": space_to_dict(space.state),
+                "history_dim": space.history_dim}  # fmt: skip
     return {"type": type(space).__name__, "dim": space.dim}
 
 
 def space_from_dict(d: dict) -> Space:
     """Inverse of :func:`space_to_dict`."""
     kinds = {"Euclidean": Euclidean, "UnitQuaternions": UnitQuaternions, "UnitDualQuaternions": UnitDualQuaternions}
+    if isinstance(d, dict) and d.get("type") == "StateHistory":
+        return StateHistory(space_from_dict(d.get("state")), d.get("history_dim"))
     try:
         kind = kinds[d["type"]]
     except (KeyError, TypeError):

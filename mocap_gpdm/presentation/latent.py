@@ -46,7 +46,7 @@ def latent_states(model: GPDM, rows: int | None = None, n_forecast: int = 0) -> 
     rows = starts[1] if rows is None else int(rows)
     X = X_all[:rows]
     if n_forecast > 0:
-        X = np.concatenate([X, model.simulate(X[-1], int(n_forecast))[1:]], axis=0)
+        X = np.concatenate([X, model.simulate(X[-1], int(n_forecast), previous=X[max(rows - 2, 0)])[1:]], axis=0)
     return X, rows
 
 
@@ -125,7 +125,8 @@ def latent_scene(
     else:
         vectors = axis_length * rotate_vectors(q[:, None, :], axes[None, :, :])  # (n, 3 axes, 3)
 
-    mean, var = model.dynamics_predictive(X)
+    previous = np.concatenate([X[:1], X[:-1]])  # each state's predecessor (second-order dynamics)
+    mean, var = model.dynamics_predictive(model.dynamics_inputs(X, previous))
     sigma = np.sqrt(var)
     nxt = latent_frames(model, space.step(X, mean))[0]  # positions of h_x(μ_v(x))
     band = None
@@ -136,7 +137,7 @@ def latent_scene(
         band = UncertaintyBand(2.0 * sigma, drawn, clipped, labels, max_radius * extent)
     tips = None
     if space.projected and samples > 0:
-        draws = model.step_distribution(X).sample(np.random.default_rng(seed), int(samples))  # (S, n, 4|8)
+        draws = model.step_distribution(X, previous).sample(np.random.default_rng(seed), int(samples))  # (S, n, 4|8)
         qs = draws[..., :4]
         tips = nxt[None, :, None, :] + axis_length * rotate_vectors(qs[:, :, None, :], axes[None, None, :, :])
         tips = np.transpose(tips, (1, 0, 2, 3)).reshape(n, -1, 3)  # (n, S·3, 3)

@@ -12,12 +12,14 @@ the fit against signals and check its outputs first):
    held-out frames its forecast against the baselines at the horizons of DESIGN.md §10.
 
 :func:`train_on_clips` runs all three; :func:`save_training` (:mod:`.files`) writes the
-model file, recording and report.
+model file, recording and report. :func:`forecast_from_clip` (:mod:`.forecast`) applies a
+trained model to another clip: its latent states from a short context, then the forecast.
 """
 
 from .evaluate import CONTEXT_SECONDS, HORIZONS, evaluate_fit
 from .files import (
     MAX_FORECAST_FRAMES,
+    encoding_of,
     load_checkpoint,
     load_trained,
     predict_clip,
@@ -26,7 +28,17 @@ from .files import (
     save_model_file,
     save_training,
 )
-from .fit import check_training_options, estimate_fit_seconds, fit_gpdm, make_gpdm, prepare_training, train_on_clips
+from .fit import (
+    FEATURES,
+    SEED_SPREAD,
+    check_training_options,
+    estimate_fit_seconds,
+    fit_gpdm,
+    make_gpdm,
+    prepare_training,
+    train_on_clips,
+)
+from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, forecast_from_clip, pose_features
 from .records import TrainingData, TrainingResult
 
 __all__ = [
@@ -49,4 +61,11 @@ __all__ = [
     "load_trained",
     "predict_clip",
     "result_from_model_file",
+    "encoding_of",
+    "FEATURES",
+    "SEED_SPREAD",
+    "DEFAULT_CONTEXT_SECONDS",
+    "ClipForecast",
+    "forecast_from_clip",
+    "pose_features",
 ]

@@ -72,6 +72,9 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "every": data.options["every"],
         "holdout": data.options["holdout"],
         "root": data.options["root"],
+        "features": "quaternion" if data.options.get("quaternion_features") else "euler",
+        "order": model.order,
+        "balanced": model.balanced,
         "seed": settings.get("seed"),
         "iterations": model.report_.iterations,
         "converged": model.report_.converged,
@@ -116,7 +119,8 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
-    return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root)
+    return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,
+                          dict(data.options))  # fmt: skip
 
 
 def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, features: list[np.ndarray]):

@@ -30,6 +30,7 @@ __all__ = [
     "load_checkpoint",
     "load_trained",
     "predict_clip",
+    "encoding_of",
     "result_from_model_file",
 ]
 
@@ -56,7 +57,8 @@ def save_training(result: TrainingResult, out: str | os.PathLike[str], written: 
     out.mkdir(parents=True, exist_ok=True)
     paths = {"model": out / "model.npz", "recording": out / "recording.rrd", "report": out / "report.json"}
     done = [] if written is None else written
-    save_model_file(result.model, result.spec, {"last_root": result.last_root, "report": result.report},
+    save_model_file(result.model, result.spec,
+                    {"last_root": result.last_root, "report": result.report, "encoding": result.encoding},
                     paths["model"])  # fmt: skip
     done.append(paths["model"])
     viz.write_recording(paths["recording"], result.scene())
@@ -76,7 +78,7 @@ def save_checkpoint(model: GPDM, data: TrainingData, settings: dict[str, Any], p
     report = {"latent": model.latent.name, "iterations": model.report_.iterations, "checkpoint": True,
               "forecast_frames": n_ahead}  # fmt: skip
     extra = {
-        "last_root": data.first_root, "report": report,
+        "last_root": data.first_root, "report": report, "encoding": dict(data.options),
         "checkpoint": {"fingerprint": data.fingerprint, "settings": settings, "options": data.options,
                        "clips": clip_names(data.clips)},
     }  # fmt: skip
@@ -127,6 +129,23 @@ def load_trained(path: str | os.PathLike[str]) -> tuple[GPDM, FeatureSpec, dict[
             f"{path}: the FeatureSpec has {spec.n_features} columns, the model {model.y_mean_.shape[0]}"
         )
     return model, spec, extra
+
+
+def encoding_of(extra: dict[str, Any]) -> dict[str, Any]:
+    """How a model file's training clips were encoded (``every`` and the observation options).
+
+    Model files written before the encoding was stored get it from their report: ``every``
+    and the root mode, with the options ``train`` has always used.
+    """
+    encoding = extra.get("encoding")
+    if isinstance(encoding, dict) and "every" in encoding:
+        return dict(encoding)
+    report = extra.get("report", {}) if isinstance(extra.get("report"), dict) else {}
+    every = report.get("every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ModelFileError(f"model file: report.every = {every!r} is not a positive number of frames")
+    root = report.get("root", "heading_velocity")
+    return {"every": every, "root": root, "center": False, "drop_constant": False}
 
 
 def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int) -> Clip:

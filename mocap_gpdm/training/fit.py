@@ -32,11 +32,16 @@ __all__ = [
     "fit_gpdm",
     "estimate_fit_seconds",
     "train_on_clips",
+    "FEATURES",
+    "SEED_SPREAD",
 ]
 
 _HEADING = {"root": "heading_velocity", "center": False, "drop_constant": False}
 
 _MARKERS = {"root": "absolute", "center": False, "drop_constant": False}
+
+#: The seed's perturbation of the PCA start, as a fraction of its RMS column spread.
+SEED_SPREAD = 0.1
 
 
 def check_training_options(latent: str, kernel: str | None, every: int, holdout: float):
@@ -50,7 +55,15 @@ def check_training_options(latent: str, kernel: str | None, every: int, holdout:
     return lat, kern
 
 
-def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0) -> TrainingData:
+#: Rotation features of skeletal clips by name: the encoder's options (``--features``).
+FEATURES = {
+    "euler": {"quaternion_features": False, "euler_features": True},
+    "quaternion": {"quaternion_features": True, "euler_features": False},
+}
+
+
+def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0,
+                     features: str = "euler") -> TrainingData:  # fmt: skip
     """Thin, split and encode clips of one skeleton for training.
 
     Parameters
@@ -65,6 +78,10 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     max_gap : float
         Marker clips: the longest run of missing samples (seconds) filled by linear
         interpolation in time; a longer gap is an error that says where it is.
+    features : {"euler", "quaternion"}
+        Rotation features of skeletal clips (:data:`FEATURES`): Euler angles made
+        continuous (radians), or one sign-continuous unit quaternion per joint, which
+        does not wrap near gimbal lock.
 
     Raises
     ------
@@ -80,12 +97,14 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         raise InputError(f"holdout: expected a fraction in [0, 1), got {holdout}")
     if not (np.isfinite(max_gap) and max_gap >= 0):
         raise InputError(f"max_gap: expected a duration in seconds >= 0, got {max_gap}")
+    if features not in FEATURES:
+        raise InputError(f"features: expected one of {', '.join(FEATURES)}, got {features!r}")
     thinned = [c.subsample(int(every)) for c in clips]
     for c in thinned:
         if c.n_frames == 0:
             raise InputError(f"{c.source or 'clip'}: the clip has no frames")
     markers = thinned[0].skeleton.is_marker_set
-    options: dict[str, Any] = dict(_MARKERS if markers else _HEADING)
+    options: dict[str, Any] = dict(_MARKERS) if markers else {**_HEADING, **FEATURES[features]}
     if markers:
         options["max_gap"] = int(np.floor(max_gap / thinned[0].frame_time + 1e-9))
     train, held = [], []
@@ -118,10 +137,15 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     return TrainingData(thinned, train, held, obs, options, held_Y)
 
 
-def make_gpdm(latent: str = "se3", kernel: str | None = None) -> GPDM:
-    """A GPDM with the named latent space and observation kernel (default: positive definite)."""
+def make_gpdm(latent: str = "se3", kernel: str | None = None, *, order: int = 1, balanced: bool = False,
+              history_length_scale: float = 0.1) -> GPDM:  # fmt: skip
+    """A GPDM with the named latent space and observation kernel (default: positive definite).
+
+    ``order`` (1 or 2), ``balanced`` (B-GPDM) and ``history_length_scale``: as in :class:`GPDM`.
+    """
     lat, obs_kernel = check_training_options(latent, kernel, 1, 0.0)
-    return GPDM(lat, observation_kernel=obs_kernel)
+    return GPDM(lat, observation_kernel=obs_kernel, order=order, balanced=bool(balanced),
+                history_length_scale=history_length_scale)  # fmt: skip
 
 
 def fit_gpdm(
@@ -137,7 +161,8 @@ def fit_gpdm(
 ) -> float:
     """Fit ``model`` to the prepared data; returns the seconds it took.
 
-    The start is the PCA initialisation perturbed by ``seed`` (1 % of its spread), or
+    The start is the PCA initialisation perturbed by ``seed``: Gaussian noise of 10 % of
+    its RMS column spread, so that seeds start materially apart (DESIGN.md §10); or
     ``resume``'s state. ``callback``, ``checkpoint``, ``should_stop``: as in
     :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
     """
@@ -146,7 +171,8 @@ def fit_gpdm(
     start = time.perf_counter()
     init = model.initial_params(data.obs.Y)
     rng = np.random.default_rng(seed)
-    init = init + 0.01 * np.std(init) * rng.standard_normal(init.shape)
+    spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
+    init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
     model.fit(
         data.obs.Y, data.obs.sequence_starts, max_iter=int(iters), init=init, callback=callback,
         checkpoint=checkpoint, resume=resume, should_stop=should_stop,
@@ -176,6 +202,10 @@ def train_on_clips(
     iters: int = 2000,
     seed: int = 0,
     max_gap: float = 0.0,
+    features: str = "euler",
+    order: int = 1,
+    balanced: bool = False,
+    history_length_scale: float = 0.1,
     callback=None,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> TrainingResult:
@@ -189,8 +219,10 @@ def train_on_clips(
     kernel : str, optional
         Observation kernel by name (:func:`~mocap_gpdm.model.kernels.make_kernel`); must
         live on the latent space. Default: the latent space's positive definite kernel.
-    every, holdout, max_gap :
+    every, holdout, max_gap, features :
         As in :func:`prepare_training`.
+    order, balanced, history_length_scale :
+        As in :class:`~mocap_gpdm.model.gpdm.GPDM`.
     iters : int
         L-BFGS-B iteration cap.
     seed : int
@@ -201,9 +233,10 @@ def train_on_clips(
         Checkpoint file (:func:`save_checkpoint`), written every ten iterations.
     """
     check_training_options(latent, kernel, every, holdout)
-    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap)
-    model = make_gpdm(latent, kernel)
-    settings = {"latent": latent, "kernel": kernel, "seed": seed}
+    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap, features=features)
+    model = make_gpdm(latent, kernel, order=order, balanced=balanced, history_length_scale=history_length_scale)
+    settings = {"latent": latent, "kernel": kernel, "seed": seed, "order": order, "balanced": bool(balanced),
+                "features": features}  # fmt: skip
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
     seconds = fit_gpdm(data, model, iters=iters, seed=seed, callback=callback, checkpoint=writer)
     return evaluate_fit(data, model, settings, seconds)

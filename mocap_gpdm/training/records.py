@@ -82,6 +82,9 @@ class TrainingResult:
     reconstructed: Clip
     forecast: Clip | None
     last_root: dict[str, Any] = field(default_factory=dict)
+    #: How the training clips were encoded: ``every`` and the observation options
+    #: (what :func:`~mocap_gpdm.training.forecast_from_clip` needs to encode a new clip alike).
+    encoding: dict[str, Any] = field(default_factory=dict)
 
     def scene(self, **options: Any) -> ModelScene:
         """What a recording of this result shows (:func:`~mocap_gpdm.presentation.model_scene`).

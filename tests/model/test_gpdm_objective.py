@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_gpdm.model.gpdm_objective import GPDMObjective
-from mocap_gpdm.model.kernels import RBF, Linear, make_kernel
+from mocap_gpdm.model.gpdm_objective import GPDMObjective, Transitions
+from mocap_gpdm.model.kernels import RBF, Linear, StateHistoryKernel, make_kernel
 from mocap_gpdm.model.latent import make_latent
 
 CASES = {
@@ -19,23 +19,30 @@ CASES = {
 }
 
 
-def problem(case, rng, balanced=True, learn_dynamics_noise=True):
+def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1):
     name, ky, kx = CASES[case]
     latent = make_latent(name)
+    if order == 2:  # the state kernel times an RBF on the last step, with free hyperparameters
+        kx_state = kx
+        kx = lambda: StateHistoryKernel(kx_state(), RBF(latent.dof, length_scale=0.7))  # noqa: E731
     P = 0.3 * rng.normal(size=(12, latent.param_dim))
     if name != "euclidean":
         P[:, 0] += 1.0
     Y = rng.normal(size=(12, 5))
     Y -= Y.mean(axis=0)
-    obj = GPDMObjective(latent, Y, [0, 7], ky(), kx(), learn_dynamics_noise=learn_dynamics_noise, balanced=balanced)
+    obj = GPDMObjective(latent, Y, [0, 7], ky(), kx(), learn_dynamics_noise=learn_dynamics_noise, balanced=balanced,
+                        order=order)  # fmt: skip
     x = obj.pack(P)
     x[obj.n_latent :] += 0.1 * rng.normal(size=x.size - obj.n_latent)
     return obj, x
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_gradient_matches_finite_differences(case, rng):
-    obj, x = problem(case, rng)
+SECOND_ORDER = ["euclidean-rbf+linear", "so3-chordal", "se3-se3"]  # one per latent space
+
+
+@pytest.mark.parametrize(("case", "order"), [(case, 1) for case in CASES] + [(case, 2) for case in SECOND_ORDER])
+def test_gradient_matches_finite_differences(case, order, rng):
+    obj, x = problem(case, rng, order=order)
     _, grad = obj(x)
     eps = 1e-6
     numeric = np.array([(obj(x + eps * e)[0] - obj(x - eps * e)[0]) / (2 * eps) for e in np.eye(x.size)])
@@ -56,13 +63,14 @@ def test_terms_against_direct_formulas(rng):
         0.5 * obj.D * np.linalg.slogdet(K)[1] + 0.5 * np.trace(np.linalg.solve(K, Yw @ Yw.T)) - obj.N * np.log(w).sum()
     )
     assert parts.observation == pytest.approx(expected_obs, rel=1e-10)
-    V = latent.targets(P[obj.prev_idx], P[obj.next_idx])
-    Kx = obj.k_X.clone_with_theta(u["theta_X"])(X[obj.prev_idx]) + obj.noise_X * np.eye(len(obj.prev_idx))
+    this, nxt = obj.transitions.this, obj.transitions.next
+    V = latent.targets(P[this], P[nxt])
+    Kx = obj.k_X.clone_with_theta(u["theta_X"])(X[this]) + obj.noise_X * np.eye(len(this))
     expected_dyn = 0.5 * 6 * np.linalg.slogdet(Kx)[1] + 0.5 * np.trace(np.linalg.solve(Kx, V @ V.T))
     assert parts.dynamics == pytest.approx(expected_dyn, rel=1e-10)
     assert value == pytest.approx(parts.total)
     # dynamics pairs never cross the sequence boundary at row 7
-    assert 6 not in obj.prev_idx and 7 not in obj.next_idx and 6 in obj.next_idx and 7 in obj.prev_idx
+    assert 6 not in this and 7 not in nxt and 6 in nxt and 7 in this
 
 
 def test_balanced_weight(rng):
@@ -81,7 +89,41 @@ def test_rejects_bad_setups(rng):
     Y = rng.normal(size=(10, 3))
     with pytest.raises(ValueError, match="works on"):
         GPDMObjective(latent, Y, [0], RBF(3), make_kernel("se3"))
-    with pytest.raises(ValueError, match="two frames"):
+    with pytest.raises(ValueError, match="at least 2 frames"):
         GPDMObjective(latent, Y, [0, 9], make_kernel("se3"), make_kernel("se3"))
     with pytest.raises(ValueError, match="sequence_starts"):
         GPDMObjective(latent, Y, [3], make_kernel("se3"), make_kernel("se3"))
+
+
+def test_second_order_transitions_need_a_predecessor():
+    tr = Transitions.of([0, 4], 9, order=2)
+    np.testing.assert_array_equal(tr.before, [0, 1, 4, 5, 6])
+    np.testing.assert_array_equal(tr.this, [1, 2, 5, 6, 7])
+    np.testing.assert_array_equal(tr.next, [2, 3, 6, 7, 8])
+    assert tr.order == 2 and Transitions.of([0, 4], 9).order == 1
+
+
+def test_second_order_dynamics_term_against_direct_formula(rng):
+    obj, x = problem("se3-se3", rng, balanced=False, learn_dynamics_noise=False, order=2)
+    _, _, parts = obj.evaluate(x)
+    u = obj.unpack(x)
+    latent, P = obj.latent, u["latent"]
+    X = latent.points(P)
+    tr = obj.transitions
+    Z = np.concatenate([X[tr.this], latent.targets(P[tr.before], P[tr.this])], axis=1)
+    V = latent.targets(P[tr.this], P[tr.next])
+    Kx = obj.k_X.clone_with_theta(u["theta_X"])(Z) + obj.noise_X * np.eye(len(tr.this))
+    expected = 0.5 * 6 * np.linalg.slogdet(Kx)[1] + 0.5 * np.trace(np.linalg.solve(Kx, V @ V.T))
+    assert parts.dynamics == pytest.approx(expected, rel=1e-10)
+
+
+def test_second_order_needs_its_kernel_and_three_frames(rng):
+    latent = make_latent("so3")
+    Y = rng.normal(size=(10, 3))
+    with pytest.raises(ValueError, match="works on"):
+        GPDMObjective(latent, Y, [0], make_kernel("chordal"), make_kernel("chordal"), order=2)
+    history = StateHistoryKernel(make_kernel("chordal"), RBF(3))
+    with pytest.raises(ValueError, match="at least 3 frames"):
+        GPDMObjective(latent, Y, [0, 8], make_kernel("chordal"), history, order=2)
+    with pytest.raises(ValueError, match="order"):
+        GPDMObjective(latent, Y, [0], make_kernel("chordal"), history, order=3)

@@ -22,6 +22,7 @@ from ...errors import InputError
 from ..spaces import space_from_dict
 from .base import Constant, Gram, Hyperparameter, Kernel, Product, Sum, White
 from .euclidean import RBF, Linear
+from .history import StateHistoryKernel
 from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "ChordalKernel",
     "MagKernel",
     "SE3Kernel",
+    "StateHistoryKernel",
     "KERNELS",
     "KERNEL_NAMES",
     "make_kernel",
@@ -100,9 +102,9 @@ def kernel_from_dict(d: dict) -> Kernel:
     """
     if not isinstance(d, dict) or "type" not in d:
         raise InputError(f"not a kernel description: {d!r}")
-    if d["type"] in ("Sum", "Product"):
+    if d["type"] in ("Sum", "Product", "StateHistoryKernel"):
         k1, k2 = kernel_from_dict(d["k1"]), kernel_from_dict(d["k2"])
-        return Sum(k1, k2) if d["type"] == "Sum" else Product(k1, k2)
+        return {"Sum": Sum, "Product": Product, "StateHistoryKernel": StateHistoryKernel}[d["type"]](k1, k2)
     kind = _KERNEL_TYPES.get(d["type"])
     if kind is None:
         raise InputError(f"unknown kernel type {d['type']!r}; known: {sorted(_KERNEL_TYPES)}")

@@ -1,0 +1,235 @@
+"""Latent trajectories of new frames under a fitted GPDM, the model held fixed (``GPDM.infer``).
+
+For observation rows ``y_1..y_c`` (a context: consecutive frames of a clip the model may
+never have seen) and ``f ≥ 0`` further frames to forecast, the latent states
+``x_1..x_{c+f}`` are the MAP estimate of
+
+    -log p(x | y, model) = Σ_{t≤c} NLL_Y(y_t | x_t) + λ Σ_t NLL_X(v_t | z_t) + const
+
+where ``NLL_Y`` is the observation GP's predictive negative log density of a row (mean
+``k_*ᵀ K_Y⁻¹ Y``, variance ``s² = k_** - k_*ᵀ K_Y⁻¹ k_* + σ_Y²`` shared by the columns, the
+residual measured by the model's column weights ``w²`` as in training, or by a caller's
+metric; R&W Alg. 2.1 lines 4-6), and ``NLL_X`` the dynamics GP's, for every transition
+(``z_t`` the dynamics input of ``x_t``, ``v_t = targets(x_t, x_{t+1})``; λ the training
+weight, D/m for B-GPDM). The predictive variances keep the states where the model knows
+the data and the dynamics: away from the learned states every term costs more
+(Lawrence's GPLVM inference of new points; for the future states, Wang, Fleet and
+Hertzmann's MAP forecast of a trajectory rather than the mean prediction step by step).
+
+The search is warm-started from training windows of ``c`` consecutive frames close to
+the context, each with the training states that follow it, and the best optimum kept,
+so that a context taken from the training frames starts at their learned states.
+
+Gradients are analytic: the predictive terms' derivatives with respect to the cross-
+and self-covariances are contracted with the kernel's input gradient over the training
+and new points together (one Gram of the stacked points per GP per evaluation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import minimize
+
+from .conditioning import ConditionedGP
+from .gpdm_objective import Transitions
+from .kernels import Kernel
+from .latent import LatentSpace
+from .linalg import blas_threads_for
+
+__all__ = ["InferenceResult", "PredictiveTerm", "map_trajectory", "nearest_windows", "warm_start"]
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class InferenceResult:
+    """What :func:`infer_latents` found.
+
+    Attributes
+    ----------
+    params : ndarray, shape (c, param_dim)
+        Latent parameters of the context frames.
+    points : ndarray, shape (c, point_dim)
+        Their kernel inputs (vectors, unit quaternions, unit dual quaternions).
+    objective : float
+        Negative log posterior at ``params`` (up to a constant).
+    start_rows : tuple of int
+        First training row of every window the search started from, best first.
+    converged : bool
+        Whether L-BFGS-B met its tolerance from the best start.
+    """
+
+    params: Array
+    points: Array
+    objective: float
+    start_rows: tuple[int, ...]
+    converged: bool
+
+
+def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n: int = 3) -> list[int]:
+    """First rows of the ``n`` training windows of ``len(Y)`` consecutive rows closest to ``Y``.
+
+    Windows lie inside one sequence and do not overlap each other; the distance is the
+    summed squared Euclidean distance of the rows. When no sequence is long enough, the
+    rows nearest to ``Y``'s first row are returned (windows of one row).
+    """
+    T, c = Y_train.shape[0], Y.shape[0]
+    starts = np.asarray(sequence_starts, dtype=np.intp)
+    ends = np.append(starts[1:], T)
+    d2 = np.sum(Y_train**2, 1)[:, None] + np.sum(Y**2, 1)[None, :] - 2.0 * Y_train @ Y.T  # (T, c)
+    first = np.concatenate([np.arange(a, b - c + 1) for a, b in zip(starts, ends, strict=True) if b - a >= c]
+                           or [np.zeros(0, dtype=np.intp)]).astype(np.intp)  # fmt: skip
+    if first.size:
+        cost = d2[first[:, None] + np.arange(c), np.arange(c)].sum(axis=1)
+        width = c
+    else:
+        first, cost, width = np.arange(T), d2[:, 0], 1
+    chosen: list[int] = []
+    order = np.argsort(cost, kind="stable")
+    for i in order:
+        t = int(first[i])
+        if all(abs(t - u) >= width for u in chosen):
+            chosen.append(t)
+            if len(chosen) == n:
+                break
+    return chosen
+
+
+class PredictiveTerm:
+    """One GP of a fitted GPDM as a predictive density: kernel, training inputs, ``(K + σ²I)⁻¹``, ``α``, ``σ²``."""
+
+    def __init__(self, kernel: Kernel, X: Array, gp: ConditionedGP, noise: float) -> None:
+        self.kernel, self.X, self.alpha, self.noise = kernel, X, gp.alpha, float(noise)
+        self.inverse = gp.factor.inverse()  # once: every evaluation then needs products, not solves
+
+    def nll(self, Xs: Array, T: Array, metric: Array) -> tuple[float, Array, Array]:
+        """``Σ_i ½ r_iᵀ M r_i / s_i² + m/2 ln s_i²`` (``r = t - μ``) and its gradients on ``Xs`` and ``T``.
+
+        ``μ = K_* α`` and ``s² = k_** - k_*ᵀ K⁻¹ k_* + σ²`` are the GP's predictive mean and
+        variance at the test inputs ``Xs`` (k, dim) (R&W Alg. 2.1 lines 4-6); ``M`` (m, m) is
+        the metric of the residuals (``diag w²`` for the observation GP, ``I`` for the
+        dynamics GP). The derivatives with respect to ``K_*`` and ``k_**`` are contracted
+        with the kernel's input gradient over the training and test inputs together.
+        """
+        n, k = self.X.shape[0], Xs.shape[0]
+        gram = self.kernel._gram(np.concatenate([self.X, Xs]))
+        Ks = gram.K[n:, :n]
+        kss = np.diag(gram.K)[n:]
+        B = self.inverse @ Ks.T  # K⁻¹ k_*, (n, k)
+        s2 = np.maximum(kss - np.sum(Ks.T * B, axis=0) + self.noise, 1e-12)
+        r = T - Ks @ self.alpha
+        rM = r @ metric
+        q = np.sum(rM * r, axis=1)
+        m = T.shape[1]
+        value = 0.5 * float(np.sum(q / s2)) + 0.5 * m * float(np.sum(np.log(s2)))
+        g_mu = -rM / s2[:, None]
+        g_s2 = -0.5 * q / s2**2 + 0.5 * m / s2
+        g_Ks = g_mu @ self.alpha.T - 2.0 * g_s2[:, None] * B.T  # ∂/∂K_* through μ and s²
+        A = np.zeros((n + k, n + k))
+        A[n:, :n] = 0.5 * g_Ks  # the symmetric contraction counts K_* twice
+        A[:n, n:] = 0.5 * g_Ks.T
+        A[np.arange(n, n + k), np.arange(n, n + k)] = g_s2  # ∂s²/∂k_** = 1
+        return value, gram.input_gradient(A)[n:], -g_mu
+
+
+class _Simulating(Protocol):
+    params_: Array
+    sequence_starts_: np.ndarray
+    latent: LatentSpace
+
+    def simulate(self, start: Array, n_steps: int, previous: Array | None = None) -> Array: ...
+
+
+def warm_start(model: _Simulating, row: int, c: int, n: int) -> Array:
+    """Parameters of ``n`` states: the training window of ``c`` rows from ``row`` and what follows it.
+
+    Where the window's sequence ends first, the rest is the model's mean prediction from
+    its last state; a window longer than its sequence is its first state repeated.
+    """
+    P = model.params_
+    ends = np.append(np.asarray(model.sequence_starts_, dtype=np.intp)[1:], P.shape[0])
+    end = int(ends[np.searchsorted(ends, row, side="right")])
+    if row + c > end:
+        return np.repeat(P[row : row + 1], n, axis=0)
+    take = P[row : min(end, row + n)]
+    if take.shape[0] == n:
+        return take.copy()
+    X = model.latent.points(take)
+    more = model.simulate(X[-1], n - take.shape[0], previous=X[-2] if X.shape[0] > 1 else X[-1])[1:]
+    return np.concatenate([take, model.latent.params_from_points(more)])
+
+
+def map_trajectory(
+    latent: LatentSpace,
+    order: int,
+    observation: PredictiveTerm,
+    dynamics: PredictiveTerm,
+    Yn: Array,
+    starts: Sequence[Array],
+    *,
+    metric: Array,
+    weight: float = 1.0,
+    max_iter: int = 300,
+) -> tuple[Array, float, bool]:
+    """The most probable latent trajectory (module docstring) from each start; the best one.
+
+    Parameters
+    ----------
+    latent : LatentSpace
+    order : {1, 2}
+        Of the dynamics.
+    observation, dynamics : PredictiveTerm
+    Yn : ndarray, shape (c, D)
+        Standardised observation rows of the first ``c`` states.
+    starts : sequence of ndarray, shape (n, param_dim)
+        Initial parameters of the ``n ≥ c`` states.
+    metric : ndarray, shape (D, D)
+        Of the observation residuals.
+    weight : float
+        Of the dynamics terms (the training's: D/m for B-GPDM).
+
+    Returns
+    -------
+    params : ndarray, shape (n, param_dim)
+    objective : float
+    converged : bool
+    """
+    objective = _TrajectoryObjective(latent, order, observation, dynamics, Yn, starts[0].shape[0], metric, weight)
+    best = None
+    with blas_threads_for(observation.X.shape[0]):
+        for P0 in starts:
+            res = minimize(objective, P0.ravel(), jac=True, method="L-BFGS-B", options={"maxiter": int(max_iter)})
+            if best is None or res.fun < best.fun:
+                best = res
+    return best.x.reshape(P0.shape), float(best.fun), bool(best.success)
+
+
+class _TrajectoryObjective:
+    """``P ↦ (-log p(x_1..x_n | y_1..y_c), gradient)``: observed rows ``Yn`` (standardised) for the
+    first ``c`` states, the dynamics for every transition."""
+
+    def __init__(self, latent: LatentSpace, order: int, observation: PredictiveTerm, dynamics: PredictiveTerm,
+                 Yn: Array, n: int, metric: Array, weight: float) -> None:  # fmt: skip
+        self.latent, self.observation, self.dynamics = latent, observation, dynamics
+        self.Yn, self.metric, self.weight = Yn, metric, float(weight)
+        self.c, self.n = Yn.shape[0], int(n)
+        self.transitions = Transitions.of([0], self.n, order)
+
+    def __call__(self, x: Array) -> tuple[float, Array]:
+        lat = self.latent
+        P = x.reshape(self.n, lat.param_dim)
+        X = lat.points(P)
+        gX = np.zeros_like(X)
+        value, gX[: self.c], _ = self.observation.nll(X[: self.c], self.Yn, self.metric)
+        tr = self.transitions
+        if not tr.this.size:
+            return float(value), lat.points_vjp(P, gX).ravel()
+        Z, V = tr.inputs(lat, P, X)
+        v_dyn, gZ, gV = self.dynamics.nll(Z, V, np.eye(V.shape[1]))
+        gP = tr.inputs_vjp(lat, P, gX, self.weight * gZ, self.weight * gV)
+        return float(value + self.weight * v_dyn), gP.ravel()

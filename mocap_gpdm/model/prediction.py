@@ -1,0 +1,193 @@
+"""What a fitted GPDM predicts: observations of latent states, the dynamics, forecasts
+and the latent states of new frames (:class:`GPDMPredictions`, a base of
+:class:`~mocap_gpdm.model.gpdm.GPDM`).
+
+Every method reads the fitted state that :meth:`GPDM.fit` or :meth:`GPDM.from_state`
+leaves: the latent parameters ``params_`` and the latent space, the standardisation
+``y_mean_``/``y_std_`` and scales ``scales_``, the fitted kernels and noises, and the two
+GPs conditioned on the learned states (``observation_gp_`` over all states,
+``dynamics_gp_`` over the dynamics inputs ``_X_in``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InputError
+from ..geometry.tangent import ProjectedGaussian
+from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
+
+__all__ = ["GPDMPredictions"]
+
+Array = npt.NDArray[np.float64]
+
+
+class GPDMPredictions:
+    """Predictions of a fitted GPDM (the methods :class:`~mocap_gpdm.model.gpdm.GPDM` inherits)."""
+
+    @property
+    def latent_points(self) -> Array:
+        """Learned latent states as kernel inputs (N, point_dim): vectors, quaternions or dual quaternions."""
+        if self.params_ is None:
+            raise RuntimeError("this GPDM is not fitted yet: call fit(Y) first")
+        return self.latent.points(self.params_)
+
+    def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
+        """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""
+        X = self.latent_points if X is None else np.asarray(X, dtype=np.float64)
+        Ks = self.observation_kernel_(X, self.latent_points)
+        return self.observation_gp_.mean(Ks) * self.y_std_ + self.y_mean_
+
+    def infer(
+        self,
+        Y: npt.ArrayLike,
+        *,
+        n_future: int = 0,
+        n_starts: int = 3,
+        max_iter: int = 300,
+        metric: npt.ArrayLike | None = None,
+        start_rows: npt.ArrayLike | None = None,
+    ) -> InferenceResult:
+        """Latent states of new observation rows with the model fixed (MAP under the dynamics prior).
+
+        See :mod:`~mocap_gpdm.model.inference` for the objective.
+
+        Parameters
+        ----------
+        Y : array_like, shape (c, D)
+            Consecutive frames (a context) in the units of the training observations, e.g.
+            the last quarter second of a clip the model never saw.
+        n_future : int
+            States to find after the context, with no observation: the MAP forecast of the
+            latent trajectory (only the dynamics terms see them; their predictive variance
+            keeps them where the dynamics are known).
+        n_starts : int
+            Training windows to warm-start from (the nearest ones in the model's weighted
+            observation space); the best optimum is kept.
+        max_iter : int
+            L-BFGS-B iteration cap per start.
+        metric : array_like, shape (D, D), optional
+            A positive semi-definite metric on the residuals of standardised observation
+            rows, instead of the model's column weights ``w²``, e.g. one that measures
+            joint positions (:func:`~mocap_gpdm.training.forecast.pose_metric`).
+        start_rows : array_like of int, optional
+            First training rows of the windows to start from, instead of the nearest ones.
+            A start is the window and the training states that follow it (then the mean
+            prediction, where its sequence ends).
+
+        Returns
+        -------
+        InferenceResult
+            ``points`` (c + n_future, point_dim): e.g. :meth:`simulate` from ``points[-1]``
+            (with ``previous=points[-2]`` for second-order dynamics), or the forecast
+            ``points[c:]``.
+
+        Raises
+        ------
+        InputError
+            For rows that are not a finite (c, D) matrix of the model's width, or bad options.
+        """
+        if getattr(self, "params_", None) is None:
+            raise InputError("model: infer needs a fitted GPDM (call fit or load a model file)")
+        Y = np.asarray(Y, dtype=np.float64)
+        D = self.y_mean_.shape[0]
+        if Y.ndim != 2 or Y.shape[0] < 1 or Y.shape[1] != D or not np.all(np.isfinite(Y)):
+            raise InputError(f"Y: expected finite observation rows of shape (frames, {D}), got shape {Y.shape}")
+        for name, value, low in (("n_starts", n_starts, 1), ("n_future", n_future, 0), ("max_iter", max_iter, 1)):
+            if isinstance(value, bool) or int(value) != value or value < low:
+                raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+        metric = np.diag(self.scales_**2) if metric is None else np.asarray(metric, dtype=np.float64)
+        if metric.shape != (D, D) or not np.all(np.isfinite(metric)):
+            raise InputError(f"metric: expected a finite ({D}, {D}) matrix, got shape {metric.shape}")
+        Yn = (Y - self.y_mean_) / self.y_std_
+        N, c = self.params_.shape[0], Y.shape[0]
+        if start_rows is None:
+            rows = nearest_windows(self._Yn * self.scales_, self.sequence_starts_, Yn * self.scales_, int(n_starts))
+        else:
+            rows = [int(t) for t in np.atleast_1d(np.asarray(start_rows, dtype=np.intp))]
+            if not rows or any(not 0 <= t < N for t in rows):
+                raise InputError(f"start_rows: expected training rows below {N}, got {rows}")
+        starts = [warm_start(self, t, c, c + int(n_future)) for t in rows]
+        obs = PredictiveTerm(self.observation_kernel_, self.latent_points, self.observation_gp_,
+                             self.observation_noise_)  # fmt: skip
+        dyn = PredictiveTerm(self.dynamics_kernel_, self._X_in, self.dynamics_gp_, self.dynamics_noise_)
+        weight = D / self.latent.dof if self.balanced else 1.0
+        P, value, converged = map_trajectory(self.latent, self.order, obs, dyn, Yn, starts, metric=metric,
+                                             weight=weight, max_iter=int(max_iter))  # fmt: skip
+        return InferenceResult(P, self.latent.points(P), value, tuple(rows), converged)
+
+    def dynamics_inputs(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> Array:
+        """Dynamics GP inputs of the states ``X`` (k, point_dim) that follow ``previous`` (k, point_dim).
+
+        Order 1: ``X`` itself. Order 2: ``[x, history(previous, x)]``
+        (:meth:`~mocap_gpdm.model.latent.LatentSpace.history`); ``previous`` is needed.
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if self.order == 1:
+            return X
+        if previous is None:
+            raise InputError("previous: second-order dynamics need the state before each one")
+        lat = self.latent
+        H = lat.history(lat.params_from_points(np.atleast_2d(previous)), lat.params_from_points(X))
+        return np.concatenate([X, H], axis=1)
+
+    def dynamics_mean(self, Z: npt.ArrayLike) -> Array:
+        """Mean dynamics targets ``μ_v`` (k, m) at dynamics inputs ``Z`` (:meth:`dynamics_inputs`)."""
+        return self.dynamics_gp_.mean(self.dynamics_kernel_(np.atleast_2d(Z), self._X_in))
+
+    def dynamics_predictive(self, Z: npt.ArrayLike) -> tuple[Array, Array]:
+        """Mean (k, m) and variance (k,) of the dynamics GP at dynamics inputs ``Z`` (:meth:`dynamics_inputs`).
+
+        The m target dimensions share one kernel, so their predictive covariance is
+        ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of the targets.
+        """
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        Ks = self.dynamics_kernel_(Z, self._X_in)
+        return self.dynamics_gp_.mean(Ks), self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
+
+    def step_distribution(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> ProjectedGaussian:
+        """The projected Gaussian of the next state from each of the states ``X`` (so3/se3 latents).
+
+        Its tangent Gaussian is the dynamics GP's predictive distribution of the velocity
+        (mean and ``var · I``), pushed through the central projection (and, on SE(3), the
+        additive translation step) of seed eqs. 6 and 20. ``previous``: the states before
+        ``X`` (second-order dynamics).
+        """
+        if not self.latent.projected:
+            raise InputError(f"step_distribution needs a rotation or pose latent (so3, se3), not {self.latent.name}")
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        mean, var = self.dynamics_predictive(self.dynamics_inputs(X, previous))
+        cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)
+        return ProjectedGaussian(X, mean, cov)
+
+    def simulate(self, start: npt.ArrayLike | None = None, n_steps: int = 100, previous: npt.ArrayLike | None = None
+                 ) -> Array:  # fmt: skip
+        """Mean prediction ``x_{t+1} = h_{x_t}(μ_v(x_t))`` for ``n_steps`` from ``start``.
+
+        Parameters
+        ----------
+        start : array_like, shape (point_dim,), optional
+            Initial latent state (default: the last learned state).
+        n_steps : int
+        previous : array_like, shape (point_dim,), optional
+            The state before ``start`` (second-order dynamics; default: the learned state
+            before the last one when ``start`` is default, else ``start`` itself, i.e. at rest).
+
+        Returns
+        -------
+        X : ndarray, shape (n_steps + 1, point_dim)
+            The start and the predicted states.
+        """
+        X_learned = self.latent_points
+        if start is None:
+            x, before = X_learned[-1], X_learned[-2]
+        else:
+            x = np.asarray(start, dtype=np.float64)
+            before = x
+        before = before if previous is None else np.asarray(previous, dtype=np.float64)
+        out = [before, x]
+        for _ in range(int(n_steps)):  # inherently sequential: each step needs the previous state
+            v = self.dynamics_mean(self.dynamics_inputs(out[-1][None, :], out[-2][None, :]))
+            out.append(self.latent.step(out[-1][None, :], v)[0])
+        return np.stack(out[1:])

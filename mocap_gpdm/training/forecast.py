@@ -1,0 +1,289 @@
+"""Forecasting a clip from a short context with a trained model (``mocap-gpdm predict --from``).
+
+DESIGN.md §6: for a clip of the model's skeleton, a frame ``K`` (0-based, before the
+model's ``every``-thinning) and ``c = round(context / (every·Δt))`` context frames
+``K - c·every, …, K - every``, the context rows are encoded as the training clips were,
+their latent states are inferred with the model fixed (:meth:`GPDM.infer`), the mean
+dynamics run on from the last of them, and the predicted rows are decoded to a clip of
+CLIP's skeleton whose first frame stands for frame ``K`` and whose root continues from
+the last context frame. The baselines of :mod:`~mocap_gpdm.predictions` can forecast
+from the same context and training frames (:func:`forecast_from_clip` with
+``baselines=True``), which is how the benchmark (DESIGN.md §10) compares them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.clip import Clip, Skeleton
+from ..errors import InputError
+from ..kinematics import joint_positions
+from ..model.gpdm import GPDM
+from ..model.inference import nearest_windows
+from ..observations import FeatureSpec, clip_from_observations, observations_from_clip, root_trajectory
+from ..predictions import BASELINES, root_relative_positions
+
+__all__ = [
+    "ClipForecast",
+    "DEFAULT_CONTEXT_SECONDS",
+    "forecast_from_clip",
+    "context_frames",
+    "pose_features",
+    "pose_metric",
+    "training_pose_features",
+]
+
+#: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
+DEFAULT_CONTEXT_SECONDS = 0.25
+
+_ANGLE_KINDS = ("rotation", "root_tilt")
+_RATE_KINDS = ("root_velocity", "heading_velocity")
+_ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features", "max_gap")
+
+
+@dataclass
+class ClipForecast:
+    """A forecast of a clip from a context (:func:`forecast_from_clip`).
+
+    Attributes
+    ----------
+    predicted : Clip
+        The mean prediction, ``n_frames`` frames at ``every·Δt``, CLIP's skeleton; frame
+        0 stands for CLIP's frame ``start``. Root continuing from the last context frame.
+    observed : Clip or None
+        CLIP's frames ``start, start + every, …`` where they exist (up to ``n_frames``).
+    start, every, context_frames : int
+    latent : ndarray, shape (context_frames + n_frames, point_dim)
+        The inferred context states, then the predicted ones.
+    baselines : dict of str to Clip
+        With ``baselines=True``: the baselines' forecasts from the same context.
+    """
+
+    predicted: Clip
+    observed: Clip | None
+    start: int
+    every: int
+    context_frames: int
+    latent: np.ndarray
+    baselines: dict[str, Clip] = field(default_factory=dict)
+
+
+def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
+    """``c = round(SECONDS / (every·Δt))``, at least 1 (DESIGN.md §6)."""
+    if not (np.isfinite(context_seconds) and context_seconds > 0):
+        raise InputError(f"context: expected a positive number of seconds, got {context_seconds!r}")
+    return max(1, int(round(context_seconds / (every * frame_time))))
+
+
+def forecast_from_clip(
+    model: GPDM,
+    spec: FeatureSpec,
+    encoding: dict[str, Any],
+    clip: Clip,
+    start: int,
+    n_frames: int,
+    *,
+    context_seconds: float = DEFAULT_CONTEXT_SECONDS,
+    baselines: bool = False,
+    method: str = "map",
+    offset: bool = False,
+) -> ClipForecast:
+    """Forecast ``n_frames`` frames of ``clip`` from frame ``start`` on (see the module docstring).
+
+    Parameters
+    ----------
+    model, spec : GPDM, FeatureSpec
+        A trained model and the FeatureSpec of its observations (:func:`load_trained`).
+    encoding : dict
+        How the training clips were encoded: ``every`` and the observation options
+        (``TrainingResult.encoding``, or the model file's ``encoding``).
+    clip : Clip
+        A clip of the model's skeleton (same joint names, hierarchy and channels; offsets
+        may differ: the forecast uses the clip's).
+    start : int
+        ``K``: 0-based frame of ``clip`` (before thinning) that the first predicted frame
+        stands for; ``c·every ≤ K ≤ clip.n_frames``.
+    n_frames : int
+        Frames to predict.
+    context_seconds : float
+        Context before ``K`` whose latent states are inferred.
+    method : {"map", "mean"}
+        ``"map"``: the context's states and the forecast's are found together, as the
+        most probable latent trajectory given the context (:meth:`GPDM.infer` with
+        ``n_future``), warm-started from the training states that follow the training
+        windows nearest to the context in joint positions; ``"mean"``: the context's
+        states are inferred, then the mean dynamics run from the last one
+        (:meth:`GPDM.simulate`).
+    baselines : bool
+        Also forecast with every baseline of :data:`~mocap_gpdm.predictions.BASELINES`
+        from the same context, on the training frames the model stores.
+
+    Raises
+    ------
+    InputError
+        For a clip of another skeleton, a ``start`` without room for the context or past
+        the clip, or a bad number of frames.
+    """
+    every = int(encoding.get("every", 1))
+    _check_skeleton(spec.skeleton, clip.skeleton, clip.source)
+    if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
+        raise InputError(f"frames: expected a positive number of frames, got {n_frames!r}")
+    n_frames = int(n_frames)
+    c = context_frames(context_seconds, every, clip.frame_time)
+    if method not in ("map", "mean"):
+        raise InputError(f"method: expected 'map' or 'mean', got {method!r}")
+    if isinstance(start, bool) or int(start) != start:
+        raise InputError(f"start: expected a frame number, got {start!r}")
+    start = int(start)
+    label = clip.source or "the clip"
+    if not c * every <= start <= clip.n_frames:
+        raise InputError(
+            f"start: frame {start} of {label} ({clip.n_frames} frames) leaves no room for the context of "
+            f"{c} frames every {every} ({context_seconds:g} s) before it; give a start from {c * every} to "
+            f"{clip.n_frames}"
+        )
+    first = start - c * every
+    lead = 1 if first >= every else 0  # one frame before the context, so its first velocity is a real one
+    piece = clip.subsample(every, first - lead * every, start + n_frames * every)
+    options = {k: v for k, v in encoding.items() if k in _ENCODING_KEYS}
+    obs = observations_from_clip(piece, **options)
+    rows = _align_angles(obs.Y, obs.spec, model.y_mean_)
+    context = rows[lead : lead + c]
+    positions, headings = root_trajectory(obs)
+    heading_mode = obs.spec.root == "heading_velocity"
+    root = {"initial_position": positions[lead + c - 1], "initial_heading": float(headings[lead + c - 1])}
+    root = root if heading_mode else {}
+
+    train_features = training_pose_features(model, spec)
+    starts = nearest_windows(train_features, model.sequence_starts_, pose_features(context, obs.spec), 3)
+    if method == "map":
+        inferred = model.infer(context, n_future=n_frames, metric=pose_metric(model, spec), start_rows=starts)
+        X_ctx, X = inferred.points[:c], inferred.points[c:]
+    else:
+        X_ctx = model.infer(context, metric=pose_metric(model, spec), start_rows=starts).points
+        X = model.simulate(X_ctx[-1], n_frames, previous=X_ctx[-2] if c > 1 else X_ctx[-1])[1:]
+    Y_pred = model.reconstruct(X)
+    if offset:
+        Y_pred += _context_offset(model, obs.spec, context, X_ctx)
+    predicted = clip_from_observations(Y_pred, obs.spec, **root)
+    n_true = piece.n_frames - lead - c
+    observed = piece.subsample(1, lead + c) if n_true > 0 else None
+    out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]))
+    if baselines:
+        out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root)
+    return out
+
+
+def _context_offset(model: GPDM, spec: FeatureSpec, context: np.ndarray, X_ctx: np.ndarray) -> np.ndarray:
+    """The context's mean residual from its reconstruction, in the columns that are not rates, (D,)."""
+    residual = (context - model.reconstruct(X_ctx)).mean(axis=0)
+    residual[np.isin(np.asarray(spec.kinds), _RATE_KINDS)] = 0.0
+    return residual
+
+
+def pose_features(Y: np.ndarray, spec: FeatureSpec, sequence: int = 0) -> np.ndarray:
+    """Root-relative joint positions of observation rows with the heading taken out, (frames, J·3).
+
+    What the nearest-neighbour baseline matches (DESIGN.md §10): rows are decoded with
+    their root's horizontal velocity and heading velocity set to zero, so every frame
+    is seen in its own heading frame and two clips walking in different directions
+    still match. Marker clips (absolute positions) are used as they are.
+    """
+    Y = np.array(Y, dtype=np.float64)
+    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    Y[:, rates] = 0.0
+    root = {"initial_position": np.zeros(3), "initial_heading": 0.0} if spec.root == "heading_velocity" else {}
+    decoded = clip_from_observations(Y, spec, sequence=sequence, **root)
+    P = joint_positions(decoded) if spec.skeleton.is_marker_set else root_relative_positions(decoded)
+    return np.nan_to_num(P.reshape(P.shape[0], -1))
+
+
+def training_pose_features(model: GPDM, spec: FeatureSpec) -> np.ndarray:
+    """:func:`pose_features` of the model's training rows, sequence by sequence, (N, J·3)."""
+    Y_train = model._Yn * model.y_std_ + model.y_mean_
+    bounds = [int(s) for s in model.sequence_starts_] + [Y_train.shape[0]]
+    return np.concatenate(
+        [pose_features(Y_train[a:b], spec, i) for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True))]
+    )
+
+
+def pose_metric(model: GPDM, spec: FeatureSpec, step: float = 1e-4) -> np.ndarray:
+    """A metric on standardised observation rows that measures joint-position error, (D, D).
+
+    ``M = Jᵀ J``, with ``J`` the Jacobian of :func:`pose_features` (root-relative joint
+    positions in the heading frame) at the mean training row with respect to the
+    standardised columns (central differences, one decoded row per column): a residual
+    ``r`` then costs about its squared joint displacement summed over joints. It is
+    scaled so that its trace equals the sum of the model's column weights ``w²`` over
+    the columns that move joints; the rate columns (root and heading velocity), which
+    move no joint relative to the root, keep their weights ``w²``.
+    """
+    D = model.y_mean_.shape[0]
+    delta = step * np.diag(model.y_std_)
+    F = pose_features(np.concatenate([model.y_mean_ + delta, model.y_mean_ - delta]), spec)
+    J = (F[:D] - F[D:]) / (2.0 * step)  # (D, J·3)
+    M = J @ J.T
+    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    w2 = model.scales_**2
+    trace = float(np.trace(M))
+    if trace > 0:
+        M *= float(np.sum(w2[~rates])) / trace
+    M[np.flatnonzero(rates), np.flatnonzero(rates)] += w2[rates]
+    return M
+
+
+def _baselines(model: GPDM, spec: FeatureSpec, clip_spec: FeatureSpec, context: np.ndarray, n: int,
+               root: dict[str, Any]) -> dict[str, Clip]:  # fmt: skip
+    """Every baseline's forecast of ``n`` rows after ``context``, from the model's training rows."""
+    Y_train = model._Yn * model.y_std_ + model.y_mean_
+    starts = [int(s) for s in model.sequence_starts_]
+    features = training_pose_features(model, spec)
+    # the context is the last sequence: the baselines continue it
+    Y_all = np.concatenate([Y_train, context])
+    F_all = np.concatenate([features, pose_features(context, clip_spec)])
+    seq_starts = starts + [Y_train.shape[0]]
+    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    out = {}
+    for name, baseline in BASELINES.items():
+        Y_pred = baseline(Y_all, n, seq_starts, rates=rates, features=F_all, context=context.shape[0])
+        if name == "mean":  # the mean training pose, not the mean of training and context
+            Y_pred = np.repeat(Y_train.mean(axis=0, keepdims=True), n, axis=0)
+        out[name] = clip_from_observations(Y_pred, clip_spec, **root)
+    return out
+
+
+def _align_angles(Y: np.ndarray, spec: FeatureSpec, reference: np.ndarray) -> np.ndarray:
+    """Shift angle columns by whole turns so that their mean is nearest the training mean.
+
+    Encoded Euler angles are continuous within a clip but their branch (a multiple of
+    2π) depends on the clip's first frame; another clip of the same motion may sit a
+    turn away from the training rows, which the model would read as a different pose.
+    """
+    Y = np.array(Y, dtype=np.float64)
+    angles = np.isin(np.asarray(spec.kinds), _ANGLE_KINDS)
+    turns = np.round((Y[:, angles].mean(axis=0) - reference[angles]) / (2.0 * np.pi))
+    Y[:, angles] -= 2.0 * np.pi * turns
+    return Y
+
+
+def _check_skeleton(model_skeleton: Skeleton, clip_skeleton: Skeleton, source: str | None) -> None:
+    """Refuse a clip whose skeleton the model's observation layout does not fit."""
+    a, b = model_skeleton, clip_skeleton
+    label = source or "the clip"
+    why = ""
+    if a.joint_names != b.joint_names:
+        only_a = [n for n in a.joint_names if n not in b.joint_names][:5]
+        only_b = [n for n in b.joint_names if n not in a.joint_names][:5]
+        why = (f"joint names differ ({a.n_joints} joints in the model, {b.n_joints} in the clip; only in the "
+               f"model: {only_a}, only in the clip: {only_b})")  # fmt: skip
+    elif not np.array_equal(a.parents, b.parents):
+        why = "the joint hierarchy differs"
+    elif a.channels != b.channels or a.euler_sequences != b.euler_sequences:
+        why = "the joints' channels differ"
+    elif a.is_marker_set != b.is_marker_set or a.up_axis != b.up_axis:
+        why = "one is a marker set or the up axis differs"
+    if why:
+        raise InputError(f"{label}: not the skeleton of the model: {why}")
