@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import inspect
 import json
 import math
 import multiprocessing
@@ -80,6 +81,8 @@ HOLDOUT = 0.2
 DEFAULT_MODELS = ("se3", "euclidean")
 BASELINES = ("freeze", "constant_velocity", "nearest_neighbour", "mean")
 REPLAY = "nearest_neighbour"
+#: arguments of train_on_clips that the script sets itself (not model options)
+SCRIPT_ARGUMENTS = {"clips", "latent", "kernel", "every", "holdout", "iters", "seed", "callback", "checkpoint"}
 DEMO = "<demo>"  # path placeholder: mocap_gpdm.io.demo_clip_path()
 XIA = ("depressed_13_000", "depressed_18_000", "neutral_16_000", "sexy_01_000", "sexy_01_001", "strutting_01_000")
 
@@ -689,10 +692,14 @@ def markdown(rows: list[dict[str, Any]], fits: list[dict[str, Any]], meta: dict[
             "takes each seed's mean over the folds.", ""]  # fmt: skip
     out += seed_table(rows, models, horizons)
     out += ["## Fits", ""] + fit_table(fits, models)
-    spread = meta.get("baseline_spread_mm")
+    spread, between = meta.get("baseline_spread_mm"), meta.get("baseline_encoding_difference_mm")
     if spread:
-        out += [f"The baselines of fits with the same encoding agree to {spread:.2g} mm; where the model options "
-                "change the encoding, the tables show the baselines of the first model's encoding.", ""]  # fmt: skip
+        out += [f"The baselines of fits with the same observation encoding agree to {spread:.2g} mm.", ""]
+    if between:
+        out += [f"Some models encode the observations differently (e.g. `features=quaternion`); the baselines that "
+                "work in observation units (constant velocity, mean) then differ by up to "
+                f"{between:.1f} mm. The tables show the baselines of the first model's encoding; `results.json` "
+                "(`baseline_cells`, by `encoding`) has all.", ""]  # fmt: skip
     out += ["## Detail: one row per model × task × test clip × horizon", ""]
     out += detail_table(rows, models, horizons)
     return "\n".join(out)
@@ -791,12 +798,21 @@ class Results:
             chosen += self.baselines[(task, test, enc)]
         return chosen
 
+    def encoding_difference(self) -> float:
+        """Largest difference (mm) of one baseline cell between observation encodings."""
+        values: dict[tuple, list[float]] = defaultdict(list)
+        for (task, test, _), cells in self.baselines.items():
+            for c in cells:
+                values[(task, test, c["model"], c["origin"], c["horizon_s"])].append(c["mpjpe_mm"])
+        return max((max(v) - min(v) for v in values.values()), default=0.0)
+
     def save(self) -> None:
         fits = sorted(self.fits.values(), key=lambda f: (f["experiment"], f["model"], f["seed"]))
         cells = [c for k in sorted(self.cells) for c in self.cells[k]]
         shown = self.baseline_cells()
         rows = aggregate(cells + shown, tuple(self.meta["settings"]["horizons"]))
         self.meta["baseline_spread_mm"] = self.spread
+        self.meta["baseline_encoding_difference_mm"] = self.encoding_difference()
         self.meta["fits_done"] = len(fits)
         all_base = [c for k in sorted(self.baselines, key=str) for c in self.baselines[k]]
         doc = {"meta": self.meta, "rows": rows, "fits": fits, "cells": cells, "baseline_cells": all_base}
@@ -854,6 +870,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.quick:
         models = models[:2]
     args.models = list(dict.fromkeys(m.name for m in models))
+    accepted = inspect.signature(train_on_clips).parameters
+    if not any(a.kind is inspect.Parameter.VAR_KEYWORD for a in accepted.values()):
+        options = sorted(set(accepted) - SCRIPT_ARGUMENTS)
+        for m in models:
+            bad = [k for k, _ in m.options if k not in options]
+            if bad:
+                p.error(
+                    f"--models {m.name}: train_on_clips takes no option {', '.join(bad)}; it takes {', '.join(options)}"
+                )
     args.seeds = args.seeds if args.seeds is not None else (1 if args.quick else 5)
     args.iters = args.iters if args.iters is not None else (200 if args.quick else 2000)
     if args.out is None:

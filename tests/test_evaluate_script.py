@@ -198,3 +198,23 @@ def test_a_tiny_run_writes_both_files_and_resumes(ev, mocap_data, tmp_path, caps
     assert "kept 1 fits" in capsys.readouterr().out
     again = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
     assert again["rows"] == doc["rows"] and again["fits"] == doc["fits"]
+
+
+def test_unknown_model_options_are_a_clear_error(ev, capsys):
+    with pytest.raises(SystemExit):
+        ev.parse_args(["--models", "se3+bogus=1", "--experiments", "continue/07_01"])
+    assert "train_on_clips takes no option bogus" in capsys.readouterr().err
+
+
+def test_baselines_shown_are_those_of_the_first_models_encoding(ev, tmp_path):
+    meta = {"models": ["se3", "se3+features=quaternion"], "command": "c", "settings": {"horizons": [0.1]}}
+    results = ev.Results(tmp_path, meta)
+    for model, enc, cv in (("se3+features=quaternion", "q", 9.0), ("se3", "e", 7.0), ("se3", "e", 7.0)):
+        fit = {"task": "new", "test": "07_02", "model": model, "seed": 0 if cv == 9.0 else len(results.fits),
+               "encoding": {"k": enc}}  # fmt: skip
+        base = [{**_cell("new", "07_02", "07_02", "baseline:constant_velocity", None, 30, 0.1, cv),
+                 "encoding": ev.encoding_key(fit["encoding"])}]  # fmt: skip
+        results.add({"fit": fit, "cells": [], "baselines": base})
+    (shown,) = results.baseline_cells()
+    assert shown["mpjpe_mm"] == 7.0 and results.spread == 0.0
+    assert results.encoding_difference() == pytest.approx(2.0)
