@@ -17,8 +17,11 @@ Every forecast starts at an origin K (a frame of the un-thinned test clip) with 
 (``mocap_gpdm.training.forecast_from_clip``, the semantics of ``mocap-gpdm predict --from``,
 DESIGN.md §6). Per test clip and horizon, up to ``--max-origins`` origins spread evenly over
 the thinned frames where the context and the horizon fit (and, for *continue*, inside the
-held-out tail); a horizon that fits nowhere is n/a. Every model and baseline sees the same
-origins. The baselines (freeze, constant velocity, nearest neighbour on root-relative joint
+held-out tail); a horizon that fits nowhere is n/a. By default (``--origins shared``) the
+horizons are placed from the longest down and, once one has all its origins, the shorter
+ones reuse them: every horizon keeps its count, and a fit forecasts from about five origins
+instead of up to seventeen (inferring the context's latent states is the costly part of a
+forecast). Every model and baseline sees the same origins. The baselines (freeze, constant velocity, nearest neighbour on root-relative joint
 positions over the context, mean training pose) come with every forecast; they need no seed.
 
 Errors (DESIGN.md §10): MPJPE in mm (root-relative, root excluded) averaged over forecast
@@ -247,14 +250,29 @@ def place_origins(
 
 def origin_plan(
     n_frames: int, every: int, frame_time: float, *, first: int = 0, context_seconds: float = CONTEXT_SECONDS,
-    horizons: tuple[float, ...] = HORIZONS, max_origins: int = MAX_ORIGINS,
+    horizons: tuple[float, ...] = HORIZONS, max_origins: int = MAX_ORIGINS, share: bool = True,
 ) -> dict[float, list[int]]:  # fmt: skip
-    """:func:`place_origins` for every horizon (seconds → origins K)."""
+    """Origins K of every horizon (seconds → origins), :func:`place_origins` per horizon.
+
+    With ``share`` (the default), horizons are placed from the longest to the shortest, and
+    once a horizon has its full ``max_origins`` origins every shorter horizon reuses them
+    (they fit it too): each horizon still gets ``min(max_origins, valid frames)`` origins,
+    spread evenly from the first valid frame to the last one of the longest horizon that has
+    them all, and a fit forecasts from about ``max_origins`` origins instead of up to four
+    times as many (each forecast infers its context's latent states: the costly part).
+    Without ``share`` every horizon spreads its own origins over all its valid frames.
+    """
     context = frames_for(context_seconds, every, frame_time)
-    return {
-        h: place_origins(n_frames, every, context, frames_for(h, every, frame_time), first, max_origins)
-        for h in horizons
-    }
+    plan: dict[float, list[int]] = {}
+    full: list[int] | None = None
+    for h in sorted(horizons, key=lambda h: -frames_for(h, every, frame_time)):
+        if share and full is not None:
+            plan[h] = list(full)
+            continue
+        plan[h] = place_origins(n_frames, every, context, frames_for(h, every, frame_time), first, max_origins)
+        if len(plan[h]) == max_origins:
+            full = plan[h]
+    return {h: plan[h] for h in horizons}
 
 
 def root_error_per_frame(predicted, observed, reference) -> np.ndarray:
@@ -306,7 +324,7 @@ def run_fit(data: str, exp: Experiment, model: str, seed: int, settings: dict[st
     first = int(round(n_thin * (1.0 - exp.holdout))) if exp.task == "continue" else 0
     plan = origin_plan(
         test.n_frames, exp.every, test.frame_time, first=first, context_seconds=settings["context"],
-        horizons=horizons, max_origins=settings["max_origins"],
+        horizons=horizons, max_origins=settings["max_origins"], share=settings.get("share_origins", True),
     )  # fmt: skip
     hframes = {h: frames_for(h, exp.every, test.frame_time) for h in horizons}
     longest: dict[int, int] = {}
@@ -660,7 +678,14 @@ def markdown(rows: list[dict[str, Any]], fits: list[dict[str, Any]], meta: dict[
         f"{frames_for(s['context'], 4, 1 / 120)} at 30 Hz) as its only information about the test clip; "
         f"up to {s['max_origins']} origins per test clip and horizon, spread evenly over the frames where the "
         "context and the horizon fit (n/a: the horizon fits nowhere; the origins column gives their number per "
-        "horizon). Every model and baseline sees the same origins. Cells: mean ± sd over origins and "
+        "horizon)"
+        + (
+            "; horizons are placed from the longest down, and once one has all its origins the shorter ones "
+            "reuse them (they fit there too)"
+            if s.get("share_origins", True)
+            else ""
+        )
+        + ". Every model and baseline sees the same origins. Cells: mean ± sd over origins and "
         f"{s['seeds']} seed(s) (the seed perturbs the PCA start by {100 * SEED_SPREAD:.0f} % of its spread); the best mean of a "
         f"row group is bold. L-BFGS-B iteration cap {s['iters']}.",
         "",
@@ -851,6 +876,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--iters", type=int, default=None, help="L-BFGS-B iteration cap (default 2000; --quick 200)")
     p.add_argument("--context", type=float, default=CONTEXT_SECONDS, help="context seconds before each origin")
     p.add_argument("--max-origins", type=int, default=MAX_ORIGINS, help="origins per test clip and horizon")
+    p.add_argument(
+        "--origins",
+        choices=("shared", "per-horizon"),
+        default="shared",
+        help="shared (default): once a horizon has all its origins, the shorter ones reuse them (about a quarter "
+        "of the forecasts); per-horizon: every horizon spreads its own over all frames where it fits",
+    )
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     p.add_argument(
         "--resume", action="store_true", help="keep the fits of an earlier run with the same settings in --out"
@@ -919,6 +951,7 @@ def main(argv: list[str] | None = None) -> int:
         "context": args.context,
         "horizons": list(HORIZONS),
         "max_origins": args.max_origins,
+        "share_origins": args.origins == "shared",
     }
     meta = {
         "command": "python scripts/evaluate_gpdm.py " + " ".join(sys.argv[1:] if argv is None else argv),

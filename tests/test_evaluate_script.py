@@ -52,14 +52,23 @@ def test_origins_of_a_held_out_tail_and_too_long_horizons(ev):
         ev.place_origins(20, 1, context=4, horizon=0)
 
 
-def test_origin_plan_is_per_horizon(ev):
-    plan = ev.origin_plan(260, 2, 1 / 120, first=104)
+def test_origin_plan_per_horizon_and_shared(ev):
+    plan = ev.origin_plan(260, 2, 1 / 120, first=104, share=False)
     assert set(plan) == set(ev.HORIZONS)
     assert len(plan[0.1]) == 5 and len(plan[0.25]) == 5 and plan[0.5] == [] and plan[1.0] == []
-    assert plan[0.1][0] == plan[0.25][0] == 208
+    assert plan[0.1][0] == plan[0.25][0] == 208 and plan[0.1][-1] == 2 * (130 - 6)
     # the context alone bounds a new-sequence clip's first origin: 15 frames at 60 Hz
-    plan = ev.origin_plan(329, 2, 1 / 120)
-    assert plan[1.0][0] == 30 and plan[1.0][-1] == 2 * (165 - 60)
+    plan = ev.origin_plan(329, 2, 1 / 120, share=False)
+    assert plan[1.0][0] == 30 and plan[1.0][-1] == 2 * (165 - 60) and plan[0.1][-1] == 2 * (165 - 6)
+    # shared: the longest horizon with all five origins lends them to the shorter ones
+    shared = ev.origin_plan(329, 2, 1 / 120)
+    assert all(shared[h] == plan[1.0] for h in ev.HORIZONS)
+    # demo clip (158 thinned frames, 126 training): 0.5 s has only 3 valid origins, 0.25 s has five
+    shared = ev.origin_plan(316, 2, 1 / 120, first=126)
+    per = ev.origin_plan(316, 2, 1 / 120, first=126, share=False)
+    assert shared[1.0] == [] and shared[0.5] == per[0.5] == [252, 254, 256]
+    assert shared[0.25] == shared[0.1] == per[0.25] and len(per[0.25]) == 5
+    assert len(set().union(*shared.values())) == 7 < len(set().union(*per.values()))
 
 
 def test_model_specs(ev):
