@@ -64,6 +64,10 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
     )  # fmt: skip
     p.add_argument("--balanced", action="store_true", help="B-GPDM: weight the dynamics term by D/m")
     p.add_argument(
+        "--last-step-mean", action="store_true",
+        help="dynamics GP with the prior mean 'repeat the last step' (keeps moving off the data)",
+    )  # fmt: skip
+    p.add_argument(
         "--features", choices=("euler", "quaternion"), default="euler",
         help="rotation features of skeletal clips: continuous Euler angles or unit quaternions (default euler)",
     )  # fmt: skip
@@ -307,7 +311,8 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     _check_writable(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
     checkpoint = out / "checkpoint.npz"
     settings = {"latent": args.latent, "kernel": args.kernel, "seed": args.seed, "order": args.order,
-                "balanced": args.balanced, "features": args.features}  # fmt: skip
+                "balanced": args.balanced, "features": args.features,
+                "mean_last_step": args.last_step_mean}  # fmt: skip
     with FolderLock(out, f"mocap-gpdm {args.command}"):
         remove_stale_temporaries(out)
         resume = None
@@ -315,7 +320,8 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             if not checkpoint.is_file():
                 raise _UserError(f"--resume: no checkpoint to resume from at {checkpoint}")
             resume = load_checkpoint(checkpoint, data, settings)
-        model = make_gpdm(args.latent, args.kernel, order=args.order, balanced=args.balanced)
+        model = make_gpdm(args.latent, args.kernel, order=args.order, balanced=args.balanced,
+                          mean_last_step=args.last_step_mean)  # fmt: skip
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
         what = (
             f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"

@@ -131,6 +131,10 @@ class GPDM(GPDMPredictions):
         an RBF on the last step (:class:`~mocap_gpdm.model.kernels.StateHistoryKernel`).
     history_length_scale : float
         Length scale of that RBF, in latent units per frame (order 2, default kernels).
+    mean_last_step : bool
+        Give the dynamics GP the prior mean "repeat the last step" (on rotations and poses
+        the last velocity, on R^d the constant-velocity next state): the GP learns how the
+        step changes, and off the data a prediction keeps moving instead of stalling.
     """
 
     def __init__(
@@ -148,6 +152,7 @@ class GPDM(GPDMPredictions):
         learn_observation_kernel: bool = False,
         order: int = 1,
         history_length_scale: float = 0.1,
+        mean_last_step: bool = False,
     ) -> None:
         if order not in (1, 2):
             raise InputError(f"order: expected 1 or 2 (first- or second-order dynamics), got {order!r}")
@@ -164,6 +169,7 @@ class GPDM(GPDMPredictions):
         self.noise_floor = float(noise_floor)
         self.order = int(order)
         self.history_length_scale = float(history_length_scale)
+        self.mean_last_step = bool(mean_last_step)
         self.params_: Array | None = None
 
     def initial_kernels(self) -> tuple[Kernel, Kernel]:
@@ -325,6 +331,7 @@ class GPDM(GPDMPredictions):
         obj = GPDMObjective(
             self.latent, Yn, starts, k_Y, k_X, observation_noise=noise_Y, dynamics_noise=noise_X,
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
+            mean_last_step=self.mean_last_step,
         )  # fmt: skip
         return mean, std, Yn, starts, obj
 
@@ -376,7 +383,7 @@ class GPDM(GPDMPredictions):
         self._Yn = Yn
         X = self.latent_points
         self.observation_gp_ = ConditionedGP(self.observation_kernel_(X), Yn, self.observation_noise_)
-        self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order)
+        self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order, self.mean_last_step)
         X_in, V = self.transitions_.inputs(self.latent, self.params_, X)
         self.dynamics_gp_ = ConditionedGP(self.dynamics_kernel_(X_in), V, self.dynamics_noise_)
         self._X_in = X_in
@@ -414,6 +421,7 @@ class GPDM(GPDMPredictions):
             "noise_floor": self.noise_floor,
             "order": self.order,
             "history_length_scale": self.history_length_scale,
+            "mean_last_step": self.mean_last_step,
             "report": {k: getattr(r, k) for k in ("objective", "iterations", "evaluations", "converged", "message",
                                                     "seconds")},
         }  # fmt: skip
@@ -436,6 +444,7 @@ class GPDM(GPDMPredictions):
             balanced=bool(meta["balanced"]), learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
             noise_floor=float(meta.get("noise_floor", 1e-3)), order=int(meta.get("order", 1)),
             history_length_scale=float(meta.get("history_length_scale", 0.1)),
+            mean_last_step=bool(meta.get("mean_last_step", False)),
         )  # fmt: skip
         model.observation_kernel_, model.dynamics_kernel_ = k_Y, k_X
         model.observation_noise_, model.dynamics_noise_ = model.observation_noise, model.dynamics_noise

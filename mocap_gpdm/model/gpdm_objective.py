@@ -82,6 +82,9 @@ class GPDMObjective:
         2008) map ``[x_t, history(x_{t-1}, x_t)]`` (:class:`Transitions`), so the first
         transition of every sequence has no dynamics term and every sequence needs three
         frames.
+    mean_last_step : bool
+        Give the dynamics GP the prior mean ``last_step(x_{t-1}, x_t)`` (see :class:`Transitions`);
+        it, too, leaves out every sequence's first transition.
     """
 
     def __init__(
@@ -99,6 +102,7 @@ class GPDMObjective:
         learn_scales: bool = True,
         balanced: bool = False,
         order: int = 1,
+        mean_last_step: bool = False,
     ) -> None:
         self.latent = latent
         self.Y = np.asarray(Y, dtype=np.float64)
@@ -113,11 +117,12 @@ class GPDMObjective:
         if order not in (1, 2):
             raise InputError(f"order: expected 1 or 2 (first- or second-order dynamics), got {order!r}")
         ends = np.append(starts[1:], self.N)
-        if np.any(ends - starts < order + 1):
-            raise InputError(f"every sequence needs at least {order + 1} frames for order-{order} dynamics")
+        needed = 3 if order == 2 or mean_last_step else 2
+        if np.any(ends - starts < needed):
+            raise InputError(f"every sequence needs at least {needed} frames for these dynamics")
         self.starts = starts
         self.order = int(order)
-        self.transitions = Transitions.of(starts, self.N, self.order)
+        self.transitions = Transitions.of(starts, self.N, self.order, bool(mean_last_step))
         for k, name, space in ((observation_kernel, "observation_kernel", latent.kernel_space),
                                (dynamics_kernel, "dynamics_kernel", dynamics_space(latent, order))):  # fmt: skip
             if k.space != space:
@@ -254,34 +259,41 @@ def dynamics_space(latent: LatentSpace, order: int) -> Space:
 
 @dataclass(frozen=True)
 class Transitions:
-    """The dynamics GP's training pairs: rows ``this → next``, and for second order ``before``.
+    """The dynamics GP's training pairs: rows ``this → next``, and ``before`` where the last step counts.
 
-    Order 1: input ``x_this``; order 2: input ``[x_this, history(p_before, p_this)]``
-    (:meth:`~mocap_gpdm.model.latent.LatentSpace.history`). The target is always
-    ``targets(p_this, p_next)``.
+    Inputs: ``x_this`` (order 1) or ``[x_this, history(p_before, p_this)]`` (order 2,
+    :meth:`~mocap_gpdm.model.latent.LatentSpace.history`). Targets: ``targets(p_this,
+    p_next)``, minus the prior mean ``last_step(p_before, p_this)`` with ``mean=True``
+    (:meth:`~mocap_gpdm.model.latent.LatentSpace.last_step`: the GP models the change of
+    the step, so that off the data a prediction keeps its last step instead of stalling).
+    Both need a predecessor: the first transition of every sequence is left out.
     """
 
     this: np.ndarray
     next: np.ndarray
     before: np.ndarray | None = None
+    history: bool = False
+    mean: bool = False
 
     @classmethod
-    def of(cls, starts: npt.ArrayLike, n: int, order: int = 1) -> Transitions:
+    def of(cls, starts: npt.ArrayLike, n: int, order: int = 1, mean: bool = False) -> Transitions:
         """Every transition inside a sequence (sequences start at ``starts``, ``n`` rows in all)."""
         this, nxt = transition_indices(starts, n)
-        if order == 1:
+        if order == 1 and not mean:
             return cls(this, nxt)
         keep = ~np.isin(this, np.asarray(starts, dtype=np.intp))  # x_this needs a predecessor
-        return cls(this[keep], nxt[keep], this[keep] - 1)
+        return cls(this[keep], nxt[keep], this[keep] - 1, order == 2, bool(mean))
 
     @property
     def order(self) -> int:
-        return 1 if self.before is None else 2
+        return 2 if self.history else 1
 
     def inputs(self, latent: LatentSpace, P: Array, X: Array) -> tuple[Array, Array]:
         """Inputs (M, input_dim) and targets (M, dof) from parameters ``P`` and their kernel inputs ``X``."""
         V = latent.targets(P[self.this], P[self.next])
-        if self.before is None:
+        if self.mean:
+            V = V - latent.last_step(P[self.before], P[self.this])
+        if not self.history:
             return X[self.this], V
         return np.concatenate([X[self.this], latent.history(P[self.before], P[self.this])], axis=1), V
 
@@ -294,8 +306,12 @@ class Transitions:
         g_this, g_next = latent.targets_vjp(P[self.this], P[self.next], g_targets)
         np.add.at(gP, self.this, g_this)
         np.add.at(gP, self.next, g_next)
-        if self.before is not None:
-            g_before, g_this = latent.history_vjp(P[self.before], P[self.this], g_inputs[:, d:])
+        pulls = []
+        if self.history:
+            pulls.append(latent.history_vjp(P[self.before], P[self.this], g_inputs[:, d:]))
+        if self.mean:
+            pulls.append(latent.last_step_vjp(P[self.before], P[self.this], -g_targets))
+        for g_before, g_this in pulls:
             np.add.at(gP, self.before, g_before)
             np.add.at(gP, self.this, g_this)
         return gP

@@ -166,7 +166,7 @@ def warm_start(model: _Simulating, row: int, c: int, n: int) -> Array:
 
 def map_trajectory(
     latent: LatentSpace,
-    order: int,
+    transitions: Transitions,
     observation: PredictiveTerm,
     dynamics: PredictiveTerm,
     Yn: Array,
@@ -181,8 +181,8 @@ def map_trajectory(
     Parameters
     ----------
     latent : LatentSpace
-    order : {1, 2}
-        Of the dynamics.
+    transitions : Transitions
+        The dynamics terms among the ``n`` states (:meth:`Transitions.of` of one sequence).
     observation, dynamics : PredictiveTerm
     Yn : ndarray, shape (c, D)
         Standardised observation rows of the first ``c`` states.
@@ -199,7 +199,7 @@ def map_trajectory(
     objective : float
     converged : bool
     """
-    objective = _TrajectoryObjective(latent, order, observation, dynamics, Yn, starts[0].shape[0], metric, weight)
+    objective = _TrajectoryObjective(latent, transitions, observation, dynamics, Yn, metric, weight)
     best = None
     with blas_threads_for(observation.X.shape[0]):
         for P0 in starts:
@@ -213,16 +213,16 @@ class _TrajectoryObjective:
     """``P ↦ (-log p(x_1..x_n | y_1..y_c), gradient)``: observed rows ``Yn`` (standardised) for the
     first ``c`` states, the dynamics for every transition."""
 
-    def __init__(self, latent: LatentSpace, order: int, observation: PredictiveTerm, dynamics: PredictiveTerm,
-                 Yn: Array, n: int, metric: Array, weight: float) -> None:  # fmt: skip
+    def __init__(self, latent: LatentSpace, transitions: Transitions, observation: PredictiveTerm,
+                 dynamics: PredictiveTerm, Yn: Array, metric: Array, weight: float) -> None:  # fmt: skip
         self.latent, self.observation, self.dynamics = latent, observation, dynamics
         self.Yn, self.metric, self.weight = Yn, metric, float(weight)
-        self.c, self.n = Yn.shape[0], int(n)
-        self.transitions = Transitions.of([0], self.n, order)
+        self.c = Yn.shape[0]
+        self.transitions = transitions
 
     def __call__(self, x: Array) -> tuple[float, Array]:
         lat = self.latent
-        P = x.reshape(self.n, lat.param_dim)
+        P = x.reshape(-1, lat.param_dim)
         X = lat.points(P)
         gX = np.zeros_like(X)
         value, gX[: self.c], _ = self.observation.nll(X[: self.c], self.Yn, self.metric)

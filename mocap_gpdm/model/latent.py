@@ -205,6 +205,15 @@ class LatentSpace:
         """Gradients on ``P_prev`` and ``P_this`` of ``Σ gH ⊙ history``."""
         return self.targets_vjp(P_prev, P_this, gH)
 
+    def last_step(self, P_prev: Array, P_this: Array) -> Array:
+        """The dynamics target that repeats the last step (n, dof): the prior mean of the dynamics
+        GP with ``mean_last_step``. By default the velocity ``h⁻¹(x_{t-1}, x_t)`` itself."""
+        return self.targets(P_prev, P_this)
+
+    def last_step_vjp(self, P_prev: Array, P_this: Array, g: Array) -> tuple[Array, Array]:
+        """Gradients on ``P_prev`` and ``P_this`` of ``Σ g ⊙ last_step``."""
+        return self.targets_vjp(P_prev, P_this, g)
+
     def first_state_penalty(self, p: Array) -> tuple[float, Array]:
         """``½ ||log dq_1||²`` of one state's parameters (param_dim,) and its gradient."""
         raise NotImplementedError
@@ -280,6 +289,13 @@ class EuclideanLatent(LatentSpace):
 
     def history_vjp(self, P_prev: Array, P_this: Array, gH: Array) -> tuple[Array, Array]:
         return -gH, gH.copy()
+
+    def last_step(self, P_prev: Array, P_this: Array) -> Array:
+        """The next state at constant velocity, ``2 x_t - x_{t-1}`` (the targets are next states)."""
+        return 2.0 * P_this - P_prev
+
+    def last_step_vjp(self, P_prev: Array, P_this: Array, g: Array) -> tuple[Array, Array]:
+        return -g, 2.0 * g
 
     def first_state_penalty(self, p: Array) -> tuple[float, Array]:
         return 0.5 * float(p @ p), p.copy()

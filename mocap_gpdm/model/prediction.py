@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
+from .gpdm_objective import Transitions
 from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
 
 __all__ = ["GPDMPredictions"]
@@ -113,7 +114,8 @@ class GPDMPredictions:
                              self.observation_noise_)  # fmt: skip
         dyn = PredictiveTerm(self.dynamics_kernel_, self._X_in, self.dynamics_gp_, self.dynamics_noise_)
         weight = D / self.latent.dof if self.balanced else 1.0
-        P, value, converged = map_trajectory(self.latent, self.order, obs, dyn, Yn, starts, metric=metric,
+        transitions = Transitions.of([0], c + int(n_future), self.order, self.mean_last_step)
+        P, value, converged = map_trajectory(self.latent, transitions, obs, dyn, Yn, starts, metric=metric,
                                              weight=weight, max_iter=int(max_iter))  # fmt: skip
         return InferenceResult(P, self.latent.points(P), value, tuple(rows), converged)
 
@@ -126,25 +128,45 @@ class GPDMPredictions:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         if self.order == 1:
             return X
-        if previous is None:
-            raise InputError("previous: second-order dynamics need the state before each one")
         lat = self.latent
-        H = lat.history(lat.params_from_points(np.atleast_2d(previous)), lat.params_from_points(X))
+        H = lat.history(lat.params_from_points(self._previous(X, previous)), lat.params_from_points(X))
         return np.concatenate([X, H], axis=1)
 
-    def dynamics_mean(self, Z: npt.ArrayLike) -> Array:
-        """Mean dynamics targets ``μ_v`` (k, m) at dynamics inputs ``Z`` (:meth:`dynamics_inputs`)."""
-        return self.dynamics_gp_.mean(self.dynamics_kernel_(np.atleast_2d(Z), self._X_in))
+    def _previous(self, X: Array, previous: npt.ArrayLike | None) -> Array:
+        if previous is None:
+            raise InputError("previous: these dynamics (second order, or the last-step mean) need the state "
+                             "before each one")  # fmt: skip
+        P = np.atleast_2d(np.asarray(previous, dtype=np.float64))
+        if P.shape != X.shape:
+            raise InputError(f"previous: expected one state per state, shape {X.shape}, got {P.shape}")
+        return P
 
-    def dynamics_predictive(self, Z: npt.ArrayLike) -> tuple[Array, Array]:
-        """Mean (k, m) and variance (k,) of the dynamics GP at dynamics inputs ``Z`` (:meth:`dynamics_inputs`).
+    def _prior_mean(self, X: Array, previous: npt.ArrayLike | None) -> Array | float:
+        """The dynamics GP's prior mean at the states ``X``: 0, or the last step (``mean_last_step``)."""
+        if not self.mean_last_step:
+            return 0.0
+        lat = self.latent
+        return lat.last_step(lat.params_from_points(self._previous(X, previous)), lat.params_from_points(X))
 
-        The m target dimensions share one kernel, so their predictive covariance is
-        ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of the targets.
+    def dynamics_mean(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> Array:
+        """Mean dynamics targets ``μ_v`` (k, m) from the states ``X`` (k, point_dim) reached from ``previous``."""
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        Z = self.dynamics_inputs(X, previous)
+        return self.dynamics_gp_.mean(self.dynamics_kernel_(Z, self._X_in)) + self._prior_mean(X, previous)
+
+    def dynamics_predictive(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> tuple[Array, Array]:
+        """Mean (k, m) and variance (k,) of the dynamics targets from the states ``X`` (k, point_dim).
+
+        ``previous`` (k, point_dim): the state before each, needed by second-order dynamics
+        and the last-step mean. The m target dimensions share one kernel, so their
+        predictive covariance is ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of
+        the targets.
         """
-        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        Z = self.dynamics_inputs(X, previous)
         Ks = self.dynamics_kernel_(Z, self._X_in)
-        return self.dynamics_gp_.mean(Ks), self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
+        mean = self.dynamics_gp_.mean(Ks) + self._prior_mean(X, previous)
+        return mean, self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
 
     def step_distribution(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> ProjectedGaussian:
         """The projected Gaussian of the next state from each of the states ``X`` (so3/se3 latents).
@@ -152,12 +174,12 @@ class GPDMPredictions:
         Its tangent Gaussian is the dynamics GP's predictive distribution of the velocity
         (mean and ``var · I``), pushed through the central projection (and, on SE(3), the
         additive translation step) of seed eqs. 6 and 20. ``previous``: the states before
-        ``X`` (second-order dynamics).
+        ``X`` (second-order dynamics, last-step mean).
         """
         if not self.latent.projected:
             raise InputError(f"step_distribution needs a rotation or pose latent (so3, se3), not {self.latent.name}")
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        mean, var = self.dynamics_predictive(self.dynamics_inputs(X, previous))
+        mean, var = self.dynamics_predictive(X, previous)
         cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)
         return ProjectedGaussian(X, mean, cov)
 
@@ -188,6 +210,6 @@ class GPDMPredictions:
         before = before if previous is None else np.asarray(previous, dtype=np.float64)
         out = [before, x]
         for _ in range(int(n_steps)):  # inherently sequential: each step needs the previous state
-            v = self.dynamics_mean(self.dynamics_inputs(out[-1][None, :], out[-2][None, :]))
+            v = self.dynamics_mean(out[-1][None, :], out[-2][None, :])
             out.append(self.latent.step(out[-1][None, :], v)[0])
         return np.stack(out[1:])

@@ -126,7 +126,7 @@ def latent_scene(
         vectors = axis_length * rotate_vectors(q[:, None, :], axes[None, :, :])  # (n, 3 axes, 3)
 
     previous = np.concatenate([X[:1], X[:-1]])  # each state's predecessor (second-order dynamics)
-    mean, var = model.dynamics_predictive(model.dynamics_inputs(X, previous))
+    mean, var = model.dynamics_predictive(X, previous)
     sigma = np.sqrt(var)
     nxt = latent_frames(model, space.step(X, mean))[0]  # positions of h_x(μ_v(x))
     band = None

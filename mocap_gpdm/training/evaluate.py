@@ -1,9 +1,11 @@
 """Report on a fitted GPDM: reconstruction, and every clip's forecast against the baselines.
 
-For every clip with held-out frames the mean dynamics continue its last training state;
-the forecast is decoded to a clip whose root continues from the last training pose and
-compared, at the horizons of DESIGN.md §10, with the baselines of
-:mod:`~mocap_gpdm.predictions` run on the same training frames.
+For every clip with held-out frames the model forecasts them from the last
+``CONTEXT_SECONDS`` of its training frames, exactly as ``predict --from`` forecasts any
+clip (:func:`~mocap_gpdm.training.forecast_from_clip`: the context's latent states and
+the forecast's found together); the forecast, decoded to a clip whose root continues
+from the last training pose, is compared at the horizons of DESIGN.md §10 with the
+baselines of :mod:`~mocap_gpdm.predictions` from the same context.
 """
 
 from __future__ import annotations
@@ -12,19 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Clip
-from ..kinematics import joint_positions
 from ..model.gpdm import GPDM
 from ..model.linalg import min_eigenvalue
 from ..observations import clip_from_observations
-from ..predictions import (
-    BASELINES,
-    forecast_observations,
-    mpjpe_per_frame,
-    observation_rmse,
-    root_relative_positions,
-)
-from .records import TrainingData, TrainingResult, clip_names, last_root
+from ..predictions import BASELINES, mpjpe_per_frame, observation_rmse
+from .forecast import DEFAULT_CONTEXT_SECONDS, forecast_from_clip
+from .records import TrainingData, TrainingResult, clip_names
 
 __all__ = ["HORIZONS", "CONTEXT_SECONDS", "evaluate_fit"]
 
@@ -32,12 +27,10 @@ __all__ = ["HORIZONS", "CONTEXT_SECONDS", "evaluate_fit"]
 #: where they fit; the whole held-out tail is reported too.
 HORIZONS = (0.1, 0.25, 0.5, 1.0)
 
-#: Context (s) that the nearest-neighbour baseline matches (DESIGN.md §10).
-CONTEXT_SECONDS = 0.25
+#: Context (s) of the forecasts and the baselines (DESIGN.md §10).
+CONTEXT_SECONDS = DEFAULT_CONTEXT_SECONDS
 
 _ANGLE_KINDS = ("rotation", "root_tilt")
-
-_RATE_KINDS = ("root_velocity", "heading_velocity")
 
 
 def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
@@ -75,6 +68,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "features": "quaternion" if data.options.get("quaternion_features") else "euler",
         "order": model.order,
         "balanced": model.balanced,
+        "mean_last_step": model.mean_last_step,
         "seed": settings.get("seed"),
         "iterations": model.report_.iterations,
         "converged": model.report_.converged,
@@ -100,11 +94,10 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
     report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
 
     forecast, rows_out, pooled = None, [], []
-    features = [_match_features(data, j) for j in range(len(data.train))] if any(data.held) else []
     for i, held in enumerate(data.held):
         if held is None:
             continue
-        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles, features)
+        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles)
         rows_out += clip_rows
         pooled.append(residual)
         if i == 0:
@@ -123,34 +116,20 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
                           dict(data.options))  # fmt: skip
 
 
-def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, features: list[np.ndarray]):
-    """Clip ``i``'s forecast from its last training frame: the decoded forecast, report rows, residuals."""
-    obs, spec = data.obs, data.obs.spec
+def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
+    """Clip ``i``'s forecast of its held-out frames from the last training frames (the context of
+    :func:`~mocap_gpdm.training.forecast_from_clip`), against the baselines from the same context:
+    the decoded forecast, report rows, residuals in observation units."""
     train, held = data.train[i], data.held[i]
-    starts = list(obs.sequence_starts) + [obs.Y.shape[0]]
     n_train, n_ahead = train.n_frames, held.n_frames
-    heading = spec.root == "heading_velocity"
-    root = last_root(obs, i, n_train) if heading else {}
+    encoding = {**data.options, "every": 1}  # the clips in data are thinned already
+    result = forecast_from_clip(model, data.obs.spec, encoding, data.clips[i], n_train, n_ahead,
+                                context_seconds=CONTEXT_SECONDS, baselines=True)  # fmt: skip
+    clips = {"gpdm": result.predicted, **result.baselines}
+    per_frame = {name: mpjpe_per_frame(clip, held) for name, clip in clips.items()}
+    forecast = result.predicted
     truth_Y = data.held_Y[i]
-
-    def decode(Y: np.ndarray) -> Clip:
-        if not heading:
-            return clip_from_observations(Y, spec, sequence=i)
-        return clip_from_observations(Y, spec, sequence=i, initial_position=root["position"],
-                                      initial_heading=root["heading"])  # fmt: skip
-
-    predicted = {"gpdm": forecast_observations(model, n_ahead, start_row=starts[i + 1] - 1)}
-    # the baselines continue clip i from all training rows, clip i's last
-    order = [j for j in range(len(data.train)) if j != i] + [i]
-    Y_train = np.concatenate([obs.Y[starts[j] : starts[j + 1]] for j in order])
-    seq_starts = np.cumsum([0] + [starts[j + 1] - starts[j] for j in order[:-1]])
-    match = np.concatenate([features[j] for j in order])
-    context = max(1, int(round(CONTEXT_SECONDS / train.frame_time)))
-    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
-    for name, baseline in BASELINES.items():
-        predicted[name] = baseline(Y_train, n_ahead, seq_starts, rates=rates, features=match, context=context)
-    per_frame = {name: mpjpe_per_frame(decode(Y), held) for name, Y in predicted.items()}
-    forecast = decode(predicted["gpdm"])
+    predicted_Y = result.rows
     frames = sorted({int(round(h / held.frame_time)) for h in HORIZONS} | {n_ahead})
     name = clip_names(data.clips)[i]
     rows = []
@@ -160,18 +139,8 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray, f
             "clip": name, "horizon_s": k * held.frame_time, "frames": k, "whole": k == n_ahead,
             "mpjpe_mm": mm["gpdm"], "baselines": {name: mm[name] for name in BASELINES},
             "best": min(mm, key=mm.get),
-            "rmse": observation_rmse(predicted["gpdm"][:k], truth_Y[:k], angles),
+            "rmse": observation_rmse(predicted_Y[:k], truth_Y[:k], angles),
         })  # fmt: skip
-    residual = predicted["gpdm"] - truth_Y
+    residual = predicted_Y - truth_Y
     residual[:, angles] = np.mod(residual[:, angles] + np.pi, 2 * np.pi) - np.pi
     return forecast, rows, residual.ravel()
-
-
-def _match_features(data: TrainingData, i: int) -> np.ndarray:
-    """What the nearest-neighbour baseline matches for clip i's training frames (frames, J·3)."""
-    clip = data.train[i]
-    if clip.skeleton.is_marker_set:  # gaps filled as in training; markers never seen count as 0
-        P = joint_positions(clip_from_observations(data.obs, sequence=i))
-    else:
-        P = root_relative_positions(clip)
-    return np.nan_to_num(P.reshape(P.shape[0], -1))

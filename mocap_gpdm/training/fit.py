@@ -138,14 +138,15 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
 
 
 def make_gpdm(latent: str = "se3", kernel: str | None = None, *, order: int = 1, balanced: bool = False,
-              history_length_scale: float = 0.1) -> GPDM:  # fmt: skip
+              history_length_scale: float = 0.1, mean_last_step: bool = False) -> GPDM:  # fmt: skip
     """A GPDM with the named latent space and observation kernel (default: positive definite).
 
-    ``order`` (1 or 2), ``balanced`` (B-GPDM) and ``history_length_scale``: as in :class:`GPDM`.
+    ``order`` (1 or 2), ``balanced`` (B-GPDM), ``history_length_scale`` and
+    ``mean_last_step``: as in :class:`GPDM`.
     """
     lat, obs_kernel = check_training_options(latent, kernel, 1, 0.0)
     return GPDM(lat, observation_kernel=obs_kernel, order=order, balanced=bool(balanced),
-                history_length_scale=history_length_scale)  # fmt: skip
+                history_length_scale=history_length_scale, mean_last_step=bool(mean_last_step))  # fmt: skip
 
 
 def fit_gpdm(
@@ -206,6 +207,7 @@ def train_on_clips(
     order: int = 1,
     balanced: bool = False,
     history_length_scale: float = 0.1,
+    mean_last_step: bool = False,
     callback=None,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> TrainingResult:
@@ -221,7 +223,7 @@ def train_on_clips(
         live on the latent space. Default: the latent space's positive definite kernel.
     every, holdout, max_gap, features :
         As in :func:`prepare_training`.
-    order, balanced, history_length_scale :
+    order, balanced, history_length_scale, mean_last_step :
         As in :class:`~mocap_gpdm.model.gpdm.GPDM`.
     iters : int
         L-BFGS-B iteration cap.
@@ -234,9 +236,10 @@ def train_on_clips(
     """
     check_training_options(latent, kernel, every, holdout)
     data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap, features=features)
-    model = make_gpdm(latent, kernel, order=order, balanced=balanced, history_length_scale=history_length_scale)
+    model = make_gpdm(latent, kernel, order=order, balanced=balanced, history_length_scale=history_length_scale,
+                      mean_last_step=mean_last_step)  # fmt: skip
     settings = {"latent": latent, "kernel": kernel, "seed": seed, "order": order, "balanced": bool(balanced),
-                "features": features}  # fmt: skip
+                "features": features, "mean_last_step": bool(mean_last_step)}  # fmt: skip
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
     seconds = fit_gpdm(data, model, iters=iters, seed=seed, callback=callback, checkpoint=writer)
     return evaluate_fit(data, model, settings, seconds)

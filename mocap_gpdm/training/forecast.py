@@ -60,6 +60,9 @@ class ClipForecast:
         The inferred context states, then the predicted ones.
     baselines : dict of str to Clip
         With ``baselines=True``: the baselines' forecasts from the same context.
+    rows, observed_rows : ndarray, shape (n_frames, D) and (n_observed, D)
+        The predicted observation rows and the clip's own (angle branches aligned to the
+        training rows), for errors in observation units.
     """
 
     predicted: Clip
@@ -69,6 +72,8 @@ class ClipForecast:
     context_frames: int
     latent: np.ndarray
     baselines: dict[str, Clip] = field(default_factory=dict)
+    rows: np.ndarray | None = None
+    observed_rows: np.ndarray | None = None
 
 
 def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
@@ -89,7 +94,6 @@ def forecast_from_clip(
     context_seconds: float = DEFAULT_CONTEXT_SECONDS,
     baselines: bool = False,
     method: str = "map",
-    offset: bool = False,
 ) -> ClipForecast:
     """Forecast ``n_frames`` frames of ``clip`` from frame ``start`` on (see the module docstring).
 
@@ -166,22 +170,14 @@ def forecast_from_clip(
         X_ctx = model.infer(context, metric=pose_metric(model, spec), start_rows=starts).points
         X = model.simulate(X_ctx[-1], n_frames, previous=X_ctx[-2] if c > 1 else X_ctx[-1])[1:]
     Y_pred = model.reconstruct(X)
-    if offset:
-        Y_pred += _context_offset(model, obs.spec, context, X_ctx)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
     n_true = piece.n_frames - lead - c
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
-    out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]))
+    out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
+                       observed_rows=rows[lead + c :])  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root)
     return out
-
-
-def _context_offset(model: GPDM, spec: FeatureSpec, context: np.ndarray, X_ctx: np.ndarray) -> np.ndarray:
-    """The context's mean residual from its reconstruction, in the columns that are not rates, (D,)."""
-    residual = (context - model.reconstruct(X_ctx)).mean(axis=0)
-    residual[np.isin(np.asarray(spec.kinds), _RATE_KINDS)] = 0.0
-    return residual
 
 
 def pose_features(Y: np.ndarray, spec: FeatureSpec, sequence: int = 0) -> np.ndarray:

@@ -19,7 +19,7 @@ CASES = {
 }
 
 
-def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1):
+def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1, mean=False):
     name, ky, kx = CASES[case]
     latent = make_latent(name)
     if order == 2:  # the state kernel times an RBF on the last step, with free hyperparameters
@@ -31,7 +31,7 @@ def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1):
     Y = rng.normal(size=(12, 5))
     Y -= Y.mean(axis=0)
     obj = GPDMObjective(latent, Y, [0, 7], ky(), kx(), learn_dynamics_noise=learn_dynamics_noise, balanced=balanced,
-                        order=order)  # fmt: skip
+                        order=order, mean_last_step=mean)  # fmt: skip
     x = obj.pack(P)
     x[obj.n_latent :] += 0.1 * rng.normal(size=x.size - obj.n_latent)
     return obj, x
@@ -40,9 +40,14 @@ def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1):
 SECOND_ORDER = ["euclidean-rbf+linear", "so3-chordal", "se3-se3"]  # one per latent space
 
 
-@pytest.mark.parametrize(("case", "order"), [(case, 1) for case in CASES] + [(case, 2) for case in SECOND_ORDER])
-def test_gradient_matches_finite_differences(case, order, rng):
-    obj, x = problem(case, rng, order=order)
+@pytest.mark.parametrize(
+    ("case", "order", "mean"),
+    [(case, 1, False) for case in CASES]
+    + [(case, 2, False) for case in SECOND_ORDER]
+    + [("euclidean-rbf+linear", 1, True), ("se3-se3", 2, True)],
+)
+def test_gradient_matches_finite_differences(case, order, mean, rng):
+    obj, x = problem(case, rng, order=order, mean=mean)
     _, grad = obj(x)
     eps = 1e-6
     numeric = np.array([(obj(x + eps * e)[0] - obj(x - eps * e)[0]) / (2 * eps) for e in np.eye(x.size)])
@@ -127,3 +132,16 @@ def test_second_order_needs_its_kernel_and_three_frames(rng):
         GPDMObjective(latent, Y, [0, 8], make_kernel("chordal"), history, order=2)
     with pytest.raises(ValueError, match="order"):
         GPDMObjective(latent, Y, [0], make_kernel("chordal"), history, order=3)
+
+
+def test_the_last_step_mean_is_taken_off_the_targets(rng):
+    obj, x = problem("se3-se3", rng, balanced=False, learn_dynamics_noise=False, mean=True)
+    _, _, parts = obj.evaluate(x)
+    u = obj.unpack(x)
+    latent, P = obj.latent, u["latent"]
+    tr = obj.transitions
+    V = latent.targets(P[tr.this], P[tr.next]) - latent.targets(P[tr.before], P[tr.this])
+    Kx = obj.k_X.clone_with_theta(u["theta_X"])(latent.points(P)[tr.this]) + obj.noise_X * np.eye(len(tr.this))
+    expected = 0.5 * 6 * np.linalg.slogdet(Kx)[1] + 0.5 * np.trace(np.linalg.solve(Kx, V @ V.T))
+    assert parts.dynamics == pytest.approx(expected, rel=1e-10)
+    assert tr.order == 1 and tr.mean and 0 not in tr.this and 7 not in tr.this

@@ -8,6 +8,7 @@ import pytest
 
 from mocap_gpdm.io import load_clip, sample_clip_path
 from mocap_gpdm.model.gpdm import GPDM
+from mocap_gpdm.model.gpdm_objective import Transitions
 from mocap_gpdm.model.inference import PredictiveTerm, _TrajectoryObjective, nearest_windows
 from mocap_gpdm.observations import observations_from_clip
 
@@ -21,11 +22,11 @@ def walk_rows():
     return observations_from_clip(clip, **HEADING).Y
 
 
-@pytest.fixture(scope="module", params=[("se3", 1), ("so3", 2), ("euclidean", 2)],
-                ids=lambda p: f"{p[0]}-order{p[1]}")  # fmt: skip
+@pytest.fixture(scope="module", params=[("se3", 1, False), ("so3", 2, False), ("euclidean", 2, True), ("se3", 1, True)],
+                ids=lambda p: f"{p[0]}-order{p[1]}{'-mean' if p[2] else ''}")  # fmt: skip
 def fitted(request, walk_rows):
-    latent, order = request.param
-    return GPDM(latent, order=order).fit(walk_rows[:90], max_iter=300)
+    latent, order, mean = request.param
+    return GPDM(latent, order=order, mean_last_step=mean).fit(walk_rows[:90], max_iter=300)
 
 
 def _numeric_gradient(f, x, eps=1e-6):
@@ -45,7 +46,8 @@ def test_trajectory_objective_gradient_matches_finite_differences(fitted, walk_r
                          model.observation_noise_)  # fmt: skip
     dyn = PredictiveTerm(model.dynamics_kernel_, model._X_in, model.dynamics_gp_, model.dynamics_noise_)
     M = np.diag(model.scales_**2) if metric is None else metric
-    obj = _TrajectoryObjective(model.latent, model.order, obs, dyn, Yn, 6, M, 1.7)
+    transitions = Transitions.of([0], 6, model.order, model.mean_last_step)
+    obj = _TrajectoryObjective(model.latent, transitions, obs, dyn, Yn, M, 1.7)
     x = model.params_[40:46].ravel() + 0.02 * rng.normal(size=6 * model.latent.param_dim)
     _, grad = obj(x)
     numeric = _numeric_gradient(obj, x)
