@@ -122,6 +122,55 @@ def test_long_predictions_keep_bvh_angles_in_range(trained, tmp_path):
     assert np.all(np.isfinite(joint_positions(clip)))
 
 
+def test_predict_from_another_clip_writes_bvh_npz_and_recording(trained, tmp_path, capsys):
+    from mocap_gpdm.io import load_clip
+
+    paths = {k: tmp_path / f"f.{k}" for k in ("bvh", "npz", "rrd")}
+    argv = ["predict", str(trained / "model.npz"), "--from", str(SAMPLE), "--start", "420", "--frames", "10"]
+    assert main(argv + [x for k, p in paths.items() for x in (f"--{k}", str(p))]) == 0
+    out = capsys.readouterr().out
+    assert "predicted 10 frames of sample_walk.bvh from frame 420 at 15 Hz" in out
+    assert "nearest neighbour" in out and "mm" in out  # the clip has the frames: errors next to baselines
+    clip = load_clip(paths["bvh"])
+    sample = load_clip(SAMPLE)
+    assert clip.n_frames == 10 and clip.frame_time == pytest.approx(4 / 60)
+    assert clip.skeleton.joint_names == sample.skeleton.joint_names  # the model's skeleton
+    with np.load(paths["npz"], allow_pickle=False) as f:
+        assert f["positions"].shape == (1, 10, sample.skeleton.n_joints, 3)
+        assert int(f["start"]) == 420 and float(f["frame_time"]) == pytest.approx(4 / 60)
+        assert list(f["joint_names"]) == list(sample.skeleton.joint_names)
+        from mocap_gpdm.kinematics import joint_positions
+
+        metres = joint_positions(clip) * clip.skeleton.metres_per_unit
+        np.testing.assert_allclose(f["positions"][0], metres, atol=1e-9)
+    assert paths["rrd"].stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--from", str(SAMPLE), "--start", "4"], "no room for the context"),
+        (["--from", str(SAMPLE), "--start", "100000"], "give a start from 16 to 480"),
+        (["--from", str(SAMPLE)], "--start K"),
+        (["--start", "40"], "go with --from"),
+        (["--from", "no_such_clip.bvh", "--start", "40"], "no such file"),
+    ],
+)
+def test_predict_from_bad_input_is_one_line_with_exit_code_2(trained, extra, message, capsys):
+    code = main(["predict", str(trained / "model.npz"), "--frames", "5", *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1
+
+
+def test_predict_from_a_clip_of_another_skeleton_is_refused(trained, capsys):
+    from mocap_gpdm.io import demo_clip_path
+
+    code = main(["predict", str(trained / "model.npz"), "--frames", "5", "--from", str(demo_clip_path()),
+                 "--start", "40"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "not the skeleton of the model: joint names differ" in err
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

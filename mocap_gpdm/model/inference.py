@@ -71,12 +71,15 @@ class InferenceResult:
     converged: bool
 
 
-def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n: int = 3) -> list[int]:
+def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n: int = 3, follow: int = 0
+                    ) -> list[int]:  # fmt: skip
     """First rows of the ``n`` training windows of ``len(Y)`` consecutive rows closest to ``Y``.
 
     Windows lie inside one sequence and do not overlap each other; the distance is the
-    summed squared Euclidean distance of the rows. When no sequence is long enough, the
-    rows nearest to ``Y``'s first row are returned (windows of one row).
+    summed squared Euclidean distance of the rows. With ``follow``, only windows followed
+    by at least that many rows of their sequence count (what a forecast of ``follow``
+    frames can start from; all windows when none is). When no sequence is long enough,
+    the rows nearest to ``Y``'s first row are returned (windows of one row).
     """
     T, c = Y_train.shape[0], Y.shape[0]
     starts = np.asarray(sequence_starts, dtype=np.intp)
@@ -84,6 +87,10 @@ def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n:
     d2 = np.sum(Y_train**2, 1)[:, None] + np.sum(Y**2, 1)[None, :] - 2.0 * Y_train @ Y.T  # (T, c)
     first = np.concatenate([np.arange(a, b - c + 1) for a, b in zip(starts, ends, strict=True) if b - a >= c]
                            or [np.zeros(0, dtype=np.intp)]).astype(np.intp)  # fmt: skip
+    if first.size and follow > 0:
+        room = ends[np.searchsorted(starts, first, side="right") - 1] - (first + c)
+        if np.any(room >= follow):
+            first = first[room >= follow]
     if first.size:
         cost = d2[first[:, None] + np.arange(c), np.arange(c)].sum(axis=1)
         width = c

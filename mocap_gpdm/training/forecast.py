@@ -162,7 +162,8 @@ def forecast_from_clip(
     root = root if heading_mode else {}
 
     train_features = training_pose_features(model, spec)
-    starts = nearest_windows(train_features, model.sequence_starts_, pose_features(context, obs.spec), 3)
+    follow = n_frames if method == "map" else 1
+    starts = nearest_windows(train_features, model.sequence_starts_, pose_features(context, obs.spec), 3, follow)
     if method == "map":
         inferred = model.infer(context, n_future=n_frames, metric=pose_metric(model, spec), start_rows=starts)
         X_ctx, X = inferred.points[:c], inferred.points[c:]

@@ -111,5 +111,7 @@ def test_nearest_windows_stay_inside_sequences_and_apart():
     assert nearest_windows(Y, [0], query, 2) == [2, 7]
     # a window may not straddle the start of the second sequence at row 3
     assert nearest_windows(Y, [0, 3], query, 1) == [7]
+    # a forecast of 4 frames starts from a window with 4 frames after it (here the one at row 2)
+    assert nearest_windows(Y, [0], query, 1, follow=4) == [2]
     # no sequence as long as the query: the rows nearest its first row
     assert nearest_windows(Y[:4], [0, 1, 2, 3], np.ones((3, 1)), 1) == [2]
