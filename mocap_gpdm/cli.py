@@ -47,6 +47,11 @@ def _sub(sub, name: str, summary: str, description: str):
     )
 
 
+#: Dynamics order of ``train`` and ``demo`` (mocap_gpdm.training.DEFAULT_ORDER, kept here so that
+#: building the parser imports no numerics).
+DEFAULT_ORDER = 2
+
+
 def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: float, out: str) -> None:
     from .model.kernels import KERNEL_NAMES
     from .model.latent import LATENT_NAMES
@@ -59,8 +64,8 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
         help=f"last fraction of each clip kept out of training and forecast (default {holdout:g})",
     )  # fmt: skip
     p.add_argument(
-        "--order", type=int, choices=(1, 2), default=1,
-        help="dynamics order: 2 also sees the last step (Wang et al. 2008; default 1)",
+        "--order", type=int, choices=(1, 2), default=DEFAULT_ORDER,
+        help=f"dynamics order: 2 also sees the last step (Wang et al. 2008; default {DEFAULT_ORDER})",
     )  # fmt: skip
     p.add_argument("--balanced", action="store_true", help="B-GPDM: weight the dynamics term by D/m")
     p.add_argument(

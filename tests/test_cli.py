@@ -288,3 +288,10 @@ def test_validation_errors_are_input_errors():
     assert issubclass(InputError, ValueError)  # callers catching ValueError keep working
     with pytest.raises(InputError):
         quaternion_product(np.zeros(3), np.zeros(4))
+
+
+def test_the_parser_knows_the_training_default_order():
+    from mocap_gpdm.cli import DEFAULT_ORDER
+    from mocap_gpdm.training import DEFAULT_ORDER as TRAINING_ORDER
+
+    assert DEFAULT_ORDER == TRAINING_ORDER

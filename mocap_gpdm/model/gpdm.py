@@ -151,7 +151,7 @@ class GPDM(GPDMPredictions):
         noise_floor: float = 1e-3,
         learn_observation_kernel: bool = False,
         order: int = 1,
-        history_length_scale: float = 0.1,
+        history_length_scale: float = 1.0,
         mean_last_step: bool = False,
     ) -> None:
         if order not in (1, 2):
@@ -443,7 +443,7 @@ class GPDM(GPDMPredictions):
             dynamics_noise=float(meta["dynamics_noise"]), learn_dynamics=bool(meta["learn_dynamics"]),
             balanced=bool(meta["balanced"]), learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
             noise_floor=float(meta.get("noise_floor", 1e-3)), order=int(meta.get("order", 1)),
-            history_length_scale=float(meta.get("history_length_scale", 0.1)),
+            history_length_scale=float(meta.get("history_length_scale", 1.0)),
             mean_last_step=bool(meta.get("mean_last_step", False)),
         )  # fmt: skip
         model.observation_kernel_, model.dynamics_kernel_ = k_Y, k_X

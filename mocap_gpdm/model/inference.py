@@ -181,7 +181,7 @@ def map_trajectory(
     *,
     metric: Array,
     weight: float = 1.0,
-    max_iter: int = 300,
+    max_iter: int = 100,
 ) -> tuple[Array, float, bool]:
     """The most probable latent trajectory (module docstring) from each start; the best one.
 

@@ -46,7 +46,7 @@ class GPDMPredictions:
         *,
         n_future: int = 0,
         n_starts: int = 3,
-        max_iter: int = 300,
+        max_iter: int = 100,
         metric: npt.ArrayLike | None = None,
         start_rows: npt.ArrayLike | None = None,
     ) -> InferenceResult:

@@ -29,6 +29,7 @@ from .files import (
     save_training,
 )
 from .fit import (
+    DEFAULT_ORDER,
     FEATURES,
     SEED_SPREAD,
     check_training_options,
@@ -64,6 +65,7 @@ __all__ = [
     "encoding_of",
     "FEATURES",
     "SEED_SPREAD",
+    "DEFAULT_ORDER",
     "DEFAULT_CONTEXT_SECONDS",
     "ClipForecast",
     "forecast_from_clip",

@@ -34,6 +34,7 @@ __all__ = [
     "train_on_clips",
     "FEATURES",
     "SEED_SPREAD",
+    "DEFAULT_ORDER",
 ]
 
 _HEADING = {"root": "heading_velocity", "center": False, "drop_constant": False}
@@ -42,6 +43,10 @@ _MARKERS = {"root": "absolute", "center": False, "drop_constant": False}
 
 #: The seed's perturbation of the PCA start, as a fraction of its RMS column spread.
 SEED_SPREAD = 0.1
+
+#: Dynamics order of training (second order: Wang, Fleet and Hertzmann 2008; chosen on the
+#: forecasting benchmark, README "The GPDM, and how well it forecasts").
+DEFAULT_ORDER = 2
 
 
 def check_training_options(latent: str, kernel: str | None, every: int, holdout: float):
@@ -137,8 +142,8 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     return TrainingData(thinned, train, held, obs, options, held_Y)
 
 
-def make_gpdm(latent: str = "se3", kernel: str | None = None, *, order: int = 1, balanced: bool = False,
-              history_length_scale: float = 0.1, mean_last_step: bool = False) -> GPDM:  # fmt: skip
+def make_gpdm(latent: str = "se3", kernel: str | None = None, *, order: int = DEFAULT_ORDER, balanced: bool = False,
+              history_length_scale: float = 1.0, mean_last_step: bool = False) -> GPDM:  # fmt: skip
     """A GPDM with the named latent space and observation kernel (default: positive definite).
 
     ``order`` (1 or 2), ``balanced`` (B-GPDM), ``history_length_scale`` and
@@ -204,9 +209,9 @@ def train_on_clips(
     seed: int = 0,
     max_gap: float = 0.0,
     features: str = "euler",
-    order: int = 1,
+    order: int = DEFAULT_ORDER,
     balanced: bool = False,
-    history_length_scale: float = 0.1,
+    history_length_scale: float = 1.0,
     mean_last_step: bool = False,
     callback=None,
     checkpoint: str | os.PathLike[str] | None = None,
