@@ -22,7 +22,14 @@ def walk_rows():
     return observations_from_clip(clip, **HEADING).Y
 
 
-@pytest.fixture(scope="module", params=[("se3", 1, False), ("so3", 2, False), ("euclidean", 2, True), ("se3", 1, True)],
+@pytest.fixture(scope="module")
+def between_rows():
+    """Frames of the same walk half-way between the training rows' frames: never seen by the model."""
+    clip = load_clip(sample_clip_path()).subsample(4, 2)
+    return observations_from_clip(clip, **HEADING).Y
+
+
+@pytest.fixture(scope="module", params=[("se3", 2, False), ("se3", 1, True), ("so3", 1, False), ("euclidean", 2, True)],
                 ids=lambda p: f"{p[0]}-order{p[1]}{'-mean' if p[2] else ''}")  # fmt: skip
 def fitted(request, walk_rows):
     latent, order, mean = request.param
@@ -56,7 +63,7 @@ def test_trajectory_objective_gradient_matches_finite_differences(fitted, walk_r
 
 def test_infer_recovers_the_training_latents(fitted, walk_rows):
     model = fitted
-    result = model.infer(walk_rows[30:38])
+    result = model.infer(walk_rows[30:38], max_iter=300)
     X = model.latent_points
     spread = float(np.sqrt(np.mean(np.var(X, axis=0))))
     assert result.points.shape == (8, X.shape[1])
@@ -65,10 +72,10 @@ def test_infer_recovers_the_training_latents(fitted, walk_rows):
     assert np.max(np.linalg.norm(result.points - X[30:38], axis=1)) < 0.05 * spread
 
 
-def test_infer_reconstructs_unseen_frames_better_than_the_nearest_training_state(fitted, walk_rows):
+def test_infer_reconstructs_unseen_frames_better_than_the_nearest_training_state(fitted, between_rows):
     model = fitted
-    held = walk_rows[95:105]
-    result = model.infer(held)
+    held = between_rows[40:50]
+    result = model.infer(held, max_iter=300)
     w = model.scales_
 
     def error(Y):
