@@ -39,6 +39,9 @@ __all__ = [
 #: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
 DEFAULT_CONTEXT_SECONDS = 0.25
 
+#: How far (per-joint RMS, mm) a new clip's poses may lie from the model's for free (:func:`pose_metric`).
+DEFAULT_POSE_NOISE_MM = 20.0
+
 _ANGLE_KINDS = ("rotation", "root_tilt")
 _RATE_KINDS = ("root_velocity", "heading_velocity")
 _ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features", "max_gap")
@@ -207,28 +210,36 @@ def training_pose_features(model: GPDM, spec: FeatureSpec) -> np.ndarray:
     )
 
 
-def pose_metric(model: GPDM, spec: FeatureSpec, step: float = 1e-4) -> np.ndarray:
-    """A metric on standardised observation rows that measures joint-position error, (D, D).
+def pose_metric(model: GPDM, spec: FeatureSpec, noise_mm: float = DEFAULT_POSE_NOISE_MM, step: float = 1e-4
+                ) -> np.ndarray:  # fmt: skip
+    """The metric of a new clip's context rows in inference: joint-position error, (D, D).
 
-    ``M = Jᵀ J``, with ``J`` the Jacobian of :func:`pose_features` (root-relative joint
-    positions in the heading frame) at the mean training row with respect to the
-    standardised columns (central differences, one decoded row per column): a residual
-    ``r`` then costs about its squared joint displacement summed over joints. It is
-    scaled so that its trace equals the sum of the model's column weights ``w²`` over
-    the columns that move joints; the rate columns (root and heading velocity), which
-    move no joint relative to the root, keep their weights ``w²``.
+    ``M = σ_Y² Jᵀ J / (J_n σ²)``, with ``J`` the Jacobian of :func:`pose_features` (root-relative
+    joint positions in the heading frame, in mm) at the mean training row with respect to
+    the standardised columns (central differences, one decoded row per column), ``J_n``
+    the number of joints and ``σ = noise_mm``. In the predictive density of
+    :meth:`GPDM.infer`, whose variance is ``s² ≈ σ_Y²`` at the learned states, a context
+    row then costs ``½ (per-joint RMS position error / σ)²`` per joint there: the model
+    accepts a new clip's poses ``σ`` away from its own (another take, another style)
+    instead of the training frames' noise, which is far smaller and would pull the
+    context's states off the learned path. The rate columns (root and heading velocity),
+    which move no joint relative to the root, keep their weights ``w²``, scaled by the
+    same factor as the pose columns.
     """
+    if not (np.isfinite(noise_mm) and noise_mm > 0):
+        raise InputError(f"noise_mm: expected a positive distance in mm, got {noise_mm!r}")
     D = model.y_mean_.shape[0]
     delta = step * np.diag(model.y_std_)
     F = pose_features(np.concatenate([model.y_mean_ + delta, model.y_mean_ - delta]), spec)
-    J = (F[:D] - F[D:]) / (2.0 * step)  # (D, J·3)
-    M = J @ J.T
+    mm = 1000.0 * spec.skeleton.metres_per_unit
+    J = (F[:D] - F[D:]) * (mm / (2.0 * step))  # (D, J·3), mm per standardised unit
+    n_joints = max(1, F.shape[1] // 3)
+    M = (model.observation_noise_ / (n_joints * noise_mm**2)) * (J @ J.T)
     rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
     w2 = model.scales_**2
-    trace = float(np.trace(M))
-    if trace > 0:
-        M *= float(np.sum(w2[~rates])) / trace
-    M[np.flatnonzero(rates), np.flatnonzero(rates)] += w2[rates]
+    pose_weight = float(np.sum(w2[~rates]))
+    scale = float(np.trace(M)) / pose_weight if pose_weight > 0 else 1.0
+    M[np.flatnonzero(rates), np.flatnonzero(rates)] += scale * w2[rates]
     return M
 
 

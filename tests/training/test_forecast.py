@@ -114,7 +114,13 @@ def test_pose_metric_measures_joint_displacement(trained, rng):
         F = pose_features(rows, spec)
         ratios.append(float(r @ M @ r) / float(np.sum((F[1] - F[0]) ** 2)))
     assert np.std(ratios) < 0.05 * np.mean(ratios)  # one constant: M is JᵀJ, scaled
-    assert np.trace(M[np.ix_(~rates, ~rates)]) == pytest.approx(np.sum(model.scales_[~rates] ** 2))
+    # σ_Y² / (joints · σ²) in mm²: a residual of 20 mm at every joint costs ½ (times σ_Y²/s²)
+    mm = 1000.0 * spec.skeleton.metres_per_unit
+    n_joints = spec.skeleton.n_joints
+    expected = model.observation_noise_ / (n_joints * 20.0**2) * mm**2
+    assert np.mean(ratios) == pytest.approx(expected, rel=1e-3)
+    with pytest.raises(ValueError, match="noise_mm"):
+        pose_metric(model, spec, noise_mm=0.0)
 
 
 def test_pose_features_of_markers_are_absolute(mocap_data):
