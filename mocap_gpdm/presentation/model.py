@@ -6,8 +6,10 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..core.clip import Clip
+from ..errors import InputError
 from ..model.gpdm import GPDM
 from ..model.latent import LatentSpace, make_latent
 from ..predictions import mpjpe_per_frame
@@ -79,6 +81,7 @@ def model_scene(
     text: str | None = None,
     samples: int = 24,
     seed: int = 0,
+    forecast_latent: npt.ArrayLike | None = None,
 ) -> ModelScene:
     """The scene of a trained model (see :class:`ModelScene`).
 
@@ -98,6 +101,10 @@ def model_scene(
         Markdown of the settings panel instead.
     samples, seed : int
         Projected-Gaussian samples per frame and their seed (:func:`latent_scene`).
+    forecast_latent : array_like, shape (forecast frames, point_dim), optional
+        The latent states of ``forecast`` (e.g. a MAP forecast's,
+        :func:`~mocap_gpdm.training.forecast_from_clip`); default: the mean prediction from
+        the last learned state (:func:`latent_states`).
     """
     n_train = reconstructed.n_frames
     n_ahead = forecast.n_frames if forecast is not None else 0
@@ -108,7 +115,14 @@ def model_scene(
     if forecast is not None and forecast.n_frames:
         fc = clip_scene(forecast, "forecast", color=FORECAST, first_frame=n_train, centre=False)
         centres.append(body_centres(fc.positions))
-    states = latent_states(model, n_train, n_ahead)
+    if forecast_latent is not None and n_ahead:
+        X_future = np.asarray(forecast_latent, dtype=np.float64)
+        if X_future.shape != (n_ahead, model.latent_points.shape[1]):
+            raise InputError(f"forecast_latent: expected {n_ahead} latent states, one per forecast frame, "
+                             f"got shape {X_future.shape}")  # fmt: skip
+        states = (np.concatenate([model.latent_points[:n_train], X_future]), n_train)
+    else:
+        states = latent_states(model, n_train, n_ahead)
     latent = latent_scene(model, samples=samples, seed=seed, states=states)
     in_view = np.concatenate([latent_frames(model)[0], latent_frames(model, states[0])[0]])
     errors = frame_errors(observed, reconstructed, forecast)

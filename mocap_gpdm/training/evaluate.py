@@ -93,15 +93,15 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))
     report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
 
-    forecast, rows_out, pooled = None, [], []
+    forecast, forecast_latent, rows_out, pooled = None, None, [], []
     for i, held in enumerate(data.held):
         if held is None:
             continue
-        clip_forecast, clip_rows, residual = _forecast_one(data, model, i, angles)
+        result, clip_rows, residual = _forecast_one(data, model, i, angles)
         rows_out += clip_rows
         pooled.append(residual)
         if i == 0:
-            forecast = clip_forecast
+            forecast, forecast_latent = result.predicted, result.latent[result.context_frames :]
     if rows_out:
         whole = [r for r in rows_out if r["whole"]]
         headline = {
@@ -113,13 +113,13 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,
-                          dict(data.options))  # fmt: skip
+                          dict(data.options), forecast_latent)  # fmt: skip
 
 
 def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
     """Clip ``i``'s forecast of its held-out frames from the last training frames (the context of
     :func:`~mocap_gpdm.training.forecast_from_clip`), against the baselines from the same context:
-    the decoded forecast, report rows, residuals in observation units."""
+    the forecast (:class:`~mocap_gpdm.training.ClipForecast`), report rows, residuals in observation units."""
     train, held = data.train[i], data.held[i]
     n_train, n_ahead = train.n_frames, held.n_frames
     encoding = {**data.options, "every": 1}  # the clips in data are thinned already
@@ -127,7 +127,6 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
                                 context_seconds=CONTEXT_SECONDS, baselines=True)  # fmt: skip
     clips = {"gpdm": result.predicted, **result.baselines}
     per_frame = {name: mpjpe_per_frame(clip, held) for name, clip in clips.items()}
-    forecast = result.predicted
     truth_Y = data.held_Y[i]
     predicted_Y = result.rows
     frames = sorted({int(round(h / held.frame_time)) for h in HORIZONS} | {n_ahead})
@@ -143,4 +142,4 @@ def _forecast_one(data: TrainingData, model: GPDM, i: int, angles: np.ndarray):
         })  # fmt: skip
     residual = predicted_Y - truth_Y
     residual[:, angles] = np.mod(residual[:, angles] + np.pi, 2 * np.pi) - np.pi
-    return forecast, rows, residual.ravel()
+    return result, rows, residual.ravel()

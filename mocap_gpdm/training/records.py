@@ -85,6 +85,8 @@ class TrainingResult:
     #: How the training clips were encoded: ``every`` and the observation options
     #: (what :func:`~mocap_gpdm.training.forecast_from_clip` needs to encode a new clip alike).
     encoding: dict[str, Any] = field(default_factory=dict)
+    #: Latent states of ``forecast`` (frames, point_dim), when it is a forecast from a context.
+    forecast_latent: np.ndarray | None = None
 
     def scene(self, **options: Any) -> ModelScene:
         """What a recording of this result shows (:func:`~mocap_gpdm.presentation.model_scene`).
@@ -95,6 +97,7 @@ class TrainingResult:
         """
         held = self.heldout_clips[0] if self.heldout_clips else None
         observed = observed_clip(self.train_clips[0], held)
+        options.setdefault("forecast_latent", self.forecast_latent)
         return model_scene(self.model, observed, self.reconstructed, self.forecast, self.report, **options)
 
 
