@@ -69,6 +69,11 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
     )  # fmt: skip
     p.add_argument("--balanced", action="store_true", help="B-GPDM: weight the dynamics term by D/m")
     p.add_argument(
+        "--select-dynamics", action="store_true",
+        help="choose the dynamics order and length scale by forecast error on the last 20%% of each "
+        "training clip (4 extra fits; overrides --order)",
+    )  # fmt: skip
+    p.add_argument(
         "--last-step-mean", action="store_true",
         help="dynamics GP with the prior mean 'repeat the last step' (keeps moving off the data)",
     )  # fmt: skip
@@ -325,8 +330,20 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             if not checkpoint.is_file():
                 raise _UserError(f"--resume: no checkpoint to resume from at {checkpoint}")
             resume = load_checkpoint(checkpoint, data, settings)
-        model = make_gpdm(args.latent, args.kernel, order=args.order, balanced=args.balanced,
-                          mean_last_step=args.last_step_mean)  # fmt: skip
+        dynamics = {"order": args.order}
+        selection = None
+        if args.select_dynamics and resume is None:
+            from .training import select_dynamics
+
+            print("choosing the dynamics on the training clips' last 20 % (4 fits)...", file=sys.stderr, flush=True)
+            selection = select_dynamics(data, args.latent, args.kernel, iters=args.iters, seed=args.seed,
+                                        balanced=args.balanced, mean_last_step=args.last_step_mean)  # fmt: skip
+            dynamics = selection.options
+            print(f"chose {dynamics} (" + ", ".join(
+                f"{'order 1' if s['order'] == 1 else 'order 2, ' + format(s['history_length_scale'], 'g')}: "
+                f"{s['validation_mpjpe_mm']:.1f} mm" for s in selection.scores) + ")", file=sys.stderr, flush=True)
+        model = make_gpdm(args.latent, args.kernel, balanced=args.balanced, mean_last_step=args.last_step_mean,
+                          **dynamics)  # fmt: skip
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
         what = (
             f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"
@@ -351,6 +368,8 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             finally:
                 progress.close()
             result = evaluate_fit(data, model, settings, seconds)
+            if selection is not None:
+                result.report["dynamics_selection"] = selection.to_report()
             paths = _write_training(result, out, checkpoint)
         if interrupts.received is not None:  # keep the state for --resume
             save_checkpoint(model, data, settings, checkpoint)

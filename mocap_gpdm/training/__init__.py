@@ -11,8 +11,9 @@ the fit against signals and check its outputs first):
 3. :func:`evaluate_fit` (:mod:`.evaluate`): reconstruction, and for every clip with
    held-out frames its forecast against the baselines at the horizons of DESIGN.md §10.
 
-:func:`train_on_clips` runs all three; :func:`save_training` (:mod:`.files`) writes the
-model file, recording and report. :func:`forecast_from_clip` (:mod:`.forecast`) applies a
+:func:`train_on_clips` (:mod:`.pipeline`) runs all three, optionally after choosing the
+dynamics on validation tails of the training clips (:func:`select_dynamics`, :mod:`.select`);
+:func:`save_training` (:mod:`.files`) writes the model file, recording and report. :func:`forecast_from_clip` (:mod:`.forecast`) applies a
 trained model to another clip: its latent states from a short context, then the forecast.
 """
 
@@ -37,10 +38,11 @@ from .fit import (
     fit_gpdm,
     make_gpdm,
     prepare_training,
-    train_on_clips,
 )
 from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, forecast_from_clip, pose_features
+from .pipeline import train_on_clips
 from .records import TrainingData, TrainingResult
+from .select import DYNAMICS_CANDIDATES, DynamicsChoice, select_dynamics
 
 __all__ = [
     "HORIZONS",
@@ -70,4 +72,7 @@ __all__ = [
     "ClipForecast",
     "forecast_from_clip",
     "pose_features",
+    "DYNAMICS_CANDIDATES",
+    "DynamicsChoice",
+    "select_dynamics",
 ]

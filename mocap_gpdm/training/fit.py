@@ -1,6 +1,5 @@
 """Clips to a fitted GPDM: thin, split and encode (:func:`prepare_training`), fit
-(:func:`fit_gpdm`, with checkpoints and resume), or all of it and the report
-(:func:`train_on_clips`).
+(:func:`fit_gpdm`, with checkpoints and resume); :mod:`.pipeline` runs it all.
 
 Skeletal clips (BVH, AMC) get Euler angles made continuous and the root as heading-frame
 velocity, as in Wang's GPDM; marker clips (C3D) absolute marker positions with short gaps
@@ -9,7 +8,6 @@ filled; observations stay uncentred (the GPDM standardises).
 
 from __future__ import annotations
 
-import os
 import time
 from typing import Any
 
@@ -21,9 +19,7 @@ from ..model.gpdm import GPDM, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
-from .evaluate import evaluate_fit
-from .files import save_checkpoint
-from .records import TrainingData, TrainingResult
+from .records import TrainingData
 
 __all__ = [
     "check_training_options",
@@ -31,7 +27,6 @@ __all__ = [
     "make_gpdm",
     "fit_gpdm",
     "estimate_fit_seconds",
-    "train_on_clips",
     "FEATURES",
     "SEED_SPREAD",
     "DEFAULT_ORDER",
@@ -196,55 +191,3 @@ def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int) -> tuple[f
     """
     per_eval = model.evaluation_seconds(data.obs.Y, data.obs.sequence_starts, repeat=2)
     return per_eval, per_eval * min(1200.0, 1.1 * iters)
-
-
-def train_on_clips(
-    clips: list[Clip],
-    *,
-    latent: str = "se3",
-    kernel: str | None = None,
-    every: int = 1,
-    holdout: float = 0.0,
-    iters: int = 2000,
-    seed: int = 0,
-    max_gap: float = 0.0,
-    features: str = "euler",
-    order: int = DEFAULT_ORDER,
-    balanced: bool = False,
-    history_length_scale: float = 1.0,
-    mean_last_step: bool = False,
-    callback=None,
-    checkpoint: str | os.PathLike[str] | None = None,
-) -> TrainingResult:
-    """Fit a GPDM to clips of one skeleton and forecast the held-out tail of every clip.
-
-    Parameters
-    ----------
-    clips : list of Clip
-        Clips of one skeleton.
-    latent : {"se3", "so3", "euclidean"}
-    kernel : str, optional
-        Observation kernel by name (:func:`~mocap_gpdm.model.kernels.make_kernel`); must
-        live on the latent space. Default: the latent space's positive definite kernel.
-    every, holdout, max_gap, features :
-        As in :func:`prepare_training`.
-    order, balanced, history_length_scale, mean_last_step :
-        As in :class:`~mocap_gpdm.model.gpdm.GPDM`.
-    iters : int
-        L-BFGS-B iteration cap.
-    seed : int
-        Seed of the perturbation of the PCA initialisation.
-    callback : callable, optional
-        ``callback(iteration, objective)`` after every iteration.
-    checkpoint : path, optional
-        Checkpoint file (:func:`save_checkpoint`), written every ten iterations.
-    """
-    check_training_options(latent, kernel, every, holdout)
-    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap, features=features)
-    model = make_gpdm(latent, kernel, order=order, balanced=balanced, history_length_scale=history_length_scale,
-                      mean_last_step=mean_last_step)  # fmt: skip
-    settings = {"latent": latent, "kernel": kernel, "seed": seed, "order": order, "balanced": bool(balanced),
-                "features": features, "mean_last_step": bool(mean_last_step)}  # fmt: skip
-    writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
-    seconds = fit_gpdm(data, model, iters=iters, seed=seed, callback=callback, checkpoint=writer)
-    return evaluate_fit(data, model, settings, seconds)

@@ -131,3 +131,18 @@ def test_pose_features_of_markers_are_absolute(mocap_data):
     P = joint_positions(result.train_clips[0])
     seen = np.isfinite(P.reshape(P.shape[0], -1))
     np.testing.assert_allclose(F[seen], P.reshape(P.shape[0], -1)[seen], atol=1e-9)
+
+
+def test_dynamics_are_chosen_on_the_training_clips_validation_tails(walk):
+    from mocap_gpdm.training import select_dynamics
+    from mocap_gpdm.training.fit import prepare_training
+
+    data = prepare_training([walk.subsample(1, 0, 400)], every=EVERY, holdout=0.2)
+    candidates = ({"order": 1}, {"order": 2, "history_length_scale": 1.0})
+    choice = select_dynamics(data, "euclidean", candidates=candidates, iters=40)
+    errors = [s["validation_mpjpe_mm"] for s in choice.scores]
+    assert len(errors) == 2 and all(np.isfinite(errors))
+    assert choice.options == candidates[int(np.argmin(errors))]
+    assert choice.to_report()["chosen"] == choice.options
+    with pytest.raises(ValueError, match="validation"):
+        select_dynamics(data, "euclidean", candidates=candidates, validation=1.0)
