@@ -13,8 +13,9 @@ the fit against signals and check its outputs first):
 
 :func:`train_on_clips` (:mod:`.pipeline`) runs all three, optionally after choosing the
 dynamics on validation tails of the training clips (:func:`select_dynamics`, :mod:`.select`);
-:func:`save_training` (:mod:`.files`) writes the model file, recording and report. :func:`forecast_from_clip` (:mod:`.forecast`) applies a
-trained model to another clip: its latent states from a short context, then the forecast.
+:func:`save_training` (:mod:`.files`) writes the model file, recording and report.
+:func:`forecast_from_clip` (:mod:`.forecast`) applies a trained model to another clip: its
+latent states from a short context, then the forecast.
 """
 
 from .evaluate import CONTEXT_SECONDS, HORIZONS, evaluate_fit
