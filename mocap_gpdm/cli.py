@@ -339,9 +339,8 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             selection = select_dynamics(data, args.latent, args.kernel, iters=args.iters, seed=args.seed,
                                         balanced=args.balanced, mean_last_step=args.last_step_mean)  # fmt: skip
             dynamics = selection.options
-            print(f"chose {dynamics} (" + ", ".join(
-                f"{'order 1' if s['order'] == 1 else 'order 2, ' + format(s['history_length_scale'], 'g')}: "
-                f"{s['validation_mpjpe_mm']:.1f} mm" for s in selection.scores) + ")", file=sys.stderr, flush=True)
+            scores = ", ".join(_dynamics_label(c) + f": {c['validation_mpjpe_mm']:.1f} mm" for c in selection.scores)
+            print(f"chose {_dynamics_label(dynamics)} ({scores})", file=sys.stderr, flush=True)
         model = make_gpdm(args.latent, args.kernel, balanced=args.balanced, mean_last_step=args.last_step_mean,
                           **dynamics)  # fmt: skip
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
@@ -383,6 +382,13 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     if interrupts.exit_code:
         print(f"mocap-gpdm {args.command}: interrupted; wrote the outputs of the best state so far", file=sys.stderr)
     return interrupts.exit_code
+
+
+def _dynamics_label(options: dict) -> str:
+    """``order 1`` or ``order 2 (history 1)``: a dynamics candidate of ``--select-dynamics``."""
+    if options.get("order", 1) == 1:
+        return "order 1"
+    return f"order 2 (history {options.get('history_length_scale', 1.0):g})"
 
 
 def _write_training(result, out: Path, checkpoint: Path) -> dict[str, Path]:
