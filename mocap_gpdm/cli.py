@@ -78,8 +78,9 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
         help="dynamics GP with the prior mean 'repeat the last step' (keeps moving off the data)",
     )  # fmt: skip
     p.add_argument(
-        "--features", choices=("euler", "quaternion"), default="euler",
-        help="rotation features of skeletal clips: continuous Euler angles or unit quaternions (default euler)",
+        "--features", choices=("euler", "quaternion", "rotation_vector"), default="euler",
+        help="rotation features of skeletal clips: continuous Euler angles, unit quaternions or rotation vectors "
+        "(default euler)",
     )  # fmt: skip
     p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")

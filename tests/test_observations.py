@@ -206,6 +206,23 @@ def test_decoded_angles_are_wrapped(rng):
     assert angle_error(back.values[:, rot], clip.values[:, rot] + np.degrees(turns)[:, None]) < 1e-9
 
 
+def test_rotation_vectors_are_continuous_through_half_a_turn(rng):
+    clip = bvh_like(rng)
+    values = np.array(clip.values)
+    j = clip.skeleton.joint_index("Spine")
+    rot = clip.skeleton.channel_columns(j, "rotation")
+    values[:, rot[0]] = np.linspace(0.0, 350.0, clip.n_frames)  # one axis turns past 180°
+    clip = clip.with_values(values)
+    obs = observations_from_clip(clip, euler_features=False, rotation_vector_features=True, center=False)
+    cols = [obs.spec.names.index(f"Spine/{c}") for c in ("rx", "ry", "rz")]
+    r = obs.Y[:, cols]
+    assert np.max(np.linalg.norm(np.diff(r, axis=0), axis=1)) < 1.0  # smooth steps, no jump of ~2π at 180°
+    assert np.max(np.linalg.norm(r, axis=1)) > np.pi  # past half a turn, not wrapped back
+    assert_same_motion(clip, clip_from_observations(obs), euler_exact=False)
+    d = obs.spec.to_dict()
+    assert FeatureSpec.from_dict(d).rotation_vector_features and d["rotation_vector_features"]
+
+
 def test_quaternion_features_are_sign_continuous(rng):
     clip = bvh_like(rng)
     obs = observations_from_clip(clip, quaternion_features=True, drop_constant=False, center=False)
@@ -499,7 +516,7 @@ def test_bad_options_and_inputs(rng):
         observations_from_clip(clip, root="relative")
     with pytest.raises(ValueError, match="max_gap"):
         observations_from_clip(clip, max_gap=-1)
-    with pytest.raises(ValueError, match="quaternion_features=True"):
+    with pytest.raises(ValueError, match="quaternion_features or rotation_vector_features"):
         observations_from_clip(clip, euler_features=False)
     with pytest.raises(ValueError, match="Clip"):
         stack_observations([clip, clip.values])
@@ -577,6 +594,15 @@ def test_real_round_trip(real_clips, name, root):
         # From quaternions the Euler triple may be the other branch of the same rotation (CMU BVH files);
         # a heading-frame root near gimbal lock too (Xia walks: the file jumps branch at pitch 90°).
         assert_same_motion(clip, back, euler_exact=euler_features, root_branch_free=root == "heading_velocity")
+
+
+@pytest.mark.parametrize("name", REAL_SKELETAL)
+@pytest.mark.parametrize("root", ["absolute", "heading_velocity"])
+def test_real_round_trip_from_rotation_vectors(real_clips, name, root):
+    clip = real_clips[name]
+    obs = observations_from_clip(clip, root=root, euler_features=False, rotation_vector_features=True)
+    assert "rotation" not in obs.spec.kinds and "rotation_vector" in obs.spec.kinds
+    assert_same_motion(clip, clip_from_observations(obs), euler_exact=False, root_branch_free=root == "heading_velocity")
 
 
 @pytest.mark.parametrize("name", [f"c3d/{n}" for n in REAL_C3D])

@@ -17,6 +17,7 @@ import numpy.typing as npt
 from ..core.clip import POSITION_CHANNELS, Clip
 from ..errors import InputError
 from ..geometry import quaternion_from_euler, quaternion_product
+from ..geometry.quaternion import _qexp
 from ._checks import _check_matrix, _check_scalar, _check_sequence_index, _check_vector
 from .root import (
     _axis_quaternion,
@@ -172,6 +173,10 @@ def _decode(rows: Array, spec: FeatureSpec, seq: int, initial_position, initial_
             q = _normalised(data, f"quaternion features of joint {sk.joint_names[block.joint]!r}")
             angles = _continuous_euler(q, sk.euler_sequences[block.joint], np.array([ref[c] for c in block.src]))
             values[:, block.src] = np.degrees(angles)
+        elif block.kind == "rotation_vector" and not (spec.euler_features or spec.quaternion_features):
+            angles = _continuous_euler(_qexp(0.5 * data), sk.euler_sequences[block.joint],
+                                       np.array([ref[c] for c in block.src]))  # fmt: skip
+            values[:, block.src] = np.degrees(angles)
     if spec.root != "heading_velocity":
         if initial_position is not None or initial_heading is not None:
             raise InputError("initial_position / initial_heading apply to root='heading_velocity' observations only")
@@ -195,8 +200,10 @@ def _decode_root(values: Array, blocks, spec: FeatureSpec, p0: Array, h0: float,
         psi = h0 + np.cumsum(blocks[(j, "heading_velocity")][:, 0])
         if spec.euler_features:
             q_tilt = quaternion_from_euler(blocks[(j, "root_tilt")], _heading_sequence(sk.up_axis)[1:])
-        else:
+        elif spec.quaternion_features:
             q_tilt = _normalised(blocks[(j, "root_tilt_quaternion")], "root tilt quaternion features")
+        else:
+            q_tilt = _qexp(0.5 * blocks[(j, "root_tilt_rotation_vector")])
         q_world = quaternion_product(_axis_quaternion(psi, u), q_tilt)
         q_local = _conjugate_by_axis(q_world, sk.axis_rotations[j], inverse=True)
         angles = _continuous_euler(q_local, sk.euler_sequences[j], np.array([ref[c] for c in rot]))

@@ -18,6 +18,7 @@ import numpy.typing as npt
 from ..core.clip import Clip, Skeleton
 from ..errors import InputError
 from ..geometry import canonical_quaternion, quaternion_from_euler, quaternion_product, smooth_quaternion_trajectory
+from ..geometry.quaternion import _qlog
 from .root import (
     _axis_quaternion,
     _conjugate_by_axis,
@@ -48,6 +49,7 @@ def observations_from_clip(
     root: RootMode = "absolute",
     quaternion_features: bool = False,
     euler_features: bool = True,
+    rotation_vector_features: bool = False,
     drop_constant: bool = True,
     center: bool = True,
     scale: bool = False,
@@ -67,8 +69,11 @@ def observations_from_clip(
         Add per-joint rotation quaternions (w, x, y, z), sign-continuous.
     euler_features : bool
         Keep the Euler-angle features (radians, unwrapped). With
-        ``False`` (needs ``quaternion_features=True``) rotations are decoded from
-        the quaternions.
+        ``False`` (needs quaternion or rotation-vector features) rotations are
+        decoded from the quaternions, else from the rotation vectors.
+    rotation_vector_features : bool
+        Add per-joint rotation vectors (radians): ``2 log q`` of the sign-continuous
+        quaternion, continuous through 180° (no 2π jumps, no gimbal lock).
     drop_constant : bool
         Drop columns that never change; their values go to the spec.
     center : bool
@@ -100,6 +105,7 @@ def observations_from_clip(
         root=root,
         quaternion_features=quaternion_features,
         euler_features=euler_features,
+        rotation_vector_features=rotation_vector_features,
         drop_constant=drop_constant,
         center=center,
         scale=scale,
@@ -113,6 +119,7 @@ def stack_observations(
     root: RootMode = "absolute",
     quaternion_features: bool = False,
     euler_features: bool = True,
+    rotation_vector_features: bool = False,
     drop_constant: bool = True,
     center: bool = True,
     scale: bool = False,
@@ -127,7 +134,7 @@ def stack_observations(
     ----------
     clips : sequence of Clip
         Clips with the same skeleton (names, tree, channels, offsets) and frame time.
-    root, quaternion_features, euler_features, drop_constant, center, scale, max_gap
+    root, quaternion_features, euler_features, rotation_vector_features, drop_constant, center, scale, max_gap
         As in :func:`observations_from_clip`.
 
     Returns
@@ -166,12 +173,16 @@ def stack_observations(
                 f"{clips[0].frame_time!r} s; resample them to one rate first"
             )
     has_rotations = bool(_rotation_channel_columns(skeleton))
-    if not euler_features and not quaternion_features and has_rotations:
-        raise InputError("euler_features=False needs quaternion_features=True: rotations need some feature")
+    if not (euler_features or quaternion_features or rotation_vector_features) and has_rotations:
+        raise InputError(
+            "euler_features=False needs quaternion_features or rotation_vector_features: rotations need some feature"
+        )
     root_joint = -1
     if root == "heading_velocity":
         root_joint = _heading_root(skeleton)
-    layout = _layout(skeleton, root, root_joint, bool(euler_features), bool(quaternion_features))
+    layout = _layout(
+        skeleton, root, root_joint, bool(euler_features), bool(quaternion_features), bool(rotation_vector_features)
+    )
 
     blocks, filled, p_init, h_init, refs = [], [], [], [], []
     for i, c in enumerate(clips):
@@ -214,6 +225,7 @@ def stack_observations(
         root_joint=root_joint,
         euler_features=bool(euler_features),
         quaternion_features=bool(quaternion_features),
+        rotation_vector_features=bool(rotation_vector_features),
         all_names=_layout_names(skeleton, layout),
         kept=kept,
         constants=constants,
@@ -258,9 +270,9 @@ def _encode(values: Array, skeleton: Skeleton, layout: Sequence[_Block], root_jo
             cols.append(values[:, block.src])
         elif block.kind == "rotation":
             cols.append(unwrapped[:, block.src])
-        elif block.kind == "quaternion":
-            q = quaternion_from_euler(rad[:, block.src], skeleton.euler_sequences[block.joint])
-            cols.append(_continuous_quaternions(q))
+        elif block.kind in ("quaternion", "rotation_vector"):
+            q = _continuous_quaternions(quaternion_from_euler(rad[:, block.src], skeleton.euler_sequences[block.joint]))
+            cols.append(q if block.kind == "quaternion" else 2.0 * _qlog(q))
         else:
             cols.append(root_feats[block.kind].reshape(n, -1))
     full = np.concatenate(cols, axis=1) if cols else np.zeros((n, 0))
@@ -283,6 +295,7 @@ def _encode_root(values: Array, rad: Array, skeleton: Skeleton, j: int):
         feats["root_tilt"] = hpt[:, 1:]
         q_tilt = quaternion_product(_axis_quaternion(-psi, u), q_world)
         feats["root_tilt_quaternion"] = _continuous_quaternions(q_tilt)
+        feats["root_tilt_rotation_vector"] = 2.0 * _qlog(feats["root_tilt_quaternion"])
     else:
         psi = np.zeros(n)
     dpsi = np.zeros(n)

@@ -31,6 +31,7 @@ RootMode = Literal["absolute", "heading_velocity"]
 
 _ROOT_MODES = ("absolute", "heading_velocity")
 _QUAT_LABELS = ("qw", "qx", "qy", "qz")
+_RV_LABELS = ("rx", "ry", "rz")
 _SPEC_TYPE = "mocap_gpdm.FeatureSpec"
 _SPEC_VERSION = 1
 
@@ -53,7 +54,8 @@ class FeatureColumn(NamedTuple):
         ``"rotation"`` (radians), ``"position"`` (length unit), ``"quaternion"``,
         ``"root_velocity"`` (length unit per frame), ``"root_height"`` (length
         unit), ``"heading_velocity"`` (radians per frame), ``"root_tilt"``
-        (radians) or ``"root_tilt_quaternion"``.
+        (radians), ``"root_tilt_quaternion"``, ``"rotation_vector"`` or
+        ``"root_tilt_rotation_vector"`` (radians).
     mean : float
         Subtracted from the feature (0 without centring).
     scale : float
@@ -97,8 +99,8 @@ class FeatureSpec:
         Index of the root joint the heading features describe; ``-1`` in
         ``"absolute"`` mode.
     euler_features, quaternion_features : bool
-        Which rotation features the layout holds (at least one when the
-        skeleton has rotation channels).
+        Which rotation features the layout holds (at least one of them or
+        ``rotation_vector_features`` when the skeleton has rotation channels).
     all_names : tuple of str
         Names of all feature columns before dropping constant ones, length D_all.
     kept : ndarray of bool, shape (D_all,)
@@ -118,6 +120,9 @@ class FeatureSpec:
         decoded from quaternions.
     sources : tuple of str
         Where each sequence came from (``Clip.source``).
+    rotation_vector_features : bool
+        The layout holds each joint's rotation as a rotation vector (radians; the log
+        of its sign-continuous quaternion, so continuous through 180°).
     """
 
     skeleton: Skeleton
@@ -135,6 +140,7 @@ class FeatureSpec:
     initial_headings: np.ndarray
     reference_angles: np.ndarray
     sources: tuple[str, ...]
+    rotation_vector_features: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.skeleton, Skeleton):
@@ -144,8 +150,9 @@ class FeatureSpec:
         if not (math.isfinite(self.frame_time) and self.frame_time > 0):
             raise InputError(f"frame_time: expected a positive number of seconds, got {self.frame_time!r}")
         layout = _layout(
-            self.skeleton, self.root, int(self.root_joint), bool(self.euler_features), bool(self.quaternion_features)
-        )
+            self.skeleton, self.root, int(self.root_joint), bool(self.euler_features), bool(self.quaternion_features),
+            bool(self.rotation_vector_features),
+        )  # fmt: skip
         names = _layout_names(self.skeleton, layout)
         all_names = tuple(str(n) for n in self.all_names)
         if names != all_names:
@@ -189,6 +196,7 @@ class FeatureSpec:
         object.__setattr__(self, "root_joint", int(self.root_joint))
         object.__setattr__(self, "euler_features", bool(self.euler_features))
         object.__setattr__(self, "quaternion_features", bool(self.quaternion_features))
+        object.__setattr__(self, "rotation_vector_features", bool(self.rotation_vector_features))
         object.__setattr__(self, "_blocks", layout)
 
     # ------------------------------------------------------------ description
@@ -281,6 +289,7 @@ class FeatureSpec:
             "root_joint": self.root_joint,
             "euler_features": self.euler_features,
             "quaternion_features": self.quaternion_features,
+            "rotation_vector_features": self.rotation_vector_features,
             "all_names": list(self.all_names),
             "sources": list(self.sources),
             "kept": self.kept.copy(),
@@ -320,6 +329,7 @@ class FeatureSpec:
                 root_joint=int(d["root_joint"]),
                 euler_features=bool(d["euler_features"]),
                 quaternion_features=bool(d["quaternion_features"]),
+                rotation_vector_features=bool(d.get("rotation_vector_features", False)),
                 all_names=tuple(d["all_names"]),
                 kept=np.asarray(d["kept"], dtype=bool),
                 constants=np.asarray(d["constants"], dtype=np.float64),
@@ -406,7 +416,8 @@ def _rotation_channel_columns(skeleton: Skeleton) -> list[int]:
     return [c for j in range(skeleton.n_joints) for c in skeleton.channel_columns(j, "rotation")]
 
 
-def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: bool) -> tuple[_Block, ...]:
+def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: bool, rotvec: bool = False
+            ) -> tuple[_Block, ...]:  # fmt: skip
     """The feature blocks of a skeleton under the given options, in column order."""
     if root == "heading_velocity" and not (0 <= root_joint < skeleton.n_joints):
         raise InputError(f"root_joint: expected a joint index for heading mode, got {root_joint}")
@@ -433,6 +444,8 @@ def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: b
                     blocks.append(_Block("root_tilt", j, rot, (f"{hseq[1]}tilt", f"{hseq[2]}tilt")))
                 if quat:
                     blocks.append(_Block("root_tilt_quaternion", j, rot, tuple(f"tilt_{q}" for q in _QUAT_LABELS)))
+                if rotvec:
+                    blocks.append(_Block("root_tilt_rotation_vector", j, rot, tuple(f"tilt_{r}" for r in _RV_LABELS)))
             continue
         if pos:
             blocks.append(_Block("position", j, pos, tuple(chans[c - skeleton.channel_starts[j]] for c in pos)))
@@ -441,6 +454,8 @@ def _layout(skeleton: Skeleton, root: str, root_joint: int, euler: bool, quat: b
                 blocks.append(_Block("rotation", j, rot, tuple(chans[c - skeleton.channel_starts[j]] for c in rot)))
             if quat:
                 blocks.append(_Block("quaternion", j, rot, _QUAT_LABELS))
+            if rotvec:
+                blocks.append(_Block("rotation_vector", j, rot, _RV_LABELS))
     return tuple(blocks)
 
 

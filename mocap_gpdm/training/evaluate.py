@@ -19,7 +19,7 @@ from ..model.linalg import min_eigenvalue
 from ..observations import clip_from_observations
 from ..predictions import BASELINES, mpjpe_per_frame, observation_rmse
 from .forecast import DEFAULT_CONTEXT_SECONDS, forecast_from_clip
-from .records import TrainingData, TrainingResult, clip_names
+from .records import TrainingData, TrainingResult, clip_names, features_name
 
 __all__ = ["HORIZONS", "CONTEXT_SECONDS", "evaluate_fit"]
 
@@ -65,7 +65,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "every": data.options["every"],
         "holdout": data.options["holdout"],
         "root": data.options["root"],
-        "features": "quaternion" if data.options.get("quaternion_features") else "euler",
+        "features": features_name(data.options),
         "order": model.order,
         "balanced": model.balanced,
         "mean_last_step": model.mean_last_step,

@@ -59,6 +59,7 @@ def check_training_options(latent: str, kernel: str | None, every: int, holdout:
 FEATURES = {
     "euler": {"quaternion_features": False, "euler_features": True},
     "quaternion": {"quaternion_features": True, "euler_features": False},
+    "rotation_vector": {"rotation_vector_features": True, "euler_features": False},
 }
 
 
@@ -78,10 +79,10 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     max_gap : float
         Marker clips: the longest run of missing samples (seconds) filled by linear
         interpolation in time; a longer gap is an error that says where it is.
-    features : {"euler", "quaternion"}
+    features : {"euler", "quaternion", "rotation_vector"}
         Rotation features of skeletal clips (:data:`FEATURES`): Euler angles made
-        continuous (radians), or one sign-continuous unit quaternion per joint, which
-        does not wrap near gimbal lock.
+        continuous (radians), one sign-continuous unit quaternion per joint, or its
+        rotation vector (radians); the last two do not wrap near gimbal lock.
 
     Raises
     ------

@@ -44,7 +44,8 @@ DEFAULT_POSE_NOISE_MM = 20.0
 
 _ANGLE_KINDS = ("rotation", "root_tilt")
 _RATE_KINDS = ("root_velocity", "heading_velocity")
-_ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features", "max_gap")
+_ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features",
+                  "rotation_vector_features", "max_gap")  # fmt: skip
 
 
 @dataclass

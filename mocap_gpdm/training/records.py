@@ -22,7 +22,7 @@ from ..model.gpdm import GPDM
 from ..observations import FeatureSpec, Observations, root_trajectory
 from ..presentation import ModelScene, model_scene, observed_clip
 
-__all__ = ["TrainingData", "TrainingResult", "clip_names", "last_root"]
+__all__ = ["TrainingData", "TrainingResult", "clip_names", "features_name", "last_root"]
 
 
 @dataclass
@@ -99,6 +99,13 @@ class TrainingResult:
         observed = observed_clip(self.train_clips[0], held)
         options.setdefault("forecast_latent", self.forecast_latent)
         return model_scene(self.model, observed, self.reconstructed, self.forecast, self.report, **options)
+
+
+def features_name(options: dict[str, Any]) -> str:
+    """The ``--features`` name of encoding options: ``euler``, ``quaternion`` or ``rotation_vector``."""
+    if options.get("euler_features", True):
+        return "euler"
+    return "quaternion" if options.get("quaternion_features") else "rotation_vector"
 
 
 def clip_names(clips: list[Clip]) -> list[str]:

@@ -21,7 +21,7 @@ from ..errors import InputError
 from ..predictions import mpjpe_per_frame
 from .fit import fit_gpdm, make_gpdm, prepare_training
 from .forecast import DEFAULT_CONTEXT_SECONDS, forecast_from_clip
-from .records import TrainingData
+from .records import TrainingData, features_name
 
 __all__ = ["DYNAMICS_CANDIDATES", "DynamicsChoice", "select_dynamics"]
 
@@ -98,7 +98,7 @@ def select_dynamics(
         raise InputError("candidates: expected at least one set of dynamics options")
     if not 0.0 < validation < 1.0:
         raise InputError(f"validation: expected a fraction in (0, 1), got {validation}")
-    features = "quaternion" if data.options.get("quaternion_features") else "euler"
+    features = features_name(data.options)
     max_gap = float(data.options.get("max_gap", 0) or 0) * data.train[0].frame_time
     inner = prepare_training(data.train, every=1, holdout=validation, max_gap=max_gap, features=features)
     scores = []
