@@ -602,7 +602,8 @@ def test_real_round_trip_from_rotation_vectors(real_clips, name, root):
     clip = real_clips[name]
     obs = observations_from_clip(clip, root=root, euler_features=False, rotation_vector_features=True)
     assert "rotation" not in obs.spec.kinds and "rotation_vector" in obs.spec.kinds
-    assert_same_motion(clip, clip_from_observations(obs), euler_exact=False, root_branch_free=root == "heading_velocity")
+    heading = root == "heading_velocity"
+    assert_same_motion(clip, clip_from_observations(obs), euler_exact=False, root_branch_free=heading)
 
 
 @pytest.mark.parametrize("name", [f"c3d/{n}" for n in REAL_C3D])
