@@ -134,9 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     predict = _sub(
         sub, "predict", "predict the frames after the training window, or forecast another clip",
-        "Without --from: mean prediction of the N frames after the last training frame, at the\n"
-        "training frame rate. With --from CLIP --start K: forecast CLIP (a clip of the model's\n"
-        "skeleton the model need not have seen) from its frame K on, at the model's rate (every\n"
+        "Without --from: forecast of the N frames after the first clip's last training frame (from\n"
+        "its last 0.25 s, as train forecasts), at the training frame rate. With --from CLIP\n"
+        "--start K: forecast CLIP (a clip of the model's skeleton the model need not have seen)\n"
+        "from its frame K on, at the model's rate (every\n"
         "--every-th frame): the latent states of the --context seconds before K are inferred, then\n"
         "the most probable continuation is decoded; the first predicted frame stands for frame K\n"
         "(0-based, before thinning), and K may be the clip's frame count (a forecast past its end).\n"

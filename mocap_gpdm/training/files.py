@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
 from ..observations import FeatureSpec, clip_from_observations
-from ..predictions import forecast_clip
+from .forecast import DEFAULT_CONTEXT_SECONDS, context_frames, forecast_latents
 from .records import TrainingData, TrainingResult, clip_names
 
 __all__ = [
@@ -149,16 +149,22 @@ def encoding_of(extra: dict[str, Any]) -> dict[str, Any]:
 
 
 def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int) -> Clip:
-    """Mean prediction of the ``n_frames`` frames after the last training frame, as a clip."""
+    """The forecast of the ``n_frames`` frames after the first clip's last training frame, as a clip.
+
+    As ``train`` forecasts a held-out tail: from the last 0.25 s of training frames, the
+    most probable latent trajectory (:func:`~mocap_gpdm.training.forecast.forecast_latents`),
+    the root continuing from the last training pose.
+    """
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
         raise InputError(f"frames: expected a positive number of frames, got {n_frames}")
     last = extra.get("last_root", {})
-    row = int(last.get("rows", model.latent_points.shape[0])) - 1
+    end = int(last.get("rows", model.latent_points.shape[0]))
+    c = context_frames(DEFAULT_CONTEXT_SECONDS, 1, spec.frame_time)
+    context = (model._Yn[max(0, end - c) : end] * model.y_std_) + model.y_mean_
+    _, X = forecast_latents(model, spec, context, int(n_frames))
     heading = spec.root == "heading_velocity"
-    return forecast_clip(
-        model, spec, int(n_frames), start_row=row, initial_position=last.get("position") if heading else None,
-        initial_heading=last.get("heading") if heading else None,
-    )  # fmt: skip
+    root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
+    return clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
 
 
 def result_from_model_file(path: str | os.PathLike[str]) -> TrainingResult:

@@ -34,6 +34,7 @@ __all__ = [
     "pose_features",
     "pose_metric",
     "training_pose_features",
+    "forecast_latents",
 ]
 
 #: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
@@ -165,15 +166,8 @@ def forecast_from_clip(
     root = {"initial_position": positions[lead + c - 1], "initial_heading": float(headings[lead + c - 1])}
     root = root if heading_mode else {}
 
-    train_features = training_pose_features(model, spec)
-    follow = n_frames if method == "map" else 1
-    starts = nearest_windows(train_features, model.sequence_starts_, pose_features(context, obs.spec), 3, follow)
-    if method == "map":
-        inferred = model.infer(context, n_future=n_frames, metric=pose_metric(model, spec), start_rows=starts)
-        X_ctx, X = inferred.points[:c], inferred.points[c:]
-    else:
-        X_ctx = model.infer(context, metric=pose_metric(model, spec), start_rows=starts).points
-        X = model.simulate(X_ctx[-1], n_frames, previous=X_ctx[-2] if c > 1 else X_ctx[-1])[1:]
+    X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, context_features=pose_features(
+        context, obs.spec))  # fmt: skip
     Y_pred = model.reconstruct(X)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
     n_true = piece.n_frames - lead - c
@@ -183,6 +177,30 @@ def forecast_from_clip(
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root)
     return out
+
+
+def forecast_latents(model: GPDM, spec: FeatureSpec, context: np.ndarray, n_frames: int, *, method: str = "map",
+                     context_features: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Latent states of the context rows (c, D) and of the ``n_frames`` forecast after them.
+
+    ``method`` as in :func:`forecast_from_clip`; ``context_features``: the context's
+    :func:`pose_features` (default: decoded with ``spec``).
+
+    Returns
+    -------
+    X_context : ndarray, shape (c, point_dim)
+    X_forecast : ndarray, shape (n_frames, point_dim)
+    """
+    c = context.shape[0]
+    features = pose_features(context, spec) if context_features is None else context_features
+    follow = n_frames if method == "map" else 1
+    starts = nearest_windows(training_pose_features(model, spec), model.sequence_starts_, features, 3, follow)
+    metric = pose_metric(model, spec)
+    if method == "map":
+        points = model.infer(context, n_future=n_frames, metric=metric, start_rows=starts).points
+        return points[:c], points[c:]
+    X_ctx = model.infer(context, metric=metric, start_rows=starts).points
+    return X_ctx, model.simulate(X_ctx[-1], n_frames, previous=X_ctx[-2] if c > 1 else X_ctx[-1])[1:]
 
 
 def pose_features(Y: np.ndarray, spec: FeatureSpec, sequence: int = 0) -> np.ndarray:
