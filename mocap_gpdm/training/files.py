@@ -155,6 +155,12 @@ def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames
     most probable latent trajectory (:func:`~mocap_gpdm.training.forecast.forecast_latents`),
     the root continuing from the last training pose.
     """
+    return _forecast_after_training(model, spec, extra, n_frames)[0]
+
+
+def _forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int
+                             ) -> tuple[Clip, np.ndarray]:  # fmt: skip
+    """:func:`predict_clip` and the forecast's latent states (n_frames, point_dim)."""
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
         raise InputError(f"frames: expected a positive number of frames, got {n_frames}")
     last = extra.get("last_root", {})
@@ -164,7 +170,7 @@ def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames
     _, X = forecast_latents(model, spec, context, int(n_frames))
     heading = spec.root == "heading_velocity"
     root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
-    return clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
+    return clip_from_observations(model.reconstruct(X), spec, sequence=0, **root), X
 
 
 def result_from_model_file(path: str | os.PathLike[str]) -> TrainingResult:
@@ -195,5 +201,6 @@ def result_from_model_file(path: str | os.PathLike[str]) -> TrainingResult:
             f"{path}: report.forecast_frames = {n_ahead!r} is not a number of frames between 0 and {limit} "
             f"for a model of {model.params_.shape[0]} frames (damaged model file)"
         )
-    forecast = predict_clip(model, spec, extra, n_ahead) if n_ahead else None
-    return TrainingResult(model, spec, report, [observed], [None], reconstructed, forecast, extra.get("last_root", {}))
+    forecast, forecast_latent = _forecast_after_training(model, spec, extra, n_ahead) if n_ahead else (None, None)
+    return TrainingResult(model, spec, report, [observed], [None], reconstructed, forecast, extra.get("last_root", {}),
+                          encoding_of(extra), forecast_latent)  # fmt: skip
