@@ -1,10 +1,12 @@
 """Predictions of a trained GPDM as observations and clips, forecasting baselines, and errors.
 
-Data flow (DESIGN.md §2): a fitted :class:`~mocap_gpdm.model.gpdm.GPDM` simulates its
-mean dynamics from a latent state (:meth:`~mocap_gpdm.model.gpdm.GPDM.simulate`), the
-observation GP maps the states to observation rows (:func:`forecast_observations`), and
-the :class:`~mocap_gpdm.observations.FeatureSpec` decodes them to a clip whose root
-continues from the last training pose (:func:`forecast_clip`).
+:func:`forecast_observations` and :func:`forecast_clip` are the plain mean prediction of
+a fitted :class:`~mocap_gpdm.model.gpdm.GPDM` from one of its learned states
+(:meth:`~mocap_gpdm.model.gpdm.GPDM.simulate`, then the observation GP's mean, decoded by
+the :class:`~mocap_gpdm.observations.FeatureSpec` with the root continuing from a given
+pose). What ``train`` and ``predict`` report is the forecast from a context of frames
+(:func:`mocap_gpdm.training.forecast_from_clip`), which infers the latent trajectory
+instead and, on walks, stays on the learned cycle where the mean prediction stalls.
 
 The baselines forecast from the training rows alone, in the same observation units, so
 that a forecast can be judged against what a model-free method achieves:

@@ -101,10 +101,12 @@ from ..core.clip import skeleton_from_dict, skeleton_to_dict
 from .decode import clip_from_observations, clips_from_observations, root_trajectory
 from .encode import observations_from_clip, stack_observations
 from .root import _continuous_euler as _continuous_euler  # imported by the tests
-from .spec import FeatureColumn, FeatureSpec, Observations
+from .spec import ANGLE_KINDS, RATE_KINDS, FeatureColumn, FeatureSpec, Observations
 from .spec import RootMode as RootMode  # the type of the ``root`` option, not in __all__
 
 __all__ = [
+    "ANGLE_KINDS",
+    "RATE_KINDS",
     "FeatureColumn",
     "FeatureSpec",
     "Observations",

@@ -24,10 +24,16 @@ from ..errors import InputError
 from ._checks import _check_matrix, _check_sequence_index
 from .root import _AXES, _heading_sequence
 
-__all__ = ["FeatureColumn", "FeatureSpec", "Observations", "RootMode"]
+__all__ = ["FeatureColumn", "FeatureSpec", "Observations", "RootMode", "ANGLE_KINDS", "RATE_KINDS"]
 
 Array = npt.NDArray[np.float64]
 RootMode = Literal["absolute", "heading_velocity"]
+
+#: Feature kinds that are Euler angles (radians): differences of them wrap at 2π.
+ANGLE_KINDS = ("rotation", "root_tilt")
+#: Feature kinds that are rates of a heading-frame root (per frame): they move no joint
+#: relative to the root, and a forecast that holds them keeps moving.
+RATE_KINDS = ("root_velocity", "heading_velocity")
 
 _ROOT_MODES = ("absolute", "heading_velocity")
 _QUAT_LABELS = ("qw", "qx", "qy", "qz")

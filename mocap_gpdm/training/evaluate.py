@@ -16,7 +16,7 @@ import numpy as np
 
 from ..model.gpdm import GPDM
 from ..model.linalg import min_eigenvalue
-from ..observations import clip_from_observations
+from ..observations import ANGLE_KINDS, clip_from_observations
 from ..predictions import BASELINES, mpjpe_per_frame, observation_rmse
 from .forecast import DEFAULT_CONTEXT_SECONDS, forecast_from_clip
 from .records import TrainingData, TrainingResult, clip_names, features_name
@@ -29,8 +29,6 @@ HORIZONS = (0.1, 0.25, 0.5, 1.0)
 
 #: Context (s) of the forecasts and the baselines (DESIGN.md §10).
 CONTEXT_SECONDS = DEFAULT_CONTEXT_SECONDS
-
-_ANGLE_KINDS = ("rotation", "root_tilt")
 
 
 def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
@@ -48,7 +46,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
     """
     obs, spec = data.obs, data.obs.spec
     starts = list(obs.sequence_starts) + [obs.Y.shape[0]]
-    angles = np.isin(np.asarray(spec.kinds), _ANGLE_KINDS)
+    angles = np.isin(np.asarray(spec.kinds), ANGLE_KINDS)
     recon_Y = model.reconstruct()
     first = slice(0, data.train[0].n_frames)
     reconstructed = clip_from_observations(recon_Y[first], spec, sequence=0)

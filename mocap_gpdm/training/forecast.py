@@ -23,7 +23,14 @@ from ..errors import InputError
 from ..kinematics import joint_positions
 from ..model.gpdm import GPDM
 from ..model.inference import nearest_windows
-from ..observations import FeatureSpec, clip_from_observations, observations_from_clip, root_trajectory
+from ..observations import (
+    ANGLE_KINDS,
+    RATE_KINDS,
+    FeatureSpec,
+    clip_from_observations,
+    observations_from_clip,
+    root_trajectory,
+)
 from ..predictions import BASELINES, root_relative_positions
 
 __all__ = [
@@ -43,8 +50,6 @@ DEFAULT_CONTEXT_SECONDS = 0.25
 #: How far (per-joint RMS, mm) a new clip's poses may lie from the model's for free (:func:`pose_metric`).
 DEFAULT_POSE_NOISE_MM = 20.0
 
-_ANGLE_KINDS = ("rotation", "root_tilt")
-_RATE_KINDS = ("root_velocity", "heading_velocity")
 _ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features",
                   "rotation_vector_features", "max_gap")  # fmt: skip
 
@@ -166,8 +171,8 @@ def forecast_from_clip(
     root = {"initial_position": positions[lead + c - 1], "initial_heading": float(headings[lead + c - 1])}
     root = root if heading_mode else {}
 
-    X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, context_features=pose_features(
-        context, obs.spec))  # fmt: skip
+    features = (training_pose_features(model, spec), pose_features(context, obs.spec))  # training, context
+    X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, features=features)
     Y_pred = model.reconstruct(X)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
     n_true = piece.n_frames - lead - c
@@ -175,16 +180,23 @@ def forecast_from_clip(
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
                        observed_rows=rows[lead + c :])  # fmt: skip
     if baselines:
-        out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root)
+        out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
     return out
 
 
-def forecast_latents(model: GPDM, spec: FeatureSpec, context: np.ndarray, n_frames: int, *, method: str = "map",
-                     context_features: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def forecast_latents(
+    model: GPDM,
+    spec: FeatureSpec,
+    context: np.ndarray,
+    n_frames: int,
+    *,
+    method: str = "map",
+    features: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Latent states of the context rows (c, D) and of the ``n_frames`` forecast after them.
 
-    ``method`` as in :func:`forecast_from_clip`; ``context_features``: the context's
-    :func:`pose_features` (default: decoded with ``spec``).
+    ``method`` as in :func:`forecast_from_clip`; ``features``: the training rows' and the
+    context's :func:`pose_features`, if already computed (default: decoded with ``spec``).
 
     Returns
     -------
@@ -192,9 +204,9 @@ def forecast_latents(model: GPDM, spec: FeatureSpec, context: np.ndarray, n_fram
     X_forecast : ndarray, shape (n_frames, point_dim)
     """
     c = context.shape[0]
-    features = pose_features(context, spec) if context_features is None else context_features
+    train_features, context_features = features or (training_pose_features(model, spec), pose_features(context, spec))
     follow = n_frames if method == "map" else 1
-    starts = nearest_windows(training_pose_features(model, spec), model.sequence_starts_, features, 3, follow)
+    starts = nearest_windows(train_features, model.sequence_starts_, context_features, 3, follow)
     metric = pose_metric(model, spec)
     if method == "map":
         points = model.infer(context, n_future=n_frames, metric=metric, start_rows=starts).points
@@ -212,7 +224,7 @@ def pose_features(Y: np.ndarray, spec: FeatureSpec, sequence: int = 0) -> np.nda
     still match. Marker clips (absolute positions) are used as they are.
     """
     Y = np.array(Y, dtype=np.float64)
-    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    rates = np.isin(np.asarray(spec.kinds), RATE_KINDS)
     Y[:, rates] = 0.0
     root = {"initial_position": np.zeros(3), "initial_heading": 0.0} if spec.root == "heading_velocity" else {}
     decoded = clip_from_observations(Y, spec, sequence=sequence, **root)
@@ -254,7 +266,7 @@ def pose_metric(model: GPDM, spec: FeatureSpec, noise_mm: float = DEFAULT_POSE_N
     J = (F[:D] - F[D:]) * (mm / (2.0 * step))  # (D, J·3), mm per standardised unit
     n_joints = max(1, F.shape[1] // 3)
     M = (model.observation_noise_ / (n_joints * noise_mm**2)) * (J @ J.T)
-    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    rates = np.isin(np.asarray(spec.kinds), RATE_KINDS)
     w2 = model.scales_**2
     pose_weight = float(np.sum(w2[~rates]))
     scale = float(np.trace(M)) / pose_weight if pose_weight > 0 else 1.0
@@ -263,16 +275,16 @@ def pose_metric(model: GPDM, spec: FeatureSpec, noise_mm: float = DEFAULT_POSE_N
 
 
 def _baselines(model: GPDM, spec: FeatureSpec, clip_spec: FeatureSpec, context: np.ndarray, n: int,
-               root: dict[str, Any]) -> dict[str, Clip]:  # fmt: skip
-    """Every baseline's forecast of ``n`` rows after ``context``, from the model's training rows."""
+               root: dict[str, Any], features: tuple[np.ndarray, np.ndarray]) -> dict[str, Clip]:  # fmt: skip
+    """Every baseline's forecast of ``n`` rows after ``context``, from the model's training rows
+    (``features``: the training rows' and the context's :func:`pose_features`)."""
     Y_train = model._Yn * model.y_std_ + model.y_mean_
     starts = [int(s) for s in model.sequence_starts_]
-    features = training_pose_features(model, spec)
     # the context is the last sequence: the baselines continue it
     Y_all = np.concatenate([Y_train, context])
-    F_all = np.concatenate([features, pose_features(context, clip_spec)])
+    F_all = np.concatenate(features)
     seq_starts = starts + [Y_train.shape[0]]
-    rates = np.isin(np.asarray(spec.kinds), _RATE_KINDS)
+    rates = np.isin(np.asarray(spec.kinds), RATE_KINDS)
     out = {}
     for name, baseline in BASELINES.items():
         Y_pred = baseline(Y_all, n, seq_starts, rates=rates, features=F_all, context=context.shape[0])
@@ -290,7 +302,7 @@ def _align_angles(Y: np.ndarray, spec: FeatureSpec, reference: np.ndarray) -> np
     turn away from the training rows, which the model would read as a different pose.
     """
     Y = np.array(Y, dtype=np.float64)
-    angles = np.isin(np.asarray(spec.kinds), _ANGLE_KINDS)
+    angles = np.isin(np.asarray(spec.kinds), ANGLE_KINDS)
     turns = np.round((Y[:, angles].mean(axis=0) - reference[angles]) / (2.0 * np.pi))
     Y[:, angles] -= 2.0 * np.pi * turns
     return Y
