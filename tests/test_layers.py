@@ -5,7 +5,7 @@ level, inside functions and under ``TYPE_CHECKING`` alike: an import inside a fu
 dodge a cycle is still a dependency). The layers follow the data flow of DESIGN.md §2:
 
     errors, atomic, runlock → geometry → core (Clip, Skeleton) → io, kinematics →
-    observations → model → predictions, paper, presentation → viz → training, convert → cli
+    observations → model → predictions, calibration, paper, presentation → viz → training, convert → cli
 
 A module may import its own layer and the layers below it.
 """
@@ -26,7 +26,7 @@ LAYERS = [
     {"io", "kinematics"},
     {"observations"},
     {"model"},
-    {"predictions", "paper", "presentation"},
+    {"predictions", "calibration", "paper", "presentation"},
     {"viz"},
     {"training", "convert"},
     {"cli"},

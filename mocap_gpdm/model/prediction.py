@@ -18,6 +18,7 @@ from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
 from .gpdm_objective import Transitions
 from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
+from .sampling import SampledTrajectories, sample_trajectories
 
 __all__ = ["GPDMPredictions"]
 
@@ -154,34 +155,65 @@ class GPDMPredictions:
         Z = self.dynamics_inputs(X, previous)
         return self.dynamics_gp_.mean(self.dynamics_kernel_(Z, self._X_in)) + self._prior_mean(X, previous)
 
-    def dynamics_predictive(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> tuple[Array, Array]:
+    def dynamics_predictive(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None, *, noise: bool = False
+                            ) -> tuple[Array, Array]:  # fmt: skip
         """Mean (k, m) and variance (k,) of the dynamics targets from the states ``X`` (k, point_dim).
 
         ``previous`` (k, point_dim): the state before each, needed by second-order dynamics
         and the last-step mean. The m target dimensions share one kernel, so their
         predictive covariance is ``var · I_m`` (R&W Alg. 2.1 lines 4-6), in the units of
-        the targets.
+        the targets: of the dynamics function, or with ``noise`` of the next target itself
+        (plus the dynamics noise ``σ_X²`` of the GPDM's transition).
         """
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         Z = self.dynamics_inputs(X, previous)
         Ks = self.dynamics_kernel_(Z, self._X_in)
         mean = self.dynamics_gp_.mean(Ks) + self._prior_mean(X, previous)
-        return mean, self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
+        var = self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
+        return mean, var + self.dynamics_noise_ if noise else var
 
     def step_distribution(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> ProjectedGaussian:
         """The projected Gaussian of the next state from each of the states ``X`` (so3/se3 latents).
 
         Its tangent Gaussian is the dynamics GP's predictive distribution of the velocity
-        (mean and ``var · I``), pushed through the central projection (and, on SE(3), the
-        additive translation step) of seed eqs. 6 and 20. ``previous``: the states before
-        ``X`` (second-order dynamics, last-step mean).
+        (mean and ``(var_f + σ_X²) · I``, :meth:`dynamics_predictive` with ``noise``), pushed
+        through the central projection (and, on SE(3), the additive translation step) of
+        seed eqs. 6 and 20. ``previous``: the states before ``X`` (second-order dynamics,
+        last-step mean). :meth:`sample_trajectories` draws whole trajectories of such steps.
         """
         if not self.latent.projected:
             raise InputError(f"step_distribution needs a rotation or pose latent (so3, se3), not {self.latent.name}")
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        mean, var = self.dynamics_predictive(X, previous)
+        mean, var = self.dynamics_predictive(X, previous, noise=True)
         cov = var[:, None, None] * np.eye(self.latent.dof) + 1e-12 * np.eye(self.latent.dof)
         return ProjectedGaussian(X, mean, cov)
+
+    def sample_trajectories(
+        self,
+        start: npt.ArrayLike,
+        n_steps: int,
+        n_samples: int,
+        rng: np.random.Generator,
+        *,
+        previous: npt.ArrayLike | None = None,
+        observation_noise: float = 0.0,
+        variance_scale: float = 1.0,
+    ) -> SampledTrajectories:
+        """Sampled latent trajectories from ``start`` and their observations.
+
+        Each sample conditions on its own history: a step draws the next velocity from
+        :meth:`dynamics_predictive` (with the dynamics noise) at the sample's own state and
+        moves by the latent space's step, a draw of :meth:`step_distribution` on so3/se3.
+        See :func:`~mocap_gpdm.model.sampling.sample_trajectories` for the parameters.
+
+        Returns
+        -------
+        SampledTrajectories
+            ``points`` (n_samples, n_steps + 1, point_dim), the start first, and
+            ``observations`` (n_samples, n_steps + 1, D).
+        """
+        return sample_trajectories(self, start, n_steps, n_samples, rng, previous=previous,
+                                   observation_noise=observation_noise, variance_scale=variance_scale)  # fmt: skip
 
     def simulate(self, start: npt.ArrayLike | None = None, n_steps: int = 100, previous: npt.ArrayLike | None = None
                  ) -> Array:  # fmt: skip

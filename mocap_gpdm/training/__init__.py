@@ -18,14 +18,17 @@ dynamics on validation tails of the training clips (:func:`select_dynamics`, :mo
 latent states from a short context, then the forecast.
 """
 
+from .calibrate import SamplingScales, fit_sampling_scales
 from .evaluate import CONTEXT_SECONDS, HORIZONS, evaluate_fit
 from .files import (
     MAX_FORECAST_FRAMES,
     encoding_of,
+    forecast_after_training,
     load_checkpoint,
     load_trained,
     predict_clip,
     result_from_model_file,
+    sampling_scales_of,
     save_checkpoint,
     save_model_file,
     save_training,
@@ -40,7 +43,7 @@ from .fit import (
     make_gpdm,
     prepare_training,
 )
-from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, forecast_from_clip, pose_features
+from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, forecast_from_clip, pose_features, sample_forecast
 from .pipeline import train_on_clips
 from .records import TrainingData, TrainingResult
 from .select import DYNAMICS_CANDIDATES, DynamicsChoice, select_dynamics
@@ -72,7 +75,12 @@ __all__ = [
     "DEFAULT_CONTEXT_SECONDS",
     "ClipForecast",
     "forecast_from_clip",
+    "sample_forecast",
     "pose_features",
+    "SamplingScales",
+    "fit_sampling_scales",
+    "forecast_after_training",
+    "sampling_scales_of",
     "DYNAMICS_CANDIDATES",
     "DynamicsChoice",
     "select_dynamics",

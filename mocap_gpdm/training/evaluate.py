@@ -5,7 +5,9 @@ For every clip with held-out frames the model forecasts them from the last
 clip (:func:`~mocap_gpdm.training.forecast_from_clip`: the context's latent states and
 the forecast's found together); the forecast, decoded to a clip whose root continues
 from the last training pose, is compared at the horizons of DESIGN.md §10 with the
-baselines of :mod:`~mocap_gpdm.predictions` from the same context.
+baselines of :mod:`~mocap_gpdm.predictions` from the same context. The same forecasts fit
+the variance scales of sampled forecasts (:func:`~mocap_gpdm.training.calibrate.fit_sampling_scales`,
+``report["sampling"]``), which ``predict --samples`` uses.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from ..model.gpdm import GPDM
 from ..model.linalg import min_eigenvalue
 from ..observations import ANGLE_KINDS, clip_from_observations
 from ..predictions import BASELINES, mpjpe_per_frame, observation_rmse
+from .calibrate import fit_sampling_scales
 from .forecast import DEFAULT_CONTEXT_SECONDS, forecast_from_clip
 from .records import TrainingData, TrainingResult, clip_names, features_name
 
@@ -91,13 +94,14 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))
     report["observation_jitter"] = model.report_.parts.observation_jitter if model.report_.parts else 0.0
 
-    forecast, forecast_latent, rows_out, pooled = None, None, [], []
+    forecast, forecast_latent, rows_out, pooled, tails = None, None, [], [], []
     for i, held in enumerate(data.held):
         if held is None:
             continue
         result, clip_rows, residual = _forecast_one(data, model, i, angles)
         rows_out += clip_rows
         pooled.append(residual)
+        tails.append(result)
         if i == 0:
             forecast, forecast_latent = result.predicted, result.latent[result.context_frames :]
     if rows_out:
@@ -110,6 +114,8 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
+        scales = fit_sampling_scales(model, tails, fitted_on=f"the held-out tails of {len(tails)} training clip(s)")
+        report["sampling"] = scales.to_dict()
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,
                           dict(data.options), forecast_latent)  # fmt: skip
 

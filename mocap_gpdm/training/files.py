@@ -19,7 +19,8 @@ from ..errors import InputError
 from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
 from ..observations import FeatureSpec, clip_from_observations
-from .forecast import DEFAULT_CONTEXT_SECONDS, context_frames, forecast_latents
+from .calibrate import SamplingScales
+from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, context_frames, forecast_latents
 from .records import TrainingData, TrainingResult, clip_names
 
 __all__ = [
@@ -30,6 +31,8 @@ __all__ = [
     "load_checkpoint",
     "load_trained",
     "predict_clip",
+    "forecast_after_training",
+    "sampling_scales_of",
     "encoding_of",
     "result_from_model_file",
 ]
@@ -161,16 +164,45 @@ def predict_clip(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames
 def _forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int
                              ) -> tuple[Clip, np.ndarray]:  # fmt: skip
     """:func:`predict_clip` and the forecast's latent states (n_frames, point_dim)."""
+    result = forecast_after_training(model, spec, extra, n_frames)
+    return result.predicted, result.latent[result.context_frames :]
+
+
+def forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any], n_frames: int) -> ClipForecast:
+    """:func:`predict_clip` as a :class:`ClipForecast` (no observed frames), e.g. for
+    :func:`~mocap_gpdm.training.forecast.sample_forecast`; ``start`` is the number of
+    training frames of the first clip, ``every`` 1 (the model's own rate)."""
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
         raise InputError(f"frames: expected a positive number of frames, got {n_frames}")
     last = extra.get("last_root", {})
     end = int(last.get("rows", model.latent_points.shape[0]))
     c = context_frames(DEFAULT_CONTEXT_SECONDS, 1, spec.frame_time)
     context = (model._Yn[max(0, end - c) : end] * model.y_std_) + model.y_mean_
-    _, X = forecast_latents(model, spec, context, int(n_frames))
+    X_ctx, X = forecast_latents(model, spec, context, int(n_frames))
     heading = spec.root == "heading_velocity"
     root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
-    return clip_from_observations(model.reconstruct(X), spec, sequence=0, **root), X
+    predicted = clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
+    return ClipForecast(predicted, None, end, 1, X_ctx.shape[0], np.concatenate([X_ctx, X]), spec=spec, root=root)
+
+
+def sampling_scales_of(extra: dict[str, Any]) -> SamplingScales | None:
+    """The sampling scales ``train`` fitted on held-out tails (``report["sampling"]``), or None.
+
+    Raises
+    ------
+    ModelFileError
+        For a damaged record.
+    """
+    report = extra.get("report", {})
+    record = report.get("sampling") if isinstance(report, dict) else None
+    if record is None:
+        return None
+    if not isinstance(record, dict):
+        raise ModelFileError(f"model file: the sampling scales are {type(record).__name__}, not a record")
+    try:
+        return SamplingScales.from_dict(record)
+    except InputError as exc:
+        raise ModelFileError(f"model file: {exc}") from None
 
 
 def result_from_model_file(path: str | os.PathLike[str]) -> TrainingResult:

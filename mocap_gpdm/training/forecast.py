@@ -13,7 +13,7 @@ from the same context and training frames (:func:`forecast_from_clip` with
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ __all__ = [
     "pose_metric",
     "training_pose_features",
     "forecast_latents",
+    "sample_forecast",
 ]
 
 #: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
@@ -73,6 +74,14 @@ class ClipForecast:
     rows, observed_rows : ndarray, shape (n_frames, D) and (n_observed, D)
         The predicted observation rows and the clip's own (angle branches aligned to the
         training rows), for errors in observation units.
+    samples : tuple of Clip
+        With ``samples=S``: S sampled forecasts (:meth:`GPDM.sample_trajectories` from the
+        last context state), each like ``predicted``.
+    sample_latent : ndarray, shape (S, n_frames + 1, point_dim), or None
+        Their latent states, the last context state first.
+    spec, root : FeatureSpec, dict
+        How the forecast rows decode (CLIP's FeatureSpec and the root's start), for
+        :func:`sample_forecast`.
     """
 
     predicted: Clip
@@ -84,6 +93,10 @@ class ClipForecast:
     baselines: dict[str, Clip] = field(default_factory=dict)
     rows: np.ndarray | None = None
     observed_rows: np.ndarray | None = None
+    samples: tuple[Clip, ...] = ()
+    sample_latent: np.ndarray | None = None
+    spec: FeatureSpec | None = None
+    root: dict[str, Any] = field(default_factory=dict)
 
 
 def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
@@ -104,6 +117,10 @@ def forecast_from_clip(
     context_seconds: float = DEFAULT_CONTEXT_SECONDS,
     baselines: bool = False,
     method: str = "map",
+    samples: int = 0,
+    rng: np.random.Generator | None = None,
+    variance_scale: float = 1.0,
+    observation_noise: float = 0.0,
 ) -> ClipForecast:
     """Forecast ``n_frames`` frames of ``clip`` from frame ``start`` on (see the module docstring).
 
@@ -134,6 +151,10 @@ def forecast_from_clip(
     baselines : bool
         Also forecast with every baseline of :data:`~mocap_gpdm.predictions.BASELINES`
         from the same context, on the training frames the model stores.
+    samples : int
+        Also draw this many sampled forecasts from the last context state
+        (:meth:`GPDM.sample_trajectories`), with ``rng`` (default
+        ``numpy.random.default_rng(0)``), ``variance_scale`` and ``observation_noise``.
 
     Raises
     ------
@@ -146,6 +167,9 @@ def forecast_from_clip(
     if isinstance(n_frames, bool) or int(n_frames) != n_frames or n_frames < 1:
         raise InputError(f"frames: expected a positive number of frames, got {n_frames!r}")
     n_frames = int(n_frames)
+    if isinstance(samples, bool) or int(samples) != samples or samples < 0:
+        raise InputError(f"samples: expected a number of sampled forecasts >= 0, got {samples!r}")
+    samples = int(samples)
     c = context_frames(context_seconds, every, clip.frame_time)
     if method not in ("map", "mean"):
         raise InputError(f"method: expected 'map' or 'mean', got {method!r}")
@@ -178,10 +202,58 @@ def forecast_from_clip(
     n_true = piece.n_frames - lead - c
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
-                       observed_rows=rows[lead + c :])  # fmt: skip
+                       observed_rows=rows[lead + c :], spec=obs.spec, root=root)  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
+    if samples:
+        out = sample_forecast(model, out, samples, rng, variance_scale=variance_scale,
+                              observation_noise=observation_noise)  # fmt: skip
     return out
+
+
+def sample_forecast(
+    model: GPDM,
+    forecast: ClipForecast,
+    n_samples: int,
+    rng: np.random.Generator | None = None,
+    *,
+    variance_scale: float = 1.0,
+    observation_noise: float = 0.0,
+) -> ClipForecast:
+    """``forecast`` with ``n_samples`` sampled forecasts from its last context state.
+
+    The samples (:meth:`GPDM.sample_trajectories`, second-order dynamics starting from
+    the last two context states) have the mean prediction's frames, skeleton and root
+    start; the context is inferred once, so one forecast can be sampled with several
+    variance scales (:func:`~mocap_gpdm.training.calibrate.fit_sampling_scales`).
+
+    Parameters
+    ----------
+    model : GPDM
+        The model that made ``forecast``.
+    forecast : ClipForecast
+        From :func:`forecast_from_clip` (or :func:`predict_clip`'s machinery).
+    n_samples : int
+    rng : numpy.random.Generator, optional
+        Default ``numpy.random.default_rng(0)``.
+    variance_scale, observation_noise : float
+        As in :meth:`GPDM.sample_trajectories`.
+
+    Returns
+    -------
+    ClipForecast
+        A copy with ``samples`` and ``sample_latent``.
+    """
+    if forecast.spec is None:
+        raise InputError("forecast: has no FeatureSpec to decode samples with (make it with forecast_from_clip)")
+    c, n = forecast.context_frames, forecast.predicted.n_frames
+    X_ctx = forecast.latent[:c]
+    previous = X_ctx[-2] if c > 1 else X_ctx[-1]
+    drawn = model.sample_trajectories(X_ctx[-1], n, n_samples, np.random.default_rng(0) if rng is None else rng,
+                                      previous=previous, observation_noise=observation_noise,
+                                      variance_scale=variance_scale)  # fmt: skip
+    clips = tuple(clip_from_observations(Y, forecast.spec, **forecast.root) for Y in drawn.observations[:, 1:])
+    return replace(forecast, samples=clips, sample_latent=drawn.points)
 
 
 def forecast_latents(
