@@ -41,6 +41,23 @@ class GPDMPredictions:
         Ks = self.observation_kernel_(X, self.latent_points)
         return self.observation_gp_.mean(Ks) * self.y_std_ + self.y_mean_
 
+    def observation_misfit(self, Y: npt.ArrayLike, X: npt.ArrayLike) -> float:
+        """How far rows ``Y`` (n, D) lie from what the model predicts at states ``X`` (n, point_dim).
+
+        ``mean_{t,d} w_d² (y_td - μ_d(x_t))² / (σ_d² (var_f(x_t) + σ_Y²))``, with ``σ_d`` the
+        standardisation of column d: the observation GP's squared standardised residual,
+        1 on average for rows distributed as the model says, larger for rows of another
+        take or style (e.g. a context and its inferred states, :meth:`infer`).
+        """
+        Y = np.atleast_2d(np.asarray(Y, dtype=np.float64))
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if Y.shape != (X.shape[0], self.y_mean_.shape[0]):
+            raise InputError(f"Y: expected one row of width {self.y_mean_.shape[0]} per state, got shape {Y.shape}")
+        Ks = self.observation_kernel_(X, self.latent_points)
+        var = self.observation_gp_.variance(Ks, self.observation_kernel_.diag(X)) + self.observation_noise_
+        r = (Y - self.reconstruct(X)) / self.y_std_ * self.scales_
+        return float(np.mean(r**2 / var[:, None]))
+
     def infer(
         self,
         Y: npt.ArrayLike,

@@ -7,10 +7,23 @@ samples of a fitted walk are far from calibrated: the dynamics noise is a fixed
 hyperparameter (about the size of a step), so the samples diffuse off the learned
 trajectory within a few steps, where the observation GP returns the mean pose, while the
 observation noise, learned on the training frames, is far below how much another take
-differs from them. :func:`fit_sampling_scales` chooses both on forecasts of frames the
-model was not trained on (held-out tails, or clips left out of a validation model) by the
-mean energy score of the sampled root-relative joint coordinates (a proper score:
-Gneiting and Raftery 2007), over a grid of log-spaced values, with a fixed seed.
+differs from them. How much that is, a forecast sees in its own context: the context's
+:attr:`~mocap_gpdm.training.forecast.ClipForecast.context_misfit` (the observation GP's
+squared standardised residual of the context rows at their inferred states) is about
+2× larger for a new take of a walk than for another stretch of the training take. So the
+pose noise may be given relative to it, ``c² = κ · misfit`` (``per_context``), which carries
+what validation on the training clips cannot see, how far the test clip lies from them.
+:func:`fit_sampling_scales` chooses ``s²`` and ``c²`` (or κ) on forecasts of frames the
+model was not trained on (held-out tails, or clips left out of a validation model), over a
+grid of log-spaced values with a fixed seed, by the paradigm of Gneiting, Balabdaoui and
+Raftery (J. R. Stat. Soc. B 69, 2007): *maximise sharpness subject to calibration*. Among
+the grid points whose central 50 % and 90 % intervals cover the validation coordinates
+(root-relative joint coordinates, pooled over frames) within ``tolerance`` of their
+nominal level, the one with the lowest mean energy score (a proper score: Gneiting and
+Raftery 2007) wins; when none is that close, the best calibrated one. The energy score
+alone is no guide to the spread: in the 90 or so coordinates of a pose it is dominated by
+the error of the samples' centre and prefers samples far too narrow (measured on 07_02:
+the energy-score optimum covers 55-80 % with its 90 % intervals).
 """
 
 from __future__ import annotations
@@ -21,17 +34,29 @@ from typing import Any
 
 import numpy as np
 
-from ..calibration import energy_score, pose_coordinates
+from ..calibration import energy_score, interval_hits, pose_coordinates
 from ..errors import InputError
 from ..model.gpdm import GPDM
 from .forecast import ClipForecast, sample_forecast
 
-__all__ = ["SamplingScales", "fit_sampling_scales", "VARIANCE_SCALES", "OBSERVATION_NOISES", "MODEL_SCALES"]
+__all__ = [
+    "SamplingScales",
+    "fit_sampling_scales",
+    "VARIANCE_SCALES",
+    "OBSERVATION_NOISES",
+    "MODEL_SCALES",
+    "CALIBRATION_LEVELS",
+    "CONTEXT_NOISES",
+]
 
 #: The grid of dynamics variance scales ``s²`` searched by :func:`fit_sampling_scales`.
-VARIANCE_SCALES = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
+VARIANCE_SCALES = (0.001, 0.003, 0.01, 0.03, 0.1, 1.0)
 #: The grid of observation variance scales ``c²``.
 OBSERVATION_NOISES = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+#: The grid of κ, the pose noise relative to the context's misfit (``per_context``).
+CONTEXT_NOISES = (0.0, 0.01, 0.03, 0.1, 0.2, 0.3, 0.5, 1.0)
+#: Nominal levels whose validation coverage :func:`fit_sampling_scales` matches.
+CALIBRATION_LEVELS = (0.5, 0.9)
 #: The model's own scales: ``variance_scale = 1``, ``observation_noise = 0``.
 MODEL_SCALES = {"variance_scale": 1.0, "observation_noise": 0.0}
 
@@ -43,13 +68,17 @@ class SamplingScales:
     Attributes
     ----------
     variance_scale, observation_noise : float
-        ``s²`` and ``c²``.
+        ``s²`` and ``c²`` (with ``per_context``: κ, and ``c² = κ · misfit`` per forecast).
     energy_score_mm : float
         Mean energy score (mm) of the validation forecasts with them.
     model_energy_score_mm : float
         The same with the model's own scales (:data:`MODEL_SCALES`).
     n_forecasts, n_frames : int
         Validation forecasts and forecast frames scored.
+    coverage : list of float
+        Validation coverage of the central intervals of :data:`CALIBRATION_LEVELS` with them.
+    per_context : bool
+        Whether ``observation_noise`` is κ, relative to each forecast's context misfit.
     fitted_on : str
         What the validation forecasts were.
     """
@@ -61,21 +90,35 @@ class SamplingScales:
     n_forecasts: int
     n_frames: int
     fitted_on: str = ""
+    coverage: tuple[float, ...] = ()
+    per_context: bool = False
 
-    def kwargs(self) -> dict[str, float]:
-        """The keyword arguments of :meth:`GPDM.sample_trajectories` and :func:`forecast_from_clip`."""
-        return {"variance_scale": self.variance_scale, "observation_noise": self.observation_noise}
+    def kwargs(self, forecast: ClipForecast | None = None) -> dict[str, float]:
+        """The keyword arguments of :func:`sample_forecast` (:meth:`GPDM.sample_trajectories`) for ``forecast``.
+
+        With ``per_context``, ``observation_noise = κ · forecast.context_misfit`` (a
+        forecast is then needed).
+        """
+        c2 = self.observation_noise
+        if self.per_context:
+            if forecast is None:
+                raise InputError("sampling scales: the pose noise is relative to a forecast's context: give it")
+            c2 *= float(forecast.context_misfit)
+        return {"variance_scale": self.variance_scale, "observation_noise": c2}
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "coverage": list(self.coverage)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SamplingScales:
         fields = {k: d[k] for k in cls.__dataclass_fields__ if k in d}
+        fields["coverage"] = tuple(float(c) for c in fields.get("coverage", ()))
         try:
             out = cls(**fields)
         except TypeError as exc:
             raise InputError(f"sampling scales: incomplete record {sorted(d)}: {exc}") from None
+        if not isinstance(out.per_context, bool):
+            raise InputError(f"sampling scales: per_context must be true or false, got {out.per_context!r}")
         for name in ("variance_scale", "observation_noise"):
             value = getattr(out, name)
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -85,22 +128,25 @@ class SamplingScales:
 
 
 def fit_sampling_scales(
-    model: GPDM,
+    model: GPDM | Sequence[GPDM],
     forecasts: Sequence[ClipForecast],
     *,
     horizon: int | None = None,
-    n_samples: int = 40,
+    n_samples: int = 30,
     seed: int = 0,
     variance_scales: Sequence[float] = VARIANCE_SCALES,
-    observation_noises: Sequence[float] = OBSERVATION_NOISES,
+    observation_noises: Sequence[float] | None = None,
+    per_context: bool = True,
+    tolerance: float = 0.05,
     fitted_on: str = "",
 ) -> SamplingScales:
-    """The grid point of (``s²``, ``c²``) with the lowest mean energy score on ``forecasts``.
+    """The sharpest calibrated grid point of (``s²``, ``c²``) on ``forecasts`` (module docstring).
 
     Parameters
     ----------
-    model : GPDM
-        The model that made the forecasts.
+    model : GPDM or sequence of GPDM
+        The model that made the forecasts, or one per forecast (e.g. the validation
+        models of a leave-one-clip-out).
     forecasts : sequence of ClipForecast
         Forecasts (:func:`forecast_from_clip`) of frames the model was not trained on,
         with their observed frames.
@@ -109,7 +155,13 @@ def fit_sampling_scales(
     n_samples, seed : int
         Samples per forecast and grid point; the seed of every draw.
     variance_scales, observation_noises : sequence of float
-        The grid.
+        The grid (``observation_noises`` default: :data:`CONTEXT_NOISES` of κ with
+        ``per_context``, else :data:`OBSERVATION_NOISES`).
+    per_context : bool
+        Pose noise relative to each forecast's context misfit (module docstring).
+    tolerance : float
+        Largest distance of a calibrated grid point's validation coverage from the nominal
+        levels (:data:`CALIBRATION_LEVELS`).
     fitted_on : str
         A note on what the forecasts are, kept in the result.
 
@@ -118,24 +170,37 @@ def fit_sampling_scales(
     InputError
         When no forecast has observed frames.
     """
-    scored = [(f, pose_coordinates(f.observed)) for f in forecasts if f.observed is not None]
+    models = [model] * len(forecasts) if isinstance(model, GPDM) else list(model)
+    if len(models) != len(forecasts):
+        raise InputError(f"model: expected one model or one per forecast ({len(forecasts)}), got {len(models)}")
+    scored = [(m, f, pose_coordinates(f.observed)) for m, f in zip(models, forecasts, strict=True)
+              if f.observed is not None]  # fmt: skip
     if horizon is not None:
-        scored = [(f, y[: int(horizon)]) for f, y in scored]
-    scored = [(f, y) for f, y in scored if y.shape[0] > 0]
+        scored = [(m, f, y[: int(horizon)]) for m, f, y in scored]
+    scored = [(m, f, y) for m, f, y in scored if y.shape[0] > 0]
     if not scored:
         raise InputError("forecasts: none has observed frames to fit the sampling scales on")
+    if observation_noises is None:
+        observation_noises = CONTEXT_NOISES if per_context else OBSERVATION_NOISES
     grid = [(float(s2), float(c2)) for s2 in variance_scales for c2 in observation_noises]
     if (1.0, 0.0) not in grid:
         grid.append((1.0, 0.0))
-    scores = {}
+    scores, coverage = {}, {}
     for s2, c2 in grid:
-        total = []
-        for f, y in scored:
-            drawn = sample_forecast(model, f, n_samples, np.random.default_rng(seed), variance_scale=s2,
-                                    observation_noise=c2)  # fmt: skip
+        total, hits = [], []
+        for m, f, y in scored:
+            noise = c2 * f.context_misfit if per_context and (s2, c2) != (1.0, 0.0) else c2
+            drawn = sample_forecast(m, f, n_samples, np.random.default_rng(seed), variance_scale=s2,
+                                    observation_noise=noise)  # fmt: skip
             S = np.stack([pose_coordinates(clip)[: y.shape[0]] for clip in drawn.samples])
             total.append(energy_score(S, y))
+            seen = np.isfinite(y)
+            hits.append(interval_hits(S, y, CALIBRATION_LEVELS)[:, seen])
         scores[(s2, c2)] = float(np.mean(np.concatenate(total)))
-    best = min(grid, key=lambda k: scores[k])
+        coverage[(s2, c2)] = np.concatenate(hits, axis=1).mean(axis=1)
+    miss = {k: float(np.max(np.abs(coverage[k] - np.asarray(CALIBRATION_LEVELS)))) for k in grid}
+    calibrated = [k for k in grid if miss[k] <= tolerance]
+    best = min(calibrated, key=lambda k: scores[k]) if calibrated else min(grid, key=lambda k: (miss[k], scores[k]))
     return SamplingScales(best[0], best[1], scores[best], scores[(1.0, 0.0)], len(scored),
-                          int(sum(y.shape[0] for _, y in scored)), fitted_on)  # fmt: skip
+                          int(sum(y.shape[0] for _, _, y in scored)), fitted_on,
+                          tuple(float(c) for c in coverage[best]), bool(per_context))  # fmt: skip

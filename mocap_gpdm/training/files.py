@@ -182,7 +182,8 @@ def forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any
     heading = spec.root == "heading_velocity"
     root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
     predicted = clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
-    return ClipForecast(predicted, None, end, 1, X_ctx.shape[0], np.concatenate([X_ctx, X]), spec=spec, root=root)
+    return ClipForecast(predicted, None, end, 1, X_ctx.shape[0], np.concatenate([X_ctx, X]), spec=spec, root=root,
+                        context_misfit=model.observation_misfit(context, X_ctx))  # fmt: skip
 
 
 def sampling_scales_of(extra: dict[str, Any]) -> SamplingScales | None:

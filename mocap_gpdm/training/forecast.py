@@ -82,6 +82,10 @@ class ClipForecast:
     spec, root : FeatureSpec, dict
         How the forecast rows decode (CLIP's FeatureSpec and the root's start), for
         :func:`sample_forecast`.
+    context_misfit : float
+        :meth:`GPDM.observation_misfit` of the context rows at their inferred states: 1
+        for a context like the training frames, more the further the clip lies from them
+        (what :class:`~mocap_gpdm.training.calibrate.SamplingScales` scales the pose noise by).
     """
 
     predicted: Clip
@@ -97,6 +101,7 @@ class ClipForecast:
     sample_latent: np.ndarray | None = None
     spec: FeatureSpec | None = None
     root: dict[str, Any] = field(default_factory=dict)
+    context_misfit: float = 1.0
 
 
 def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
@@ -202,7 +207,8 @@ def forecast_from_clip(
     n_true = piece.n_frames - lead - c
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
-                       observed_rows=rows[lead + c :], spec=obs.spec, root=root)  # fmt: skip
+                       observed_rows=rows[lead + c :], spec=obs.spec, root=root,
+                       context_misfit=model.observation_misfit(context, X_ctx))  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
     if samples:
