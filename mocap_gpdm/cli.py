@@ -132,35 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     _add_training_options(train, every=1, holdout=0.0, out="runs/train")
 
-    predict = _sub(
-        sub, "predict", "predict the frames after the training window, or forecast another clip",
-        "Without --from: forecast of the N frames after the first clip's last training frame (from\n"
-        "its last 0.25 s, as train forecasts), at the training frame rate. With --from CLIP\n"
-        "--start K: forecast CLIP (a clip of the model's skeleton the model need not have seen)\n"
-        "from its frame K on, at the model's rate (every\n"
-        "--every-th frame): the latent states of the --context seconds before K are inferred, then\n"
-        "the most probable continuation is decoded; the first predicted frame stands for frame K\n"
-        "(0-based, before thinning), and K may be the clip's frame count (a forecast past its end).\n"
-        "Where CLIP has the frames, the forecast's error (MPJPE, mm) is printed next to the\n"
-        "nearest-neighbour and freeze baselines.\n\n"
-        "examples:\n  mocap-gpdm predict runs/walk/model.npz --frames 120 --bvh next.bvh --rrd next.rrd\n"
-        "  mocap-gpdm predict runs/07/model.npz --from 07_02.amc --start 100 --frames 60 --bvh f.bvh --npz f.npz",
-    )  # fmt: skip
-    predict.add_argument("model", type=Path, metavar="MODEL")
-    predict.add_argument("--frames", type=int, required=True, metavar="N")
-    predict.add_argument("--from", dest="source", type=Path, metavar="CLIP", help="forecast this clip (BVH, AMC, C3D)")
-    predict.add_argument("--start", type=int, metavar="K", help="with --from: frame the forecast starts at")
-    predict.add_argument(
-        "--context", type=float, default=0.25, metavar="SECONDS",
-        help="with --from: seconds before K whose latent states are inferred (default 0.25)",
-    )  # fmt: skip
-    predict.add_argument("--skeleton", type=Path, help="with --from: ASF skeleton of an AMC clip")
-    predict.add_argument("--rrd", type=Path, metavar="FILE", help="write a recording of the prediction")
-    predict.add_argument("--bvh", type=Path, metavar="FILE", help="write the prediction as BVH")
-    predict.add_argument(
-        "--npz", type=Path, metavar="FILE",
-        help="write joint positions (samples, frames, joints, 3) in metres with frame_time, joint_names, start",
-    )  # fmt: skip
+    from .cli_predict import PREDICT_DESCRIPTION, PREDICT_SUMMARY, add_predict_arguments
+
+    add_predict_arguments(_sub(sub, "predict", PREDICT_SUMMARY, PREDICT_DESCRIPTION))
 
     view = _sub(
         sub, "view", "write a recording (or a GLB mesh) of a clip or a trained model",
@@ -530,86 +504,9 @@ def _parent(path: Path) -> Path:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from .io import save_bvh
-    from .training import load_trained, predict_clip
+    from .cli_predict import predict
 
-    if not args.model.exists():
-        raise _UserError(f"{args.model}: no such file")
-    if args.source is None and (args.start is not None or args.skeleton is not None):
-        raise _UserError("--start and --skeleton go with --from CLIP")
-    if args.source is not None and args.start is None:
-        raise _UserError("--from: give the frame to forecast from with --start K")
-    outputs = [p for p in (args.bvh, args.rrd, args.npz) if p is not None]
-    for path in outputs:
-        _check_writable(_parent(path))
-    model, spec, extra = load_trained(args.model)
-    errors = ""
-    if args.source is None:
-        clip = predict_clip(model, spec, extra, args.frames)
-        start = None
-    else:
-        clip, start, errors = _forecast_other_clip(model, spec, extra, args)
-    written = []
-    if args.bvh:
-        save_bvh(clip, args.bvh)
-        written.append(str(args.bvh))
-    if args.npz:
-        _save_positions(args.npz, clip, start)
-        written.append(str(args.npz))
-    if args.rrd:
-        from .presentation import clip_scene
-        from .viz import write_recording
-
-        write_recording(args.rrd, clip_scene(clip, name="predicted"))
-        written.append(str(args.rrd))
-    where = "" if start is None else f" of {args.source.name} from frame {start}"
-    print(
-        f"predicted {clip.n_frames} frames{where} at {clip.frame_rate:g} Hz{errors}"
-        + (f"; wrote {', '.join(written)}" if written else "")
-    )
-    return 0
-
-
-def _forecast_other_clip(model, spec, extra, args: argparse.Namespace):
-    """``predict --from``: the forecast clip, its start and a note on its errors where the clip has the frames."""
-    import numpy as np
-
-    from .predictions import mpjpe_per_frame
-    from .training import encoding_of, forecast_from_clip
-
-    clip = _load_clips([args.source], args.skeleton, None)[0]
-    result = forecast_from_clip(model, spec, encoding_of(extra), clip, args.start, args.frames,
-                                context_seconds=args.context, baselines=True)  # fmt: skip
-    errors = ""
-    if result.observed is not None:
-        k = result.observed.n_frames
-        mm = {"model": mpjpe_per_frame(result.predicted.subsample(1, 0, k), result.observed)}
-        for name in ("nearest_neighbour", "freeze"):
-            mm[name] = mpjpe_per_frame(result.baselines[name].subsample(1, 0, k), result.observed)
-        errors = (
-            f" (MPJPE over the {k} frames the clip has: "
-            + ", ".join(f"{name.replace('_', ' ')} {float(np.nanmean(e)):.1f} mm" for name, e in mm.items())
-            + ")"
-        )
-    return result.predicted, result.start, errors
-
-
-def _save_positions(path: Path, clip, start: int | None) -> None:
-    """``--npz``: world joint positions in metres, (1, frames, joints, 3), as DESIGN.md §6 specifies."""
-    import io
-
-    import numpy as np
-
-    from .atomic import atomic_path
-    from .kinematics import joint_positions
-
-    positions = joint_positions(clip)[None] * clip.skeleton.metres_per_unit
-    buffer = io.BytesIO()
-    names = np.asarray(clip.skeleton.joint_names, dtype=str)
-    np.savez(buffer, positions=positions, frame_time=np.float64(clip.frame_time), joint_names=names,
-             start=np.int64(-1 if start is None else start))  # fmt: skip
-    with atomic_path(path) as tmp:
-        Path(tmp).write_bytes(buffer.getvalue())
+    return predict(args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -14,6 +14,9 @@ Records (frozen dataclasses; their arrays are read-only views):
 * :class:`ModelScene`: a trained model: observed, reconstructed and forecast skeletons, the
   :class:`LatentScene`, per-frame errors (:class:`ErrorSeries`), the objective history,
   the settings text and the :class:`ModelLayout` (:func:`model_scene`);
+* :class:`ForecastScene`: a forecast and its samples: the forecast skeleton, a capped 2σ band
+  per joint (:class:`Ellipsoids`), a few samples, the sampled latent trajectories
+  (:class:`SampledLatent`) and their spread per frame (:func:`forecast_scene`);
 * :class:`Eye`: a camera as numbers; :class:`MeshPose`: one frame for a triangle mesh
   (:func:`mesh_pose`).
 
@@ -24,25 +27,34 @@ quantities in latent units (the observation kernel's length scale); quaternions 
 
 The package: :mod:`.scenes` (the records), :mod:`.skeleton` (clips: positions in metres,
 bones, capsules, centres, cameras, meshes), :mod:`.latent` (the latent space), :mod:`.text`
-(the settings panel), :mod:`.model` (a trained model).
+(the settings panel), :mod:`.model` (a trained model), :mod:`.forecast` (a sampled forecast).
 """
 
+from .forecast import forecast_scene, skeleton_extent, spread_ellipsoids
 from .latent import clipped_radii, latent_frames, latent_scene, latent_states
 from .model import frame_errors, model_layout, model_scene, observed_clip
 from .scenes import (
+    BAND,
     FORECAST,
+    GHOST,
     MODEL_CENTRE,
     OBSERVED,
     OBSERVED_CENTRE,
     RECONSTRUCTED,
+    SAMPLED,
     Capsules,
     ClipScene,
+    Ellipsoids,
     ErrorSeries,
     Eye,
+    ForecastLayout,
+    ForecastScene,
     LatentScene,
     MeshPose,
     ModelLayout,
     ModelScene,
+    SampledLatent,
+    SpreadSeries,
     UncertaintyBand,
 )
 from .skeleton import (
@@ -68,7 +80,15 @@ __all__ = [
     "ModelLayout",
     "ModelScene",
     "MeshPose",
+    "Ellipsoids",
+    "SampledLatent",
+    "SpreadSeries",
+    "ForecastLayout",
+    "ForecastScene",
     "clip_scene",
+    "forecast_scene",
+    "spread_ellipsoids",
+    "skeleton_extent",
     "model_scene",
     "model_layout",
     "latent_scene",
@@ -89,6 +109,9 @@ __all__ = [
     "OBSERVED",
     "RECONSTRUCTED",
     "FORECAST",
+    "BAND",
+    "GHOST",
+    "SAMPLED",
     "OBSERVED_CENTRE",
     "MODEL_CENTRE",
 ]

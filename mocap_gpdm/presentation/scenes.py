@@ -311,3 +311,158 @@ class MeshPose(_Frozen):
     joints: Array
     capsule_lengths: Array
     capsule_transforms: Array
+
+
+#: Colours of a sampled forecast: the band of per-joint 2σ ellipsoids (RGBA: translucent), the
+#: thin skeletons of a few samples, and the sampled latent trajectories.
+BAND, GHOST, SAMPLED = (80, 170, 255, 60), (175, 135, 100), (80, 115, 170)
+
+
+@dataclass(frozen=True)
+class Ellipsoids(_Frozen):
+    """2σ ellipsoids of a spread of points along its principal axes, capped (:func:`spread_ellipsoids`).
+
+    Attributes
+    ----------
+    centres : ndarray, shape (..., 3)
+        The points' mean.
+    half_sizes : ndarray, shape (..., 3)
+        Drawn half sizes: ``true_half_sizes``, each capped at ``cap``.
+    true_half_sizes : ndarray, shape (..., 3)
+        Twice the standard deviation along each principal axis (NaN where the points are not finite).
+    rotations : ndarray, shape (..., 4)
+        Unit quaternions (w, x, y, z) that turn the x, y, z axes onto the principal axes.
+    clipped : ndarray of bool, shape (...)
+        Where a drawn half size is smaller than its true one (NaN and inf count as clipped).
+    cap : float
+        The largest drawn half size: ``fraction`` times ``extent``.
+    extent : float
+        The size of what the ellipsoids belong to (a skeleton's, a latent trajectory's).
+    fraction : float
+    """
+
+    centres: Array
+    half_sizes: Array
+    true_half_sizes: Array
+    rotations: Array
+    clipped: npt.NDArray[np.bool_]
+    cap: float
+    extent: float
+    fraction: float
+
+
+@dataclass(frozen=True)
+class SampledLatent(_Frozen):
+    """The latent states of a forecast and of its samples, drawn (latent units, :meth:`LatentSpace.display`).
+
+    Attributes
+    ----------
+    trajectories : tuple of ndarray, shape (n_k, 3)
+        The learned states of every training sequence.
+    context : ndarray, shape (c, 3)
+        The context's inferred states.
+    forecast : ndarray, shape (frames + 1, 3)
+        The forecast's states, from the last context state on.
+    samples : ndarray, shape (drawn, frames + 1, 3)
+        The drawn sampled trajectories (the first ``drawn`` of them), from the same state.
+    frames : ndarray of int64, shape (frames,)
+    states : ndarray, shape (frames, 3)
+        The forecast's state at each frame.
+    sample_states : ndarray, shape (frames, drawn, 3)
+        The drawn samples' states at each frame.
+    spread : Ellipsoids
+        Shape (frames,): the 2σ ellipsoid of all samples' states at each frame, capped at a
+        fraction of the learned trajectory's extent.
+    labels : tuple of str
+        One per clipped frame of ``spread``, in frame order: "2σ = *true* (clipped to *cap*)".
+    n_samples : int
+        All samples (``drawn`` may be fewer).
+    line_radius : float
+        Radius of the trajectories' lines, latent units (a fraction of the extent).
+    """
+
+    trajectories: tuple[Array, ...]
+    context: Array
+    forecast: Array
+    samples: Array
+    frames: npt.NDArray[np.int64]
+    states: Array
+    sample_states: Array
+    spread: Ellipsoids
+    labels: tuple[str, ...]
+    n_samples: int
+    line_radius: float
+
+
+@dataclass(frozen=True)
+class SpreadSeries(_Frozen):
+    """A per-frame line of a sampled forecast's spread (entity ``metrics/<entity>``).
+
+    Attributes
+    ----------
+    entity : str
+        Below ``metrics``, e.g. ``"joint_2sigma_m/largest"``.
+    name : str
+        The line's name in the plot.
+    frames : ndarray of int64, shape (n,)
+    values : ndarray, shape (n,)
+    color : tuple of int
+    """
+
+    entity: str
+    name: str
+    frames: npt.NDArray[np.int64]
+    values: Array
+    color: Color
+
+
+@dataclass(frozen=True)
+class ForecastLayout(_Frozen):
+    """The numbers of a sampled forecast's layout: view titles and cameras."""
+
+    latent_view: str
+    skeleton_eye: Eye
+    latent_eye: Eye | None = None
+
+
+@dataclass(frozen=True)
+class ForecastScene(_Frozen):
+    """A forecast and its samples (:func:`forecast_scene`).
+
+    Attributes
+    ----------
+    predicted : ClipScene
+        ``world/predicted``: the forecast (its most probable continuation), frames from 0.
+    observed : ClipScene or None
+        ``world/observed``: the clip's own frames where it has them (thin, grey).
+    ghosts : tuple of ClipScene
+        ``world/samples/ghost_<i>``: a few of the samples, thin.
+    band : Ellipsoids
+        ``world/samples/band``, shape (frames, joints): every joint's 2σ ellipsoid over all
+        samples, capped at a fraction of the skeleton's size.
+    band_labels : tuple of str
+        One per frame: the largest 2σ and, where some were capped, at what and on how many joints.
+    band_label_positions : ndarray, shape (frames, 3)
+        Where those labels are drawn: above the band.
+    latent : SampledLatent
+    spreads : tuple of SpreadSeries
+        The largest and the mean joint 2σ per frame (true and drawn, m), and the latent 2σ.
+    text : str
+        Markdown of the panel: what was sampled with which scales, and what was capped.
+    layout : ForecastLayout
+    """
+
+    predicted: ClipScene
+    observed: ClipScene | None
+    ghosts: tuple[ClipScene, ...]
+    band: Ellipsoids
+    band_labels: tuple[str, ...]
+    band_label_positions: Array
+    latent: SampledLatent
+    spreads: tuple[SpreadSeries, ...]
+    text: str
+    layout: ForecastLayout
+
+    @property
+    def n_samples(self) -> int:
+        return self.latent.n_samples

@@ -5,12 +5,13 @@ from :mod:`mocap_gpdm.presentation` (:func:`~mocap_gpdm.presentation.clip_scene`
 :func:`~mocap_gpdm.presentation.model_scene`, :func:`~mocap_gpdm.presentation.mesh_pose`),
 which runs the kinematics, the model and the errors; the modules here only log them.
 :func:`write_recording` writes a scene to an ``.rrd`` with an embedded layout;
-:func:`~mocap_gpdm.viz.skeleton.log_clip` and :func:`~mocap_gpdm.viz.latent.log_latent`
-log the parts into a recording stream of your own; :func:`export_glb` writes a pose as a
-mesh.
+:func:`~mocap_gpdm.viz.skeleton.log_clip`, :func:`~mocap_gpdm.viz.latent.log_latent` and
+:func:`~mocap_gpdm.viz.forecast.log_forecast` log the parts into a recording stream of your own;
+:func:`export_glb` writes a pose as a mesh.
 """
 
-from .blueprint import clip_blueprint, model_blueprint
+from .blueprint import clip_blueprint, forecast_blueprint, model_blueprint
+from .forecast import log_forecast
 from .latent import log_latent
 from .meshes import export_glb, skeleton_mesh
 from .recording import write_recording
@@ -21,8 +22,10 @@ __all__ = [
     "log_clip",
     "log_centre",
     "log_latent",
+    "log_forecast",
     "clip_blueprint",
     "model_blueprint",
+    "forecast_blueprint",
     "skeleton_mesh",
     "export_glb",
 ]

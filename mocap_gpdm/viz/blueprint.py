@@ -3,7 +3,10 @@
 * a clip: one 3-D view of the skeleton and a text panel;
 * a trained model: the observed skeleton and the model's (reconstruction, then mean
   prediction) side by side, the latent space with its uncertainty, the per-frame errors,
-  the training objective and the settings.
+  the training objective and the settings;
+* a sampled forecast (``predict --samples``): the forecast skeleton with its 2σ band and a few
+  samples beside the latent view of the sampled trajectories, the spread per frame (joints in
+  metres, latent) and the panel.
 
 Each 3-D view of a skeleton follows an entity of its own contents, the one-point body
 centre :data:`~mocap_gpdm.presentation.OBSERVED_CENTRE` or
@@ -16,22 +19,30 @@ rerun blueprints.
 
 from __future__ import annotations
 
-from ..presentation import MODEL_CENTRE, OBSERVED_CENTRE, Eye, ModelLayout
+from ..presentation import MODEL_CENTRE, OBSERVED_CENTRE, Eye, ForecastLayout, ModelLayout
 
 __all__ = [
     "clip_blueprint",
     "model_blueprint",
+    "forecast_blueprint",
     "eye_controls",
     "OBSERVED_CENTRE",
     "MODEL_CENTRE",
     "MODEL_CONTENTS",
     "ERROR_VIEW_NAME",
+    "FORECAST_VIEW_NAME",
+    "JOINT_SPREAD_VIEW_NAME",
+    "LATENT_SPREAD_VIEW_NAME",
 ]
 
 #: Contents of the model view.
 MODEL_CONTENTS = ("+ world/reconstructed/**", "+ world/forecast/**", "+ world/model/**")
 #: Title of the per-frame error plot.
 ERROR_VIEW_NAME = "MPJPE per frame (mm, root-relative)"
+#: Titles of a sampled forecast's skeleton view and spread plots.
+FORECAST_VIEW_NAME = "forecast, 2σ band of the samples, a few samples"
+JOINT_SPREAD_VIEW_NAME = "joint 2σ per frame (m)"
+LATENT_SPREAD_VIEW_NAME = "latent 2σ per frame"
 
 
 def eye_controls(eye: Eye | None):
@@ -118,6 +129,43 @@ def model_blueprint(layout: ModelLayout):
                 ),
                 rrb.BarChartView(name="training objective per iteration", origin="train/objective_curve"),
                 rrb.TextDocumentView(name="settings", origin="settings"),
+            ),
+            row_shares=[3, 1],
+        ),
+        *_panels(),
+    )
+
+
+def forecast_blueprint(layout: ForecastLayout):
+    """Blueprint of a recording of a sampled forecast (:func:`~mocap_gpdm.viz.forecast.log_forecast`).
+
+    ``layout``: :attr:`ForecastScene.layout <mocap_gpdm.presentation.ForecastScene>`; the
+    skeleton view follows ``world/predicted/centre``.
+    """
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial3DView(
+                    name=FORECAST_VIEW_NAME,
+                    origin="world",
+                    contents=["+ world/**"],
+                    eye_controls=eye_controls(layout.skeleton_eye),
+                ),
+                rrb.Spatial3DView(
+                    name=layout.latent_view,
+                    origin="latent",
+                    contents=["+ latent/**"],
+                    eye_controls=eye_controls(layout.latent_eye),
+                ),
+                column_shares=[3, 2],
+            ),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(name=JOINT_SPREAD_VIEW_NAME, origin="metrics/joint_2sigma_m"),
+                rrb.TimeSeriesView(name=LATENT_SPREAD_VIEW_NAME, origin="metrics/latent_2sigma"),
+                rrb.TextDocumentView(name="settings", origin="settings"),
+                column_shares=[2, 2, 3],
             ),
             row_shares=[3, 1],
         ),

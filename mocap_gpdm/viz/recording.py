@@ -19,6 +19,10 @@ The scene comes computed (:mod:`mocap_gpdm.presentation`: :func:`~mocap_gpdm.pre
   same curve as a static bar chart (``train/objective_curve``) that shows on any timeline;
 * ``settings``: a Markdown panel (a clip's description, or a model's forecast errors and settings).
 
+A sampled forecast (:class:`~mocap_gpdm.presentation.ForecastScene`) has entities of its own
+(``world/predicted``, ``world/samples/...``, ``latent/...``, ``metrics/...``), listed in
+:mod:`~mocap_gpdm.viz.forecast`.
+
 Static data (topology, colours, axes) is logged once; everything per frame goes in with
 ``send_columns``. A layout (:mod:`~mocap_gpdm.viz.blueprint`) built from the scene's
 numbers is embedded. The file is written atomically.
@@ -33,8 +37,9 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import InputError
-from ..presentation import MODEL_CENTRE, ClipScene, ModelScene
-from .blueprint import clip_blueprint, model_blueprint
+from ..presentation import MODEL_CENTRE, ClipScene, ForecastScene, ModelScene
+from .blueprint import clip_blueprint, forecast_blueprint, model_blueprint
+from .forecast import log_forecast
 from .latent import log_latent
 from .skeleton import log_centre, log_clip
 
@@ -43,11 +48,11 @@ __all__ = ["write_recording"]
 
 def write_recording(
     path: str | os.PathLike[str],
-    scene: ClipScene | ModelScene | None = None,
+    scene: ClipScene | ModelScene | ForecastScene | None = None,
     *,
     application_id: str = "mocap_gpdm",
 ) -> Path:
-    """Write a recording of ``scene``: a clip's or a trained model's.
+    """Write a recording of ``scene``: a clip's, a trained model's or a sampled forecast's.
 
     Parameters
     ----------
@@ -56,7 +61,9 @@ def write_recording(
     scene : ClipScene or ModelScene
         :func:`~mocap_gpdm.presentation.clip_scene` of a clip, or
         :func:`~mocap_gpdm.presentation.model_scene` of a trained model (for a
-        :class:`~mocap_gpdm.training.TrainingResult`: its ``scene()``).
+        :class:`~mocap_gpdm.training.TrainingResult`: its ``scene()``), or
+        :func:`~mocap_gpdm.presentation.forecast_scene` of a sampled forecast
+        (:mod:`~mocap_gpdm.viz.forecast`).
     application_id : str
         rerun's application id (the blueprint files in ``viewers/`` are for ``mocap_gpdm``).
 
@@ -78,17 +85,22 @@ def write_recording(
         world, blueprint, text = scene, clip_blueprint(scene.name, scene.eye), scene.text
     elif isinstance(scene, ModelScene):
         world, blueprint, text = scene.observed, model_blueprint(scene.layout), scene.text
+    elif isinstance(scene, ForecastScene):
+        world, blueprint, text = scene.predicted, forecast_blueprint(scene.layout), scene.text
     else:
         raise InputError(
-            f"write_recording: expected a ClipScene or a ModelScene, got {type(scene).__name__}; "
-            "build one with mocap_gpdm.presentation.clip_scene or model_scene"
+            f"write_recording: expected a ClipScene, a ModelScene or a ForecastScene, got {type(scene).__name__}; "
+            "build one with mocap_gpdm.presentation.clip_scene, model_scene or forecast_scene"
         )
     path = Path(path)
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(application_id)
         rec.save(str(tmp), default_blueprint=blueprint)
         rec.log("world", getattr(rr.ViewCoordinates, world.view_coordinates), static=True)
-        log_clip(rec, world)
+        if isinstance(scene, ForecastScene):
+            log_forecast(rec, scene)
+        else:
+            log_clip(rec, world)
         if isinstance(scene, ModelScene):
             _log_model(rec, scene)
         rec.log("settings", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
