@@ -33,6 +33,11 @@ HORIZONS = (0.1, 0.25, 0.5, 1.0)
 #: Context (s) of the forecasts and the baselines (DESIGN.md §10).
 CONTEXT_SECONDS = DEFAULT_CONTEXT_SECONDS
 
+#: The coarser grid of sampling scales that training fits on its held-out tails (about a
+#: second; ``scripts/evaluate_calibration.py`` uses the full grids of :mod:`.calibrate`).
+TRAIN_VARIANCE_SCALES = (0.001, 0.01, 0.1, 1.0)
+TRAIN_CONTEXT_NOISES = (0.0, 0.03, 0.1, 0.3, 1.0)
+
 
 def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
     """Report on a fitted model: reconstruction, and every clip's forecast against the baselines.
@@ -114,7 +119,9 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
-        scales = fit_sampling_scales(model, tails, fitted_on=f"the held-out tails of {len(tails)} training clip(s)")
+        scales = fit_sampling_scales(model, tails, n_samples=20, variance_scales=TRAIN_VARIANCE_SCALES,
+                                     observation_noises=TRAIN_CONTEXT_NOISES,
+                                     fitted_on=f"the held-out tails of {len(tails)} training clip(s)")  # fmt: skip
         report["sampling"] = scales.to_dict()
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,
                           dict(data.options), forecast_latent)  # fmt: skip

@@ -14,6 +14,7 @@ from mocap_gpdm.geometry import (
     central_projection_inverse,
     dual_quaternion_from_rotation_translation,
     dual_quaternion_from_velocity,
+    quaternion_conjugate,
     quaternion_product,
     random_quaternions,
     rotation_translation_from_dual_quaternion,
@@ -317,6 +318,55 @@ def test_s3_normalisation_importance_sampling_on_a_cap(s3_gaussian, rng):
         est, stderr = w.mean(), w.std() / np.sqrt(w.size)
         volume = 2.0 * np.pi * (theta - np.sin(theta) * np.cos(theta))
         assert abs(est - volume) < 5.0 * stderr + 0.01 * volume, (theta, est, volume, stderr)
+
+
+def test_s3_samples_follow_the_density_bin_by_bin(s3_gaussian, rng):
+    """Monte Carlo: the share of samples in each cell equals the density's mass there.
+
+    Cells: the angle of the rotation from the base (8 bins up to π) crossed with the sign of
+    the sample's rotation axis along a fixed direction; the mass of a cell is estimated from
+    uniform points on S3/±1 weighted by the density (``π² · E[p · 1{cell}]``).
+    """
+    direction = np.array([0.6, -0.48, 0.64])
+
+    def cells(x):
+        r = quaternion_product(quaternion_conjugate(s3_gaussian.base), x)  # rotation from the base
+        r = r * np.sign(r[:, :1] + (r[:, :1] == 0))
+        angle = 2.0 * np.arccos(np.clip(r[:, 0], -1.0, 1.0))
+        return np.minimum((angle / np.pi * 8).astype(int), 7) * 2 + (r[:, 1:] @ direction > 0)
+
+    n = 200_000
+    share = np.bincount(cells(s3_gaussian.sample(rng, n)), minlength=16) / n
+    u = uniform_s3(rng, 400_000)
+    w = VOLUME_S3_MOD_SIGN * np.exp(s3_gaussian.logpdf(u))
+    idx = cells(u)
+    mass = np.bincount(idx, weights=w, minlength=16) / u.shape[0]
+    err = np.sqrt(np.bincount(idx, weights=w**2, minlength=16) / u.shape[0] - mass**2) / np.sqrt(u.shape[0])
+    err = np.hypot(err, np.sqrt(share * (1 - share) / n))
+    assert share.sum() == pytest.approx(1.0) and mass.sum() == pytest.approx(1.0, abs=0.02)
+    np.testing.assert_array_less(np.abs(share - mass), 5 * err + 2e-3)
+
+
+def test_se3_samples_follow_the_density(se3_gaussian, rng):
+    """Monte Carlo on SE(3): sample means of test functions against the density's (importance sampling)."""
+    _, t_base = rotation_translation_from_dual_quaternion(se3_gaussian.base)
+    centre = t_base + se3_gaussian.mean[3:]
+    half = 6.0 * np.sqrt(np.diag(se3_gaussian.cov)[3:])
+    n = 400_000
+    t = centre + rng.uniform(-1.0, 1.0, (n, 3)) * half
+    u = dual_quaternion_from_rotation_translation(uniform_s3(rng, n), t)
+    w = np.exp(se3_gaussian.logpdf(u)) * VOLUME_S3_MOD_SIGN * np.prod(2.0 * half)
+    x = se3_gaussian.sample(rng, 200_000)
+
+    def tests(dq):  # |<q, base>|, translation x, rotation sign-free product with translation y
+        q, tr = rotation_translation_from_dual_quaternion(dq)
+        c = np.abs(q @ se3_gaussian.base[:4])
+        return np.stack([c, tr[:, 0], c * tr[:, 1]], axis=1)
+
+    expected = (w[:, None] * tests(u)).mean(axis=0)
+    stderr = (w[:, None] * tests(u)).std(axis=0) / np.sqrt(n)
+    got = tests(x).mean(axis=0)
+    np.testing.assert_allclose(got, expected, atol=5 * stderr.max() + 1e-3)
 
 
 def test_s3_logpdf_matches_scipy(s3_gaussian, rng):

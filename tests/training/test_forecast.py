@@ -6,24 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_gpdm.io import demo_clip_path, load_clip, sample_clip_path
+from mocap_gpdm.io import demo_clip_path, load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.predictions import BASELINES, mpjpe_per_frame, root_relative_positions
 from mocap_gpdm.training import forecast_from_clip, pose_features, train_on_clips
 from mocap_gpdm.training.forecast import _align_angles, context_frames, pose_metric
-
-EVERY = 4
-
-
-@pytest.fixture(scope="module")
-def walk():
-    return load_clip(sample_clip_path())
-
-
-@pytest.fixture(scope="module")
-def trained(walk):
-    """A model of the first 320 frames of the sample walk at 15 Hz."""
-    return train_on_clips([walk.subsample(1, 0, 320)], latent="se3", every=EVERY, iters=300)
+from tests.training.conftest import EVERY
 
 
 def test_frames_are_numbered_as_design_section_6_says(trained, walk):
