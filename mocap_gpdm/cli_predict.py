@@ -72,7 +72,8 @@ def add_predict_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pose-noise", type=float, metavar="C2",
         help="with --samples: c², how many times the observation GP's predictive variance is added to "
-        "each sampled pose (default: the one train fitted on held-out tails, else 0)",
+        "each sampled pose (default: the one train fitted on held-out tails, relative to the context's "
+        "misfit, else 0)",
     )  # fmt: skip
     p.add_argument("--rrd", type=Path, metavar="FILE", help="write a recording of the prediction (and its samples)")
     p.add_argument("--bvh", type=Path, metavar="FILE", help="write the prediction (the most probable one) as BVH")
@@ -102,24 +103,28 @@ def predict(args: argparse.Namespace) -> int:
         if path is not None:
             _check_writable(_parent(path))
     model, spec, extra = load_trained(args.model)
-    scales, scales_note = _sampling_scales(extra, args) if n_samples else ({}, "")
-    rng = np.random.default_rng(0 if args.seed is None else args.seed)
     errors = ""
     if args.source is None:
         forecast = forecast_after_training(model, spec, extra, args.frames)
-        if n_samples:
-            forecast = sample_forecast(model, forecast, n_samples, rng, **scales)
         start = None
     else:
-        forecast, errors = _forecast_other_clip(model, spec, extra, args, n_samples, rng, scales)
+        forecast, errors = _forecast_other_clip(model, spec, extra, args)
         start = forecast.start
+    scales, scales_note = {}, ""
+    if n_samples:  # the pose noise may be relative to the forecast's context, so the samples come after it
+        scales, scales_note = _sampling_scales(extra, args, forecast)
+        rng = np.random.default_rng(0 if args.seed is None else args.seed)
+        forecast = sample_forecast(model, forecast, n_samples, rng, **scales)
     clip = forecast.predicted
     written = []
     if args.bvh:
         save_bvh(clip, args.bvh)
         written.append(str(args.bvh))
     if args.npz:
-        record = {"seed": 0 if args.seed is None else args.seed, **scales, "scales": scales_note} if n_samples else {}
+        record = {}
+        if n_samples:
+            record = {"seed": 0 if args.seed is None else args.seed, **scales, "scales": scales_note,
+                      "context_misfit": float(forecast.context_misfit)}  # fmt: skip
         _save_positions(args.npz, clip, start, forecast.samples, record)
         written.append(str(args.npz))
     if args.rrd:
@@ -165,18 +170,21 @@ def _check_samples(args: argparse.Namespace) -> int:
     return int(S)
 
 
-def _sampling_scales(extra: dict, args: argparse.Namespace) -> tuple[dict[str, float], str]:
+def _sampling_scales(extra: dict, args: argparse.Namespace, forecast) -> tuple[dict[str, float], str]:
     """The scales of the samples (the model file's, the model's own, or the flags') and where they come from."""
     from .training import sampling_scales_of
     from .training.calibrate import MODEL_SCALES
 
     fitted = sampling_scales_of(extra)
-    scales = dict(MODEL_SCALES) if fitted is None else fitted.kwargs()
+    scales = dict(MODEL_SCALES) if fitted is None else fitted.kwargs(forecast)
     if fitted is None:
         note = ("the model's own scales: this model file has none fitted (train with --holdout fits them on "
                 "held-out tails), and the model's own usually spread the samples badly")  # fmt: skip
     else:
         note = f"fitted by train on {fitted.fitted_on or 'held-out frames'}"
+        if fitted.per_context:
+            note += (f" (c² = {fitted.observation_noise:g} × the context's misfit "
+                     f"{float(forecast.context_misfit):.3g})")  # fmt: skip
     given = []
     for flag, key, value in (("--variance-scale", "variance_scale", args.variance_scale),
                              ("--pose-noise", "observation_noise", args.pose_noise)):  # fmt: skip
@@ -191,10 +199,10 @@ def _sampling_scales(extra: dict, args: argparse.Namespace) -> tuple[dict[str, f
 
 
 def _scales_text(scales: dict[str, float]) -> str:
-    return f"s² = {scales['variance_scale']:g}, c² = {scales['observation_noise']:g}"
+    return f"s² = {scales['variance_scale']:.3g}, c² = {scales['observation_noise']:.3g}"
 
 
-def _forecast_other_clip(model, spec, extra, args: argparse.Namespace, n_samples: int, rng, scales: dict):
+def _forecast_other_clip(model, spec, extra, args: argparse.Namespace):
     """``predict --from``: the forecast (:class:`~mocap_gpdm.training.ClipForecast`) and a note on its errors
     where the clip has the frames."""
     import numpy as np
@@ -208,8 +216,7 @@ def _forecast_other_clip(model, spec, extra, args: argparse.Namespace, n_samples
         raise InputError(f"{args.source}: no such file")
     clip = load_clip(args.source, skeleton=args.skeleton)
     result = forecast_from_clip(model, spec, encoding_of(extra), clip, args.start, args.frames,
-                                context_seconds=args.context, baselines=True, samples=n_samples, rng=rng,
-                                **scales)  # fmt: skip
+                                context_seconds=args.context, baselines=True)  # fmt: skip
     errors = ""
     if result.observed is not None:
         k = result.observed.n_frames
@@ -228,8 +235,8 @@ def _save_positions(path: Path, clip, start: int | None, samples=(), record: dic
     """``--npz``: world joint positions in metres, (S, frames, joints, 3), as DESIGN.md §6 specifies.
 
     ``positions`` holds the samples (S = 1 and the prediction without them), ``mean_positions``
-    (1, frames, joints, 3) the prediction; ``record`` (the samples' seed and scales) is added
-    as scalars.
+    (1, frames, joints, 3) the prediction; ``record`` (the samples' seed, scales, where the
+    scales come from and the context's misfit) is added as scalars.
     """
     import io
 

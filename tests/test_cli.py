@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -295,3 +296,151 @@ def test_the_parser_knows_the_training_default_order():
     from mocap_gpdm.training import DEFAULT_ORDER as TRAINING_ORDER
 
     assert DEFAULT_ORDER == TRAINING_ORDER
+
+
+# --- predict --samples -------------------------------------------------------------------------------------
+
+
+def _without_sampling_scales(model: Path, out: Path) -> Path:
+    """A copy of a model file whose report has no fitted sampling scales (as if trained without --holdout)."""
+    import json
+
+    with np.load(model, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["extra"]["report"]["sampling"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(out, **arrays)
+    return out
+
+
+def _positions(path):
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def test_predict_samples_writes_every_sample_reproducibly(trained, tmp_path, capsys):
+    from mocap_gpdm.io import load_clip
+    from mocap_gpdm.kinematics import joint_positions
+
+    model = str(trained / "model.npz")
+    argv = ["predict", model, "--from", str(SAMPLE), "--start", "420", "--frames", "8", "--samples", "6"]
+    paths = {name: tmp_path / f"{name}.npz" for name in ("a", "b", "c")}
+    assert main(argv + ["--seed", "3", "--npz", str(paths["a"]), "--bvh", str(tmp_path / "m.bvh")]) == 0
+    out = capsys.readouterr().out
+    assert "6 sampled forecasts (seed 3) with s² = " in out and "fitted by train on the held-out tails" in out
+    assert main(argv + ["--seed", "3", "--npz", str(paths["b"])]) == 0
+    assert main(argv + ["--seed", "4", "--npz", str(paths["c"])]) == 0
+    a, b, c = (_positions(p) for p in paths.values())
+    J = load_clip(SAMPLE).skeleton.n_joints
+    assert a["positions"].shape == (6, 8, J, 3) and a["mean_positions"].shape == (1, 8, J, 3)
+    np.testing.assert_array_equal(a["positions"], b["positions"])  # same seed, same samples
+    assert not np.allclose(a["positions"], c["positions"])
+    assert np.all(np.isfinite(a["positions"])) and np.ptp(a["positions"], axis=0).max() > 0  # they differ
+    assert int(a["start"]) == 420 and float(a["frame_time"]) == pytest.approx(4 / 60) and int(a["seed"]) == 3
+    from mocap_gpdm.training import load_trained, sampling_scales_of
+
+    fitted = sampling_scales_of(load_trained(trained / "model.npz")[2])
+    assert float(a["variance_scale"]) == fitted.variance_scale
+    kappa = fitted.observation_noise  # with per_context, c² is κ times the context's misfit
+    c2 = kappa * float(a["context_misfit"]) if fitted.per_context else kappa
+    assert float(a["observation_noise"]) == pytest.approx(c2, rel=1e-12)
+    assert "fitted by train" in str(a["scales"])
+    # --bvh still holds the forecast, which is mean_positions
+    clip = load_clip(tmp_path / "m.bvh")
+    np.testing.assert_allclose(a["mean_positions"][0], joint_positions(clip) * clip.skeleton.metres_per_unit,
+                               atol=1e-9)  # fmt: skip
+
+
+def test_predict_after_training_without_and_with_samples(trained, tmp_path, capsys):
+    model = str(trained / "model.npz")
+    assert main(["predict", model, "--frames", "7", "--npz", str(tmp_path / "m.npz")]) == 0
+    assert "sampled" not in capsys.readouterr().out
+    mean = _positions(tmp_path / "m.npz")
+    assert mean["positions"].shape[:2] == (1, 7) and int(mean["start"]) == -1 and "seed" not in mean
+    np.testing.assert_array_equal(mean["positions"], mean["mean_positions"])
+    assert main(["predict", model, "--frames", "7", "--samples", "4", "--npz", str(tmp_path / "s.npz")]) == 0
+    sampled = _positions(tmp_path / "s.npz")
+    assert sampled["positions"].shape == (4, *mean["positions"].shape[1:]) and int(sampled["seed"]) == 0
+    np.testing.assert_allclose(sampled["mean_positions"], mean["positions"])  # the same forecast
+
+
+def test_predict_samples_scales_come_from_the_model_file_or_the_flags(trained, tmp_path, capsys):
+    bare = _without_sampling_scales(trained / "model.npz", tmp_path / "bare.npz")
+    argv = ["--frames", "5", "--samples", "3", "--npz", str(tmp_path / "s.npz")]
+    assert main(["predict", str(bare), *argv]) == 0
+    out = capsys.readouterr().out
+    assert "with s² = 1, c² = 0, the model's own scales: this model file has none fitted" in out
+    assert "spread the samples badly" in out and "--holdout" in out
+    s = _positions(tmp_path / "s.npz")
+    assert float(s["variance_scale"]) == 1.0 and float(s["observation_noise"]) == 0.0
+    assert main(["predict", str(trained / "model.npz"), *argv, "--variance-scale", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "s² = 0.5, c² = " in out and "--variance-scale given, the other fitted by train" in out
+    assert main(["predict", str(bare), *argv, "--variance-scale", "0", "--pose-noise", "2"]) == 0
+    assert "s² = 0, c² = 2, given with --variance-scale and --pose-noise" in capsys.readouterr().out
+    s = _positions(tmp_path / "s.npz")
+    assert float(s["variance_scale"]) == 0.0 and float(s["observation_noise"]) == 2.0
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--samples", "0"], "--samples: expected a positive number of sampled forecasts, got 0"),
+        (["--samples", "-3"], "--samples: expected a positive number"),
+        (["--samples", "1001"], "--samples: at most 1000 sampled forecasts, got 1001"),
+        (["--samples", "1000", "--frames", "501"], "sampled frames, more than the 500000"),
+        (["--seed", "2"], "--seed goes with --samples S"),
+        (["--variance-scale", "1", "--pose-noise", "1"], "--variance-scale and --pose-noise go with --samples"),
+        (["--samples", "2", "--variance-scale", "-1"], "--variance-scale: expected a non-negative number"),
+        (["--samples", "2", "--pose-noise", "nan"], "--pose-noise: expected a non-negative number, got nan"),
+    ],
+)
+def test_predict_samples_bad_input_is_one_line_with_exit_code_2(trained, extra, message, capsys, tmp_path):
+    frames = [] if "--frames" in extra else ["--frames", "5"]
+    code = main(["predict", str(trained / "model.npz"), *frames, *extra, "--npz", str(tmp_path / "x.npz")])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_predict_samples_recording_draws_bounded_sizes(trained, tmp_path, capsys, rerun_command):
+    """The band's half sizes stay within a fraction of the skeleton's size, the latent ones of the
+    trajectory's extent, every radius too, and the labels say where they were capped."""
+    from tests.viz.conftest import read_rrd
+
+    rrd = tmp_path / "s.rrd"
+    argv = ["predict", str(trained / "model.npz"), "--from", str(SAMPLE), "--start", "420", "--frames", "12",
+            "--samples", "20", "--variance-scale", "1", "--pose-noise", "30", "--rrd", str(rrd)]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    data = read_rrd(rrd)
+    joints = np.array([r for r in data["/world/predicted/joints"]["Points3D:positions"] if r and len(r) > 1])
+    assert joints.shape[0] == 12
+    size = np.median(np.ptp(joints, axis=1).max(axis=-1))  # the skeleton's size, m
+    band = data["/world/samples/band"]
+    half = np.array([r for r in band["Ellipsoids3D:half_sizes"] if r is not None])
+    assert half.shape == (12, joints.shape[1], 3)
+    assert np.all(half <= 0.1 * size * (1 + 1e-4))
+    labels = [r[0] for r in data["/world/samples/band_label"]["Points3D:labels"] if r]
+    assert len(labels) == 12 and all(label.startswith("largest joint 2σ") for label in labels)
+    capped = np.isclose(half.max(axis=(1, 2)), 0.1 * size, rtol=1e-3)
+    assert capped.any(), "these scales should outgrow the cap"
+    assert [("capped at" in label) for label in labels] == list(capped)
+    strips = data["/latent/trajectory"]["LineStrips3D:strips"][0]
+    extent = np.max(np.ptp(np.concatenate([np.asarray(s) for s in strips]), axis=0))
+    spread = np.array([r for r in data["/latent/spread"]["Ellipsoids3D:half_sizes"] if r is not None])[:, 0]
+    assert spread.shape == (12, 3) and np.all(spread <= 0.1 * extent * (1 + 1e-4))
+    latent_labels = [r for r in data["/latent/spread"]["Ellipsoids3D:labels"] if r is not None]
+    clipped = np.isclose(spread.max(axis=1), 0.1 * extent, rtol=1e-3)
+    assert [bool(r) for r in latent_labels] == list(clipped) and clipped.any()
+    for entity, columns in data.items():  # every drawn radius is small next to what it belongs to
+        bound = 0.05 * (extent if entity.startswith("/latent") else size)
+        for name, rows in columns.items():
+            if name.endswith(":radii") or name.endswith(":line_radii"):
+                values = [v for r in rows if r for v in (r if isinstance(r, list) else [r])]
+                assert all(v <= bound for v in values), (entity, name, max(values), bound)
+    text = data["/settings"]["TextDocument:text"][0][0]
+    assert "20 samples" in text and "capped on" in text and "s² = 1, c² = 30" in text
+    proc = subprocess.run([rerun_command, "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

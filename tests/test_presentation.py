@@ -18,13 +18,16 @@ from mocap_gpdm.presentation import (
     MODEL_CENTRE,
     OBSERVED_CENTRE,
     clip_scene,
+    forecast_scene,
     latent_states,
     mesh_pose,
     model_layout,
     model_scene,
     observed_clip,
+    skeleton_extent,
+    spread_ellipsoids,
 )
-from mocap_gpdm.training import train_on_clips
+from mocap_gpdm.training import forecast_from_clip, train_on_clips
 
 
 @pytest.fixture(scope="module")
@@ -213,3 +216,116 @@ def test_a_mesh_pose_is_y_up(clip):
     z_up = Clip(replace(clip.skeleton, up_axis="z"), clip.values, clip.frame_time, clip.source)
     xyz = joint_positions(clip)[0] * clip.skeleton.metres_per_unit
     np.testing.assert_allclose(mesh_pose(z_up, 0).joints[:, 1], xyz[:, 2], atol=1e-12)  # file z became y
+
+
+# --- sampled forecasts ---------------------------------------------------------------------------------------
+
+
+def test_spread_ellipsoids_recover_a_known_covariance(rng):
+    R = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    sigma = np.array([0.05, 0.2, 0.5])
+    points = rng.standard_normal((40_000, 3)) * sigma @ R.T + [1.0, 2.0, 3.0]
+    e = spread_ellipsoids(points[:, None, :], extent=20.0, fraction=0.1)  # shape (1,): one ellipsoid
+    np.testing.assert_allclose(e.centres[0], [1.0, 2.0, 3.0], atol=0.01)
+    np.testing.assert_allclose(e.true_half_sizes[0], 2 * sigma, rtol=0.02)  # ascending, like sigma
+    axes = rotate_vectors(e.rotations[0], np.eye(3))  # the x, y, z axes turned onto the principal axes
+    np.testing.assert_allclose(np.abs(np.sum(axes * R.T, axis=1)), 1.0, atol=1e-3)
+    np.testing.assert_array_equal(e.half_sizes, e.true_half_sizes)
+    assert not e.clipped.any() and e.cap == pytest.approx(2.0)
+    capped = spread_ellipsoids(points[:, None, :], extent=5.0, fraction=0.1)  # cap 0.5: 2σ = 0.1, 0.4, 1.0
+    np.testing.assert_allclose(capped.half_sizes[0], [0.1, 0.4, 0.5], rtol=0.02)
+    assert capped.clipped[0] and np.all(capped.half_sizes <= 0.5)
+
+
+def test_spread_ellipsoids_of_one_sample_and_of_missing_points():
+    one = spread_ellipsoids(np.ones((1, 4, 3)), extent=1.0, fraction=0.1)
+    np.testing.assert_array_equal(one.half_sizes, np.zeros((4, 3)))
+    points = np.zeros((5, 2, 3))
+    points[:, 1, 0] = [0.0, 1.0, np.nan, 0.0, 1.0]
+    e = spread_ellipsoids(points, extent=1.0, fraction=0.1)
+    assert np.isnan(e.true_half_sizes[1]).all() and list(e.clipped) == [False, True]
+    with pytest.raises(ValueError, match="shape"):
+        spread_ellipsoids(np.zeros((5, 2)), extent=1.0, fraction=0.1)
+
+
+def test_skeleton_extent_is_the_median_largest_side():
+    xyz = np.zeros((3, 2, 3))
+    xyz[:, 1] = [[0.0, 1.7, 0.2], [0.1, 1.8, 0.0], [0.0, 1.6, np.nan]]  # the NaN joint is left out
+    assert skeleton_extent(xyz) == pytest.approx(1.7)
+    assert skeleton_extent(np.full((2, 3, 3), np.nan)) == 0.0
+
+
+@pytest.fixture(scope="module")
+def sampled(trained, clip):
+    """The se3 fit's forecast of its held-out frames (the thinned clip's frames 30..39) with 12 samples."""
+    result = trained("se3")
+    forecast = forecast_from_clip(result.model, result.spec, result.encoding, clip, 60, 10, samples=12,
+                                  rng=np.random.default_rng(5), variance_scale=1.0, observation_noise=30.0)  # fmt: skip
+    return result.model, forecast
+
+
+def _forecast_scene(model, forecast, **options):
+    return forecast_scene(model, forecast.predicted, forecast.samples, forecast.latent, forecast.sample_latent,
+                          context_frames=forecast.context_frames, observed=forecast.observed, **options)  # fmt: skip
+
+
+def test_a_forecast_scene_has_the_forecast_a_capped_band_and_the_latent_samples(sampled):
+    model, forecast = sampled
+    scene = _forecast_scene(model, forecast, title="forecast of walk", notes=("**12 samples**",))
+    n, J = forecast.predicted.n_frames, forecast.predicted.skeleton.n_joints
+    assert scene.predicted.entity == "world/predicted" and scene.observed.n_frames == n
+    assert scene.layout.skeleton_eye.tracking_entity == "world/predicted/centre"
+    assert [g.entity for g in scene.ghosts] == [f"world/samples/ghost_{i}" for i in range(5)]
+    samples = np.stack([joint_positions(s) * s.skeleton.metres_per_unit for s in forecast.samples])
+    np.testing.assert_allclose(scene.ghosts[0].positions, samples[0], rtol=1e-6, atol=1e-6)
+    band = scene.band
+    assert band.half_sizes.shape == (n, J, 3)
+    np.testing.assert_allclose(band.centres, samples.mean(axis=0), atol=1e-9)
+    extent = skeleton_extent(scene.predicted.positions)
+    assert band.extent == pytest.approx(extent) and band.cap == pytest.approx(0.1 * extent)
+    assert np.all(band.half_sizes <= band.cap * (1 + 1e-12)) and band.clipped.any()  # these scales outgrow it
+    assert len(scene.band_labels) == n
+    for label, clipped in zip(scene.band_labels, band.clipped.sum(axis=1), strict=True):
+        assert label.startswith("largest joint 2σ") and (f"on {clipped} joint" in label) == bool(clipped)
+    up = scene.band_label_positions[:, 1]  # the sample walk is y up: the labels are above every joint
+    assert np.all(up > np.nanmax(band.centres[..., 1], axis=1))
+    lat = scene.latent
+    assert lat.n_samples == 12 and len(lat.samples) == 12 and lat.sample_counts.shape == (n,)
+    assert lat.sample_counts.sum() == len(lat.sample_states)
+    last_context = model.latent.display(forecast.latent[forecast.context_frames - 1 : forecast.context_frames])
+    for strip in lat.samples:  # every drawn sample starts at the last context state and stays in the box
+        np.testing.assert_allclose(strip[0], last_context.positions[0], atol=1e-9)
+        assert np.all((strip >= lat.box[0]) & (strip <= lat.box[1]))
+    assert lat.forecast.shape == (n + 1, 3) and lat.states.shape == (n, 3)
+    learned = model.latent.display(model.latent_points).positions
+    assert lat.spread.cap == pytest.approx(0.1 * np.max(np.ptp(learned, axis=0)))
+    assert np.all(lat.spread.half_sizes <= lat.spread.cap * (1 + 1e-12))
+    assert len(lat.labels) == int(lat.spread.clipped.sum())
+    assert {s.entity for s in scene.spreads} >= {"joint_2sigma_m/largest", "latent_2sigma/largest"}
+    assert scene.text.startswith("# forecast of walk") and "**12 samples**" in scene.text and "capped on" in scene.text
+
+
+def test_a_forecast_scene_draws_at_most_max_strips_and_ghosts(sampled):
+    model, forecast = sampled
+    scene = _forecast_scene(model, forecast, ghosts=0, max_strips=3)
+    assert scene.ghosts == () and len(scene.latent.samples) == 3 and scene.latent.n_samples == 12
+    assert "3 of the samples" in scene.text
+    assert scene.latent.sample_counts.max() <= 3
+
+
+def test_a_forecast_scene_refuses_samples_that_do_not_fit(sampled):
+    model, forecast = sampled
+    with pytest.raises(ValueError, match="at least one sample"):
+        forecast_scene(model, forecast.predicted, (), forecast.latent, forecast.sample_latent[:0],
+                       context_frames=forecast.context_frames)  # fmt: skip
+    short = tuple(s.subsample(1, 0, 3) for s in forecast.samples)
+    with pytest.raises(ValueError, match="10 frames"):
+        forecast_scene(model, forecast.predicted, short, forecast.latent, forecast.sample_latent,
+                       context_frames=forecast.context_frames)  # fmt: skip
+    with pytest.raises(ValueError, match="sample_latent"):
+        forecast_scene(model, forecast.predicted, forecast.samples, forecast.latent, forecast.sample_latent[:, 1:],
+                       context_frames=forecast.context_frames)  # fmt: skip
+    with pytest.raises(ValueError, match="context"):
+        forecast_scene(model, forecast.predicted, forecast.samples, forecast.latent, forecast.sample_latent,
+                       context_frames=forecast.context_frames + 1)  # fmt: skip

@@ -231,10 +231,19 @@ def _sampled_latent(model: GPDM, X: Array, XS: Array, c: int, max_radius: float,
     spread = spread_ellipsoids(sample_pos[:, 1:], extent, max_radius)  # (n,)
     true = np.max(spread.true_half_sizes, axis=-1)
     labels = tuple(f"2σ = {r:.3g} (clipped to {spread.cap:.2g})" for r in true[spread.clipped])
+    shown = np.concatenate([learned, pos])
+    box = np.stack([shown.min(axis=0) - 0.5 * extent, shown.max(axis=0) + 0.5 * extent])
     drawn = sample_pos[: max(1, int(max_strips))]
+    inside = np.all((drawn >= box[0]) & (drawn <= box[1]), axis=-1)
+    inside = np.cumprod(inside, axis=1).astype(bool)  # until a sample first leaves the box
+    inside[:, 0] = True  # the last context state, where every sample starts
+    lengths = inside.sum(axis=1)
+    states_in = np.transpose(inside[:, 1:])  # (n, drawn)
     return SampledLatent(
-        trajectories=strips, context=pos[:c], forecast=pos[c - 1 :], samples=drawn,
-        frames=np.arange(n1 - 1, dtype=np.int64), states=pos[c:], sample_states=np.transpose(drawn[:, 1:], (1, 0, 2)),
+        trajectories=strips, context=pos[:c], forecast=pos[c - 1 :],
+        samples=tuple(p[:k] for p, k in zip(drawn, lengths, strict=True)), n_left=int(np.sum(lengths < n1)),
+        box=box, frames=np.arange(n1 - 1, dtype=np.int64), states=pos[c:],
+        sample_states=np.transpose(drawn[:, 1:], (1, 0, 2))[states_in], sample_counts=states_in.sum(axis=1),
         spread=spread, labels=labels, n_samples=S, line_radius=0.008 * extent if extent > 0 else 0.004,
     )  # fmt: skip
 
@@ -243,7 +252,7 @@ def _text(title: str, notes: Sequence[str], S: int, n_ghosts: int, band: Ellipso
           observed: bool) -> str:  # fmt: skip
     """The panel: the notes (seed, scales), then what was capped, then what is drawn in which colour."""
     k, top = int(band.clipped.sum()), float(np.nanmax(band.true_half_sizes)) if band.true_half_sizes.size else 0.0
-    lk, drawn = int(lat.spread.clipped.sum()), lat.samples.shape[0]
+    lk, drawn = int(lat.spread.clipped.sum()), len(lat.samples)
     capped = f"**capped on {k} of {band.clipped.size} joint-frames**" if k else "none capped"
     latent_capped = f"**capped on {lk} of {lat.spread.clipped.size} frames**" if lk else "none capped"
     lines = [f"# {title}", "", *(f"- {note}" for note in notes)]
@@ -259,6 +268,7 @@ def _text(title: str, notes: Sequence[str], S: int, n_ghosts: int, band: Ellipso
     skeletons = ["orange: the forecast"] + (["grey: the clip's frames"] if observed else [])
     skeletons += [f"thin: {n_ghosts} samples"] if n_ghosts else []
     some = "" if drawn == S else f"{drawn} of "
+    left = f", {lat.n_left} of them cut where they leave the view" if lat.n_left else ""
     lines.append(f"- {', '.join(skeletons)}; latent: learned (grey), context (white), forecast (orange), "
-                 f"{some}the samples (blue)")  # fmt: skip
+                 f"{some}the samples (blue{left})")  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -355,6 +355,11 @@ class Ellipsoids(_Frozen):
 class SampledLatent(_Frozen):
     """The latent states of a forecast and of its samples, drawn (latent units, :meth:`LatentSpace.display`).
 
+    Samples may wander far off the learned trajectory (the dynamics GP's variance grows away
+    from it); a drawn sample ends where it first leaves ``box``, the learned trajectory's
+    bounding box grown by half its extent on every side, so that the trajectory stays in
+    view and readable.
+
     Attributes
     ----------
     trajectories : tuple of ndarray, shape (n_k, 3)
@@ -363,20 +368,27 @@ class SampledLatent(_Frozen):
         The context's inferred states.
     forecast : ndarray, shape (frames + 1, 3)
         The forecast's states, from the last context state on.
-    samples : ndarray, shape (drawn, frames + 1, 3)
-        The drawn sampled trajectories (the first ``drawn`` of them), from the same state.
+    samples : tuple of ndarray, shape (n_i, 3)
+        The drawn sampled trajectories (the first ``max_strips`` of them), from the last
+        context state up to where each first leaves ``box`` (``n_i <= frames + 1``).
+    n_left : int
+        How many of the drawn samples leave ``box`` (and are cut there).
+    box : ndarray, shape (2, 3)
+        Its lower and upper corner.
     frames : ndarray of int64, shape (frames,)
     states : ndarray, shape (frames, 3)
         The forecast's state at each frame.
-    sample_states : ndarray, shape (frames, drawn, 3)
-        The drawn samples' states at each frame.
+    sample_states : ndarray, shape (k, 3)
+        The drawn samples' states that are still in ``box``, frame after frame.
+    sample_counts : ndarray of int64, shape (frames,)
+        How many of ``sample_states`` belong to each frame.
     spread : Ellipsoids
         Shape (frames,): the 2σ ellipsoid of all samples' states at each frame, capped at a
         fraction of the learned trajectory's extent.
     labels : tuple of str
         One per clipped frame of ``spread``, in frame order: "2σ = *true* (clipped to *cap*)".
     n_samples : int
-        All samples (``drawn`` may be fewer).
+        All samples (fewer may be drawn).
     line_radius : float
         Radius of the trajectories' lines, latent units (a fraction of the extent).
     """
@@ -384,10 +396,13 @@ class SampledLatent(_Frozen):
     trajectories: tuple[Array, ...]
     context: Array
     forecast: Array
-    samples: Array
+    samples: tuple[Array, ...]
+    n_left: int
+    box: Array
     frames: npt.NDArray[np.int64]
     states: Array
     sample_states: Array
+    sample_counts: npt.NDArray[np.int64]
     spread: Ellipsoids
     labels: tuple[str, ...]
     n_samples: int

@@ -12,8 +12,10 @@ Entities (``world`` in metres, ``latent`` in latent units; frames from 0, the fi
 * ``world/samples/band_label``: one undrawn point per frame above the band, labelled with the
   largest joint 2σ and, where some were capped, at what and on how many joints;
 * ``latent/trajectory``, ``latent/context``, ``latent/forecast``, ``latent/samples``: static
-  line strips of the learned states, the context's, the forecast's and the samples';
-* ``latent/state``, ``latent/sample_states``: points at each frame's forecast and sampled states;
+  line strips of the learned states, the context's, the forecast's and the samples' (thin, in
+  screen points; each up to where it leaves a box around the learned trajectory);
+* ``latent/state``, ``latent/sample_states``: points at each frame's forecast and sampled
+  states (the samples' while they are in that box);
 * ``latent/spread``: the 2σ ellipsoid of the samples' states per frame, capped at a fraction
   of the learned trajectory's extent, labelled with its true 2σ where clipped;
 * ``metrics/joint_2sigma_m/...``, ``metrics/latent_2sigma/...``: the spread per frame;
@@ -99,19 +101,21 @@ def _log_latent(rec, lat: SampledLatent) -> None:
     rec.log("latent/trajectory", rr.LineStrips3D([s.astype(f32) for s in lat.trajectories], radii=r,
                                                  colors=_TRAJECTORY), static=True)  # fmt: skip
     rec.log("latent/context", rr.LineStrips3D([lat.context.astype(f32)], radii=1.5 * r, colors=_CONTEXT), static=True)
-    rec.log("latent/samples", rr.LineStrips3D(list(lat.samples.astype(f32)), radii=0.4 * r, colors=SAMPLED),
+    thin = rr.components.Radius.ui_points(0.75)  # in screen points: no thicker where a sample nears the camera
+    rec.log("latent/samples", rr.LineStrips3D([s.astype(f32) for s in lat.samples], radii=thin, colors=SAMPLED),
             static=True)  # fmt: skip
     rec.log("latent/forecast", rr.LineStrips3D([lat.forecast.astype(f32)], radii=2 * r, colors=FORECAST),
             static=True)  # fmt: skip
     frames = rr.TimeColumn("frame", sequence=lat.frames)
-    n, drawn = lat.sample_states.shape[:2]
+    n = len(lat.frames)
     rec.log("latent/state", rr.Points3D.from_fields(radii=4 * r, colors=FORECAST), static=True)
     rec.send_columns("latent/state", indexes=[frames],
                      columns=rr.Points3D.columns(positions=lat.states.astype(f32)).partition([1] * n))  # fmt: skip
-    rec.log("latent/sample_states", rr.Points3D.from_fields(radii=1.5 * r, colors=SAMPLED), static=True)
+    rec.log("latent/sample_states", rr.Points3D.from_fields(radii=rr.components.Radius.ui_points(2.0),
+                                                            colors=SAMPLED), static=True)  # fmt: skip
     rec.send_columns(
         "latent/sample_states",
         indexes=[frames],
-        columns=rr.Points3D.columns(positions=lat.sample_states.reshape(-1, 3).astype(f32)).partition([drawn] * n),
+        columns=rr.Points3D.columns(positions=lat.sample_states.astype(f32)).partition(lat.sample_counts),
     )
     _log_ellipsoids(rec, "latent/spread", lat.spread, lat.frames, BAND, fill_mode="solid", labels=list(lat.labels))

@@ -11,8 +11,8 @@ import pytest
 from mocap_gpdm.io import Clip, load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.predictions import mpjpe_per_frame
-from mocap_gpdm.presentation import clip_scene, clipped_radii, latent_frames, model_text
-from mocap_gpdm.training import result_from_model_file, save_training, train_on_clips
+from mocap_gpdm.presentation import clip_scene, clipped_radii, forecast_scene, latent_frames, model_text
+from mocap_gpdm.training import forecast_from_clip, result_from_model_file, save_training, train_on_clips
 from mocap_gpdm.viz import write_recording
 from mocap_gpdm.viz.blueprint import MODEL_CENTRE, OBSERVED_CENTRE
 
@@ -266,10 +266,61 @@ def test_recording_needs_something(tmp_path):
     assert not (tmp_path / "x.rrd").exists()
 
 
-def test_rerun_verifies_every_recording(clip, result, tmp_path, rerun_command):
+@pytest.fixture(scope="module")
+def sampled_scene(clip, result):
+    """The scene of the fit's forecast of its held-out frames with 8 samples."""
+    n_train = result.train_clips[0].n_frames
+    f = forecast_from_clip(result.model, result.spec, result.encoding, clip, n_train, 15, samples=8,
+                           variance_scale=0.3, observation_noise=10.0)  # fmt: skip
+    return forecast_scene(result.model, f.predicted, f.samples, f.latent, f.sample_latent,
+                          context_frames=f.context_frames, observed=f.observed, title="held-out frames")  # fmt: skip
+
+
+def test_a_sampled_forecast_recording(sampled_scene, tmp_path, rrd_reader, rrd_views, view_query_matches):
+    """Every part of :func:`forecast_scene` is logged, per frame where it changes, in a layout of its own."""
+    path = write_recording(tmp_path / "sampled.rrd", sampled_scene)
+    data = rrd_reader(path)
+    n, J = sampled_scene.predicted.positions.shape[:2]
+
+    def rows(entity, column):
+        return [r for r in data[entity][column] if r is not None]
+
+    joints = np.array([r for r in rows("/world/predicted/joints", "Points3D:positions") if len(r) > 1])
+    np.testing.assert_allclose(joints, sampled_scene.predicted.positions, atol=1e-6)
+    assert len([r for r in rows("/world/observed/joints", "Points3D:positions") if len(r) > 1]) == n
+    assert len([r for r in rows("/world/samples/ghost_4/bones", "LineStrips3D:strips") if len(r)]) == n
+    half = np.array(rows("/world/samples/band", "Ellipsoids3D:half_sizes"))
+    np.testing.assert_allclose(half, sampled_scene.band.half_sizes, rtol=1e-6)
+    quaternions = np.array(rows("/world/samples/band", "Ellipsoids3D:quaternions"))  # x, y, z, w
+    np.testing.assert_allclose(quaternions[..., 3], sampled_scene.band.rotations[..., 0], atol=1e-6)
+    assert rows("/world/samples/band", "Ellipsoids3D:colors")[0][0] & 0xFF < 255  # translucent
+    labels = [r[0] for r in rows("/world/samples/band_label", "Points3D:labels")]
+    assert labels == list(sampled_scene.band_labels)
+    strips = rows("/latent/samples", "LineStrips3D:strips")[0]
+    assert len(strips) == 8
+    counts = [len(r) for r in rows("/latent/sample_states", "Points3D:positions")]
+    assert counts == list(sampled_scene.latent.sample_counts)
+    for entity in ("/latent/trajectory", "/latent/context", "/latent/forecast", "/latent/state", "/latent/spread",
+                   "/metrics/joint_2sigma_m/largest", "/metrics/latent_2sigma/drawn", "/settings"):  # fmt: skip
+        assert entity in data, entity
+    largest = [v for r in rows("/metrics/joint_2sigma_m/largest", "Scalars:scalars") for v in r]
+    np.testing.assert_allclose(largest, np.nanmax(sampled_scene.band.true_half_sizes, axis=(1, 2)), rtol=1e-6)
+    views = rrd_views(path)
+    spatial = {name: v for name, v in views.items() if v["class"] == "3D"}
+    assert len(spatial) == 2
+    skeleton = next(v for v in spatial.values() if v["origin"].strip("/") == "world")
+    assert skeleton["tracking_entity"] == "world/predicted/centre"
+    assert view_query_matches(skeleton["contents"], "world/samples/band", skeleton["origin"])
+    latent = next(v for v in spatial.values() if v["origin"].strip("/") == "latent")
+    assert view_query_matches(latent["contents"], "latent/samples", latent["origin"])
+    assert {v["class"] for v in views.values()} >= {"TimeSeries", "TextDocument"}
+
+
+def test_rerun_verifies_every_recording(clip, result, sampled_scene, tmp_path, rerun_command):
     files = [
         write_recording(tmp_path / "clip.rrd", clip_scene(clip)),
         write_recording(tmp_path / "model.rrd", result.scene()),
+        write_recording(tmp_path / "sampled.rrd", sampled_scene),
     ]
     proc = subprocess.run(
         [rerun_command, "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=120
