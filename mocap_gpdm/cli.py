@@ -36,6 +36,7 @@ examples:
   mocap-gpdm demo                                  # train on the bundled walk, write runs/demo
   mocap-gpdm train walk.bvh --every 2 --holdout 0.2 --out runs/walk
   mocap-gpdm predict runs/walk/model.npz --frames 120 --bvh runs/walk/next.bvh
+  mocap-gpdm predict runs/walk/model.npz --frames 60 --samples 50 --rrd runs/walk/samples.rrd
   mocap-gpdm view runs/walk/model.npz --rrd runs/walk/view.rrd
   mocap-gpdm convert clips/ --to mcap --out converted/
 """

@@ -37,11 +37,13 @@ PREDICT_DESCRIPTION = (
     "from the sample's own state. How widely they spread is set by two scales that train fits on\n"
     "the held-out tails of its clips (--holdout) and stores in the model file: s² multiplies the\n"
     "dynamics' predictive variance, c² adds that many times the observation GP's variance to each\n"
-    "pose. A model trained without --holdout has none, and the model's own scales (s² = 1, c² = 0)\n"
-    "usually spread the samples badly; --variance-scale and --pose-noise override either one.\n"
-    "--npz then holds every sample (--bvh still the forecast), and --rrd shows the forecast with a\n"
-    "band of every joint's 2σ ellipsoid over the samples, a few samples as thin skeletons and the\n"
-    "sampled latent trajectories.\n\n"
+    "pose (fitted relative to how far the forecast's context lies from the training frames). A\n"
+    "model trained without --holdout has none, and the model's own scales (s² = 1, c² = 0)\n"
+    "usually spread the samples badly; --variance-scale and --pose-noise set either one. --npz\n"
+    "then holds every sample (--bvh still the forecast), and --rrd shows the forecast with a band\n"
+    "of every joint's 2σ ellipsoid over the samples, a few samples as thin skeletons, the sampled\n"
+    "latent trajectories and the spread per frame; no drawn size exceeds a tenth of the skeleton's\n"
+    "size or of the latent trajectory's extent, and the labels say where one was capped.\n\n"
     "examples:\n  mocap-gpdm predict runs/walk/model.npz --frames 120 --bvh next.bvh --rrd next.rrd\n"
     "  mocap-gpdm predict runs/07/model.npz --from 07_02.amc --start 100 --frames 60 --bvh f.bvh --npz f.npz\n"
     "  mocap-gpdm predict runs/07/model.npz --from 07_02.amc --start 100 --frames 60 --samples 50 --rrd s.rrd"
@@ -51,7 +53,7 @@ PREDICT_DESCRIPTION = (
 def add_predict_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``mocap-gpdm predict``."""
     p.add_argument("model", type=Path, metavar="MODEL")
-    p.add_argument("--frames", type=int, required=True, metavar="N")
+    p.add_argument("--frames", type=int, required=True, metavar="N", help="frames to predict")
     p.add_argument("--from", dest="source", type=Path, metavar="CLIP", help="forecast this clip (BVH, AMC, C3D)")
     p.add_argument("--start", type=int, metavar="K", help="with --from: frame the forecast starts at")
     p.add_argument(
@@ -72,8 +74,8 @@ def add_predict_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pose-noise", type=float, metavar="C2",
         help="with --samples: c², how many times the observation GP's predictive variance is added to "
-        "each sampled pose (default: the one train fitted on held-out tails, relative to the context's "
-        "misfit, else 0)",
+        "each sampled pose (default: the one train fitted on held-out tails, times the context's misfit, "
+        "else 0)",
     )  # fmt: skip
     p.add_argument("--rrd", type=Path, metavar="FILE", help="write a recording of the prediction (and its samples)")
     p.add_argument("--bvh", type=Path, metavar="FILE", help="write the prediction (the most probable one) as BVH")
