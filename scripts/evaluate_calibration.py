@@ -15,10 +15,11 @@ observation GP's predictive variance) are compared:
 * **fitted** (``s²`` and κ fitted, ``c² = κ · misfit`` of each forecast's own context: the
   default of ``mocap_gpdm.training.fit_sampling_scales`` and of ``train``).
 
-Scales are fitted by ``mocap_gpdm.training.fit_sampling_scales`` (the grid point with the
-lowest validation energy score among those whose 50 % and 90 % intervals cover within 5
-points of nominal: sharpness subject to calibration) on *validation* forecasts made from the
-training clips only, never from the test clip:
+Scales are fitted by ``mocap_gpdm.training.fit_sampling_scales`` (for each ``s²`` of a grid
+the ``c²`` or κ whose 90 % intervals cover 90 % of the validation coordinates over forecast
+frames 1..0.5 s, then the lowest validation energy score among those within a point of it:
+sharpness subject to calibration) on *validation* forecasts made from the training clips
+only, never from the test clip:
 with several training clips, leave one training clip out (a model of the others forecasts it
 from up to 5 origins); with one training clip, its two halves (a model of each half forecasts
 the other). The test model itself is trained on all the training clips.
@@ -139,13 +140,13 @@ def _run_fold(data: str, fold: dict[str, Any], seed: int, settings: dict[str, An
     result = train_on_clips(train, every=every, holdout=0.0, iters=settings["iters"], seed=seed,
                             latent=settings["latent"])  # fmt: skip
     models, val, how = _validation(train, every, seed, settings)
+    fit = {"fitted_on": how, "seed": seed, "horizon": bench.frames_for(TARGET_HORIZON, every, test.frame_time)}
     scales = {
         "model's own": SamplingScales(**MODEL_SCALES, energy_score_mm=float("nan"),
                                       model_energy_score_mm=float("nan"), n_forecasts=0, n_frames=0),
-        "scaled dynamics": fit_sampling_scales(models, val, observation_noises=(0.0,), per_context=False,
-                                               fitted_on=how, seed=seed),
-        "constant pose noise": fit_sampling_scales(models, val, per_context=False, fitted_on=how, seed=seed),
-        "fitted": fit_sampling_scales(models, val, fitted_on=how, seed=seed),
+        "scaled dynamics": fit_sampling_scales(models, val, observation_noises=(0.0,), per_context=False, **fit),
+        "constant pose noise": fit_sampling_scales(models, val, per_context=False, **fit),
+        "fitted": fit_sampling_scales(models, val, **fit),
     }  # fmt: skip
     walk = GaussianRandomWalk.fit([pose_coordinates(c.subsample(every)) for c in train])
     forecasts, plan = _forecasts_of(result, test, every, settings, bench.MAX_ORIGINS)

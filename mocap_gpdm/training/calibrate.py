@@ -15,12 +15,13 @@ pose noise may be given relative to it, ``c² = κ · misfit`` (``per_context``)
 what validation on the training clips cannot see, how far the test clip lies from them.
 :func:`fit_sampling_scales` chooses ``s²`` and ``c²`` (or κ) on forecasts of frames the
 model was not trained on (held-out tails, or clips left out of a validation model), over a
-grid of log-spaced values with a fixed seed, by the paradigm of Gneiting, Balabdaoui and
-Raftery (J. R. Stat. Soc. B 69, 2007): *maximise sharpness subject to calibration*. Among
-the grid points whose central 50 % and 90 % intervals cover the validation coordinates
-(root-relative joint coordinates, pooled over frames) within ``tolerance`` of their
-nominal level, the one with the lowest mean energy score (a proper score: Gneiting and
-Raftery 2007) wins; when none is that close, the best calibrated one. The energy score
+grid of log-spaced values of ``s²`` and, for each, the ``c²`` (or κ) that calibrates,
+with a fixed seed, by the paradigm of Gneiting, Balabdaoui and Raftery (J. R. Stat. Soc. B
+69, 2007): *maximise sharpness subject to calibration*. Among the values tried whose
+central 90 % intervals cover the validation coordinates (root-relative joint coordinates,
+pooled over frames) within ``tolerance`` of 90 %, the one with the lowest mean energy score
+(a proper score: Gneiting and Raftery 2007) wins; when none is that close, the best
+calibrated one. The 50 % intervals are reported, not fitted. The energy score
 alone is no guide to the spread: in the 90 or so coordinates of a pose it is dominated by
 the error of the samples' centre and prefers samples far too narrow (measured on 07_02:
 the energy-score optimum covers 55-80 % with its 90 % intervals).
@@ -43,18 +44,12 @@ __all__ = [
     "SamplingScales",
     "fit_sampling_scales",
     "VARIANCE_SCALES",
-    "OBSERVATION_NOISES",
     "MODEL_SCALES",
     "CALIBRATION_LEVELS",
-    "CONTEXT_NOISES",
 ]
 
 #: The grid of dynamics variance scales ``s²`` searched by :func:`fit_sampling_scales`.
-VARIANCE_SCALES = (0.001, 0.003, 0.01, 0.03, 0.1, 1.0)
-#: The grid of observation variance scales ``c²``.
-OBSERVATION_NOISES = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
-#: The grid of κ, the pose noise relative to the context's misfit (``per_context``).
-CONTEXT_NOISES = (0.0, 0.01, 0.03, 0.1, 0.2, 0.3, 0.5, 1.0)
+VARIANCE_SCALES = (0.0001, 0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 1.0)
 #: Nominal levels whose validation coverage :func:`fit_sampling_scales` matches.
 CALIBRATION_LEVELS = (0.5, 0.9)
 #: The model's own scales: ``variance_scale = 1``, ``observation_noise = 0``.
@@ -137,7 +132,7 @@ def fit_sampling_scales(
     variance_scales: Sequence[float] = VARIANCE_SCALES,
     observation_noises: Sequence[float] | None = None,
     per_context: bool = True,
-    tolerance: float = 0.05,
+    tolerance: float = 0.01,
     fitted_on: str = "",
 ) -> SamplingScales:
     """The sharpest calibrated grid point of (``s²``, ``c²``) on ``forecasts`` (module docstring).
@@ -154,14 +149,17 @@ def fit_sampling_scales(
         Score forecast frames 1..horizon (default: every observed frame).
     n_samples, seed : int
         Samples per forecast and grid point; the seed of every draw.
-    variance_scales, observation_noises : sequence of float
-        The grid (``observation_noises`` default: :data:`CONTEXT_NOISES` of κ with
-        ``per_context``, else :data:`OBSERVATION_NOISES`).
+    variance_scales : sequence of float
+        The values of ``s²`` tried.
+    observation_noises : sequence of float, optional
+        The values of ``c²`` (or κ) tried with each; by default, for each ``s²`` the value
+        whose widest interval (90 %) covers its nominal share of the validation
+        coordinates, found by bisection in log space (every value tried is a candidate).
     per_context : bool
         Pose noise relative to each forecast's context misfit (module docstring).
     tolerance : float
-        Largest distance of a calibrated grid point's validation coverage from the nominal
-        levels (:data:`CALIBRATION_LEVELS`).
+        Largest distance of a calibrated grid point's validation coverage of its widest
+        interval (:data:`CALIBRATION_LEVELS`: 90 %) from the nominal level.
     fitted_on : str
         A note on what the forecasts are, kept in the result.
 
@@ -180,27 +178,64 @@ def fit_sampling_scales(
     scored = [(m, f, y) for m, f, y in scored if y.shape[0] > 0]
     if not scored:
         raise InputError("forecasts: none has observed frames to fit the sampling scales on")
-    if observation_noises is None:
-        observation_noises = CONTEXT_NOISES if per_context else OBSERVATION_NOISES
-    grid = [(float(s2), float(c2)) for s2 in variance_scales for c2 in observation_noises]
-    if (1.0, 0.0) not in grid:
-        grid.append((1.0, 0.0))
-    scores, coverage = {}, {}
-    for s2, c2 in grid:
-        total, hits = [], []
-        for m, f, y in scored:
-            noise = c2 * f.context_misfit if per_context and (s2, c2) != (1.0, 0.0) else c2
-            drawn = sample_forecast(m, f, n_samples, np.random.default_rng(seed), variance_scale=s2,
-                                    observation_noise=noise)  # fmt: skip
-            S = np.stack([pose_coordinates(clip)[: y.shape[0]] for clip in drawn.samples])
-            total.append(energy_score(S, y))
-            seen = np.isfinite(y)
-            hits.append(interval_hits(S, y, CALIBRATION_LEVELS)[:, seen])
-        scores[(s2, c2)] = float(np.mean(np.concatenate(total)))
-        coverage[(s2, c2)] = np.concatenate(hits, axis=1).mean(axis=1)
-    miss = {k: float(np.max(np.abs(coverage[k] - np.asarray(CALIBRATION_LEVELS)))) for k in grid}
+    cache: dict[tuple[float, float], tuple[float, np.ndarray]] = {}
+
+    def score(s2: float, c2: float) -> tuple[float, np.ndarray]:
+        """Mean energy score and coverage of the validation forecasts with (s², c² or κ)."""
+        if (s2, c2) not in cache:
+            total, hits = [], []
+            for m, f, y in scored:
+                noise = c2 * f.context_misfit if per_context else c2
+                drawn = sample_forecast(m, f, n_samples, np.random.default_rng(seed), variance_scale=s2,
+                                        observation_noise=noise)  # fmt: skip
+                S = np.stack([pose_coordinates(clip)[: y.shape[0]] for clip in drawn.samples])
+                total.append(energy_score(S, y))
+                hits.append(interval_hits(S, y, CALIBRATION_LEVELS)[:, np.isfinite(y)])
+            cache[(s2, c2)] = float(np.mean(np.concatenate(total))), np.concatenate(hits, axis=1).mean(axis=1)
+        return cache[(s2, c2)]
+
+    for s2 in map(float, variance_scales):
+        if observation_noises is not None:
+            for c2 in map(float, observation_noises):
+                score(s2, c2)
+        else:
+            _match_widest_level(lambda c2, s2=s2: score(s2, c2)[1][-1], CALIBRATION_LEVELS[-1],
+                                start=1.0 if per_context else 100.0)  # fmt: skip
+    own_score = score(MODEL_SCALES["variance_scale"], MODEL_SCALES["observation_noise"])  # c² = κ · misfit = 0
+    grid = list(cache)
+    scores = {k: v[0] for k, v in cache.items()}
+    coverage = {k: v[1] for k, v in cache.items()}
+    miss = {k: abs(float(coverage[k][-1]) - CALIBRATION_LEVELS[-1]) for k in grid}
     calibrated = [k for k in grid if miss[k] <= tolerance]
     best = min(calibrated, key=lambda k: scores[k]) if calibrated else min(grid, key=lambda k: (miss[k], scores[k]))
-    return SamplingScales(best[0], best[1], scores[best], scores[(1.0, 0.0)], len(scored),
+    return SamplingScales(best[0], best[1], scores[best], own_score[0], len(scored),
                           int(sum(y.shape[0] for _, _, y in scored)), fitted_on,
                           tuple(float(c) for c in coverage[best]), bool(per_context))  # fmt: skip
+
+
+def _match_widest_level(coverage_of, level: float, *, start: float, steps: int = 6, limit: float = 1e6) -> None:
+    """Bisect ``x ≥ 0`` (log space) for ``coverage_of(x) ≈ level``; coverage grows with x.
+
+    Evaluates ``coverage_of`` at 0, then at ``start`` times powers of 10 until the level is
+    bracketed (within ``1e-6`` and ``limit``), then ``steps`` bisections; the caller keeps
+    every value tried.
+    """
+    if coverage_of(0.0) >= level:
+        return
+    lo, hi = float(start), float(start)
+    if coverage_of(hi) >= level:  # wide enough already: the level is reached further down
+        while coverage_of(lo) >= level:
+            lo, hi = lo / 10.0, lo
+            if lo < 1e-6:
+                return
+    else:
+        while coverage_of(hi) < level:
+            lo, hi = hi, 10.0 * hi
+            if hi > limit:
+                return
+    for _ in range(steps):
+        mid = float(np.sqrt(lo * hi))
+        if coverage_of(mid) < level:
+            lo = mid
+        else:
+            hi = mid

@@ -33,10 +33,10 @@ HORIZONS = (0.1, 0.25, 0.5, 1.0)
 #: Context (s) of the forecasts and the baselines (DESIGN.md §10).
 CONTEXT_SECONDS = DEFAULT_CONTEXT_SECONDS
 
-#: The coarser grid of sampling scales that training fits on its held-out tails (about a
-#: second; ``scripts/evaluate_calibration.py`` uses the full grids of :mod:`.calibrate`).
-TRAIN_VARIANCE_SCALES = (0.001, 0.01, 0.1, 1.0)
-TRAIN_CONTEXT_NOISES = (0.0, 0.03, 0.1, 0.3, 1.0)
+#: The dynamics variance scales that training tries when it fits the sampling scales on
+#: its held-out tails (a second or two; ``scripts/evaluate_calibration.py`` tries all of
+#: :data:`~mocap_gpdm.training.calibrate.VARIANCE_SCALES`, where larger ones never won).
+TRAIN_VARIANCE_SCALES = (0.001, 0.01)
 
 
 def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
@@ -120,7 +120,6 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
         scales = fit_sampling_scales(model, tails, n_samples=20, variance_scales=TRAIN_VARIANCE_SCALES,
-                                     observation_noises=TRAIN_CONTEXT_NOISES,
                                      fitted_on=f"the held-out tails of {len(tails)} training clip(s)")  # fmt: skip
         report["sampling"] = scales.to_dict()
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,
