@@ -201,7 +201,9 @@ def _sampling_scales(extra: dict, args: argparse.Namespace, forecast) -> tuple[d
 
 
 def _scales_text(scales: dict[str, float]) -> str:
-    return f"s² = {scales['variance_scale']:.3g}, c² = {scales['observation_noise']:.3g}"
+    text = f"s² = {scales['variance_scale']:.3g}, c² = {scales['observation_noise']:.3g}"
+    decay = scales.get("residual_decay", 0.0)
+    return text + (f", the context's residual carried with decay ρ = {decay:.3g} per frame" if decay else "")
 
 
 def _forecast_other_clip(model, spec, extra, args: argparse.Namespace):

@@ -6,14 +6,17 @@ from the same origins and 0.25 s contexts as ``scripts/evaluate_gpdm.py``; from 
 context state it draws ``--samples`` sampled forecasts (``GPDM.sample_trajectories``), decoded
 to root-relative joint coordinates (mm, root excluded: the coordinates of the MPJPE).
 
-Four sets of sampling scales (``s²`` on the dynamics' projected Gaussian, ``c²`` on the
+Five sets of sampling scales (``s²`` on the dynamics' projected Gaussian, ``c²`` on the
 observation GP's predictive variance) are compared:
 
 * **model's own** (``s² = 1``, ``c² = 0``): the projected Gaussian of the seed as fitted;
 * **scaled dynamics** (``s²`` fitted, ``c² = 0``): the projected Gaussian with a variance scale;
 * **constant pose noise** (``s²`` and ``c²`` fitted);
-* **fitted** (``s²`` and κ fitted, ``c² = κ · misfit`` of each forecast's own context: the
-  default of ``mocap_gpdm.training.fit_sampling_scales`` and of ``train``).
+* **context pose noise** (``s²`` and κ fitted, ``c² = κ · misfit`` of each forecast's own
+  context);
+* **fitted**: as the last, and each sample carries the context's residual (its last pose
+  minus the model's reconstruction of it) forward with a decay ``ρ^k`` fitted first, on the
+  validation mean predictions (what ``train`` fits too).
 
 Scales are fitted by ``mocap_gpdm.training.fit_sampling_scales`` (for each ``s²`` of a grid
 the ``c²`` or κ whose 90 % intervals cover 90 % of the validation coordinates over forecast
@@ -70,7 +73,8 @@ from mocap_gpdm.training import (  # noqa: E402
 from mocap_gpdm.training.calibrate import MODEL_SCALES  # noqa: E402
 
 LEVELS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
-VARIANTS = ("model's own", "scaled dynamics", "constant pose noise", "fitted")
+VARIANTS = ("model's own", "scaled dynamics", "constant pose noise", "context pose noise", "fitted")
+RESIDUAL_DECAYS = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 1.0)
 RANDOM_WALK = "random walk"
 TARGET_HORIZON = 0.5
 
@@ -146,7 +150,8 @@ def _run_fold(data: str, fold: dict[str, Any], seed: int, settings: dict[str, An
                                       model_energy_score_mm=float("nan"), n_forecasts=0, n_frames=0),
         "scaled dynamics": fit_sampling_scales(models, val, observation_noises=(0.0,), per_context=False, **fit),
         "constant pose noise": fit_sampling_scales(models, val, per_context=False, **fit),
-        "fitted": fit_sampling_scales(models, val, **fit),
+        "context pose noise": fit_sampling_scales(models, val, **fit),
+        "fitted": fit_sampling_scales(models, val, residual_decays=RESIDUAL_DECAYS, **fit),
     }  # fmt: skip
     walk = GaussianRandomWalk.fit([pose_coordinates(c.subsample(every)) for c in train])
     forecasts, plan = _forecasts_of(result, test, every, settings, bench.MAX_ORIGINS)
@@ -279,17 +284,19 @@ def markdown(rows: list[dict[str, Any]], runs: list[dict[str, Any]], meta: dict[
               "Validation coverage is that of the 50 % / 90 % intervals on the validation forecasts; the "
               "context misfit is the mean over the test clip's forecasts (1: a context like the training frames).",
               "", "| test clip | seed | validation | scaled dynamics s² (val. coverage) | constant pose noise s², c² "
-              "(val. coverage) | fitted s², κ (val. coverage) | test context misfit | validation ES fitted / "
+              "(val. coverage) | fitted s², κ, ρ (val. coverage) | test context misfit | validation ES fitted / "
               "model's own (mm) | validation forecasts |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for run in runs:
         d, c, s = (run["scales"][k] for k in ("scaled dynamics", "constant pose noise", "fitted"))
+        rho = s.get("residual_decay", 0.0)
 
         def cov(x):
             return " / ".join(f"{100 * v:.0f} %" for v in x["coverage"])
 
         lines.append(f"| {run['fold']['test']} | {run['seed']} | {run['validation']} | {d['variance_scale']:g} "
                      f"({cov(d)}) | {c['variance_scale']:g}, {c['observation_noise']:g} ({cov(c)}) | "
-                     f"{s['variance_scale']:g}, {s['observation_noise']:g} ({cov(s)}) | {run['context_misfit']:.0f} | "
+                     f"{s['variance_scale']:g}, {s['observation_noise']:.3g}, {rho:g} ({cov(s)}) | "
+                     f"{run['context_misfit']:.0f} | "
                      f"{s['energy_score_mm']:.0f} / {s['model_energy_score_mm']:.0f} | "
                      f"{run['n_validation_forecasts']} |")  # fmt: skip
     lines += ["", "Reliability diagram (coverage against nominal level at 0.5 s): `calibration_reliability.png`.", ""]
@@ -308,7 +315,8 @@ def reliability_png(rows: list[dict[str, Any]], path: Path) -> bool:
     groups = list(dict.fromkeys(r["group"] for r in rows))
     fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.6), squeeze=False)
     styles = {"model's own": ("tab:red", "o"), "scaled dynamics": ("tab:orange", "s"),
-              "constant pose noise": ("tab:purple", "v"), "fitted": ("tab:blue", "D"),
+              "constant pose noise": ("tab:purple", "v"), "context pose noise": ("tab:cyan", "P"),
+              "fitted": ("tab:blue", "D"),
               RANDOM_WALK: ("tab:gray", "^")}  # fmt: skip
     for ax, group in zip(axes[0], groups, strict=True):
         ax.plot([0, 1], [0, 1], color="black", lw=0.8, ls="--", label="calibrated")

@@ -38,7 +38,8 @@ import numpy as np
 from ..calibration import energy_score, interval_hits, pose_coordinates
 from ..errors import InputError
 from ..model.gpdm import GPDM
-from .forecast import ClipForecast, sample_forecast
+from ..observations import clip_from_observations
+from .forecast import ClipForecast, carry_residual, sample_forecast
 
 __all__ = [
     "SamplingScales",
@@ -74,6 +75,10 @@ class SamplingScales:
         Validation coverage of the central intervals of :data:`CALIBRATION_LEVELS` with them.
     per_context : bool
         Whether ``observation_noise`` is κ, relative to each forecast's context misfit.
+    residual_decay : float
+        ``ρ`` of :func:`~mocap_gpdm.training.forecast.sample_forecast`: how much of the
+        context's residual the samples carry forward (fitted on the validation forecasts'
+        mean prediction error, before the scales).
     fitted_on : str
         What the validation forecasts were.
     """
@@ -87,6 +92,7 @@ class SamplingScales:
     fitted_on: str = ""
     coverage: tuple[float, ...] = ()
     per_context: bool = False
+    residual_decay: float = 0.0
 
     def kwargs(self, forecast: ClipForecast | None = None) -> dict[str, float]:
         """The keyword arguments of :func:`sample_forecast` (:meth:`GPDM.sample_trajectories`) for ``forecast``.
@@ -99,7 +105,7 @@ class SamplingScales:
             if forecast is None:
                 raise InputError("sampling scales: the pose noise is relative to a forecast's context: give it")
             c2 *= float(forecast.context_misfit)
-        return {"variance_scale": self.variance_scale, "observation_noise": c2}
+        return {"variance_scale": self.variance_scale, "observation_noise": c2, "residual_decay": self.residual_decay}
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "coverage": list(self.coverage)}
@@ -114,6 +120,8 @@ class SamplingScales:
             raise InputError(f"sampling scales: incomplete record {sorted(d)}: {exc}") from None
         if not isinstance(out.per_context, bool):
             raise InputError(f"sampling scales: per_context must be true or false, got {out.per_context!r}")
+        if not (isinstance(out.residual_decay, (int, float)) and 0.0 <= out.residual_decay <= 1.0):
+            raise InputError(f"sampling scales: residual_decay must be from 0 to 1, got {out.residual_decay!r}")
         for name in ("variance_scale", "observation_noise"):
             value = getattr(out, name)
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -132,6 +140,7 @@ def fit_sampling_scales(
     variance_scales: Sequence[float] = VARIANCE_SCALES,
     observation_noises: Sequence[float] | None = None,
     per_context: bool = True,
+    residual_decays: Sequence[float] = (0.0,),
     tolerance: float = 0.01,
     fitted_on: str = "",
 ) -> SamplingScales:
@@ -157,6 +166,10 @@ def fit_sampling_scales(
         coordinates, found by bisection in log space (every value tried is a candidate).
     per_context : bool
         Pose noise relative to each forecast's context misfit (module docstring).
+    residual_decays : sequence of float in [0, 1]
+        Values of ``ρ`` tried (:func:`~mocap_gpdm.training.forecast.sample_forecast`); the
+        one whose mean prediction with the carried residual has the lowest validation
+        MPJPE is kept, then the scales are fitted with it.
     tolerance : float
         Largest distance of a calibrated grid point's validation coverage of its widest
         interval (:data:`CALIBRATION_LEVELS`: 90 %) from the nominal level.
@@ -178,6 +191,7 @@ def fit_sampling_scales(
     scored = [(m, f, y) for m, f, y in scored if y.shape[0] > 0]
     if not scored:
         raise InputError("forecasts: none has observed frames to fit the sampling scales on")
+    rho = min(map(float, residual_decays), key=lambda r: _carried_error(scored, r))
     cache: dict[tuple[float, float], tuple[float, np.ndarray]] = {}
 
     def score(s2: float, c2: float) -> tuple[float, np.ndarray]:
@@ -187,7 +201,7 @@ def fit_sampling_scales(
             for m, f, y in scored:
                 noise = c2 * f.context_misfit if per_context else c2
                 drawn = sample_forecast(m, f, n_samples, np.random.default_rng(seed), variance_scale=s2,
-                                        observation_noise=noise)  # fmt: skip
+                                        observation_noise=noise, residual_decay=rho)  # fmt: skip
                 S = np.stack([pose_coordinates(clip)[: y.shape[0]] for clip in drawn.samples])
                 total.append(energy_score(S, y))
                 hits.append(interval_hits(S, y, CALIBRATION_LEVELS)[:, np.isfinite(y)])
@@ -210,7 +224,17 @@ def fit_sampling_scales(
     best = min(calibrated, key=lambda k: scores[k]) if calibrated else min(grid, key=lambda k: (miss[k], scores[k]))
     return SamplingScales(best[0], best[1], scores[best], own_score[0], len(scored),
                           int(sum(y.shape[0] for _, _, y in scored)), fitted_on,
-                          tuple(float(c) for c in coverage[best]), bool(per_context))  # fmt: skip
+                          tuple(float(c) for c in coverage[best]), bool(per_context), rho)  # fmt: skip
+
+
+def _carried_error(scored, decay: float) -> float:
+    """Mean per-joint error (mm) of the validation forecasts' mean predictions carrying the residual."""
+    errors = []
+    for _, f, y in scored:
+        rows = carry_residual(f, f.rows[: y.shape[0]], decay)
+        P = pose_coordinates(clip_from_observations(rows, f.spec, **f.root))
+        errors.append(np.nanmean(np.linalg.norm((P - y).reshape(y.shape[0], -1, 3), axis=2)))
+    return float(np.mean(errors))
 
 
 def _match_widest_level(coverage_of, level: float, *, start: float, steps: int = 6, limit: float = 1e6) -> None:

@@ -37,6 +37,8 @@ CONTEXT_SECONDS = DEFAULT_CONTEXT_SECONDS
 #: its held-out tails (a second or two; ``scripts/evaluate_calibration.py`` tries all of
 #: :data:`~mocap_gpdm.training.calibrate.VARIANCE_SCALES`, where larger ones never won).
 TRAIN_VARIANCE_SCALES = (0.001, 0.01)
+#: The decays of the context's residual that training tries (on the tails' mean predictions).
+TRAIN_RESIDUAL_DECAYS = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 1.0)
 
 
 def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seconds: float) -> TrainingResult:
@@ -120,6 +122,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)
         scales = fit_sampling_scales(model, tails, n_samples=20, variance_scales=TRAIN_VARIANCE_SCALES,
+                                     residual_decays=TRAIN_RESIDUAL_DECAYS,
                                      fitted_on=f"the held-out tails of {len(tails)} training clip(s)")  # fmt: skip
         report["sampling"] = scales.to_dict()
     return TrainingResult(model, spec, report, data.train, data.held, reconstructed, forecast, data.first_root,

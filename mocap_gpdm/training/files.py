@@ -183,7 +183,8 @@ def forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any
     root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
     predicted = clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
     return ClipForecast(predicted, None, end, 1, X_ctx.shape[0], np.concatenate([X_ctx, X]), spec=spec, root=root,
-                        context_misfit=model.observation_misfit(context, X_ctx))  # fmt: skip
+                        context_misfit=model.observation_misfit(context, X_ctx),
+                        context_residual=context[-1] - model.reconstruct(X_ctx[-1:])[0])  # fmt: skip
 
 
 def sampling_scales_of(extra: dict[str, Any]) -> SamplingScales | None:

@@ -86,6 +86,10 @@ class ClipForecast:
         :meth:`GPDM.observation_misfit` of the context rows at their inferred states: 1
         for a context like the training frames, more the further the clip lies from them
         (what :class:`~mocap_gpdm.training.calibrate.SamplingScales` scales the pose noise by).
+    context_residual : ndarray, shape (D,), or None
+        The last context row minus the model's reconstruction of it (observation units):
+        how this clip's pose differs from the model's, which sampled forecasts may carry
+        forward (``residual_decay`` of :func:`sample_forecast`).
     """
 
     predicted: Clip
@@ -102,6 +106,7 @@ class ClipForecast:
     spec: FeatureSpec | None = None
     root: dict[str, Any] = field(default_factory=dict)
     context_misfit: float = 1.0
+    context_residual: np.ndarray | None = None
 
 
 def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
@@ -208,7 +213,8 @@ def forecast_from_clip(
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
                        observed_rows=rows[lead + c :], spec=obs.spec, root=root,
-                       context_misfit=model.observation_misfit(context, X_ctx))  # fmt: skip
+                       context_misfit=model.observation_misfit(context, X_ctx),
+                       context_residual=context[-1] - model.reconstruct(X_ctx[-1:])[0])  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
     if samples:
@@ -225,6 +231,7 @@ def sample_forecast(
     *,
     variance_scale: float = 1.0,
     observation_noise: float = 0.0,
+    residual_decay: float = 0.0,
 ) -> ClipForecast:
     """``forecast`` with ``n_samples`` sampled forecasts from its last context state.
 
@@ -244,6 +251,11 @@ def sample_forecast(
         Default ``numpy.random.default_rng(0)``.
     variance_scale, observation_noise : float
         As in :meth:`GPDM.sample_trajectories`.
+    residual_decay : float in [0, 1]
+        ``ρ``: forecast frame k (1, 2, …) of every sample gets ``ρ^k`` times the context's
+        residual (:attr:`ClipForecast.context_residual`) added to its observation row, so a
+        clip that differs from the model's poses keeps its difference for a while (an AR(1)
+        of the residual); 0 (default) carries nothing.
 
     Returns
     -------
@@ -258,8 +270,19 @@ def sample_forecast(
     drawn = model.sample_trajectories(X_ctx[-1], n, n_samples, np.random.default_rng(0) if rng is None else rng,
                                       previous=previous, observation_noise=observation_noise,
                                       variance_scale=variance_scale)  # fmt: skip
-    clips = tuple(clip_from_observations(Y, forecast.spec, **forecast.root) for Y in drawn.observations[:, 1:])
+    rows = carry_residual(forecast, drawn.observations[:, 1:], residual_decay)
+    clips = tuple(clip_from_observations(Y, forecast.spec, **forecast.root) for Y in rows)
     return replace(forecast, samples=clips, sample_latent=drawn.points)
+
+
+def carry_residual(forecast: ClipForecast, rows: np.ndarray, decay: float) -> np.ndarray:
+    """``rows`` (..., n, D) of forecast frames 1..n plus ``decay^k`` times the context's residual."""
+    if isinstance(decay, bool) or not (np.isfinite(decay) and 0.0 <= decay <= 1.0):
+        raise InputError(f"residual_decay: expected a number from 0 to 1, got {decay!r}")
+    if decay == 0.0 or forecast.context_residual is None:
+        return rows
+    k = np.arange(1, rows.shape[-2] + 1, dtype=np.float64)
+    return rows + (float(decay) ** k)[:, None] * forecast.context_residual
 
 
 def forecast_latents(
