@@ -56,8 +56,9 @@ def test_fitted_scales_are_calibrated_on_their_validation_forecasts(trained, for
     scales = fit_sampling_scales(trained.model, forecasts, n_samples=30, variance_scales=(0.001, 0.01, 0.1),
                                  observation_noises=(0.0, 0.1, 0.3, 1.0), fitted_on="test")  # fmt: skip
     assert scales.n_forecasts == 3 and scales.n_frames == 24 and scales.fitted_on == "test" and scales.per_context
-    # sharpest within tolerance of nominal (or, failing that, the best calibrated grid point)
-    assert max(abs(scales.coverage[0] - 0.5), abs(scales.coverage[1] - 0.9)) <= 0.15
+    # the 90 % intervals are fitted (sharpest within tolerance, or the best calibrated grid point);
+    # the 50 % ones are reported
+    assert abs(scales.coverage[1] - 0.9) <= 0.05 and 0.0 < scales.coverage[0] < scales.coverage[1]
     # per_context: the pose noise of a forecast is κ times its context's misfit
     kw = scales.kwargs(forecasts[0])
     assert kw["observation_noise"] == pytest.approx(scales.observation_noise * forecasts[0].context_misfit)
@@ -103,4 +104,29 @@ def test_training_with_held_out_frames_fits_and_stores_the_scales(walk):
     record = result.report["sampling"]
     scales = SamplingScales.from_dict(record)
     assert scales.n_forecasts == 1 and "held-out" in scales.fitted_on
-    assert max(abs(scales.coverage[0] - 0.5), abs(scales.coverage[1] - 0.9)) <= 0.15
+    assert abs(scales.coverage[1] - 0.9) <= 0.05  # bisection for the 90 % level
+
+
+def test_the_context_residual_is_carried_with_its_decay(trained, forecasts):
+    from mocap_gpdm.training.forecast import carry_residual
+
+    f = forecasts[0]
+    rows = np.zeros((2, 4, f.rows.shape[1]))
+    np.testing.assert_array_equal(carry_residual(f, rows, 0.0), rows)
+    carried = carry_residual(f, rows, 0.5)
+    for k in range(4):  # frame k + 1 gets 0.5^(k + 1) of the residual, every sample alike
+        expected = np.broadcast_to(0.5 ** (k + 1) * f.context_residual, (2, rows.shape[2]))
+        np.testing.assert_allclose(carried[:, k], expected)
+    assert f.context_residual.shape == (f.rows.shape[1],) and np.all(np.isfinite(f.context_residual))
+    with pytest.raises(InputError, match="residual_decay"):
+        carry_residual(f, rows, 1.5)
+
+
+def test_the_residual_decay_is_fitted_on_the_mean_predictions(trained, forecasts):
+    scales = fit_sampling_scales(trained.model, forecasts, n_samples=10, variance_scales=(0.001,),
+                                 observation_noises=(0.1,), residual_decays=(0.0, 0.9))  # fmt: skip
+    assert scales.residual_decay in (0.0, 0.9)
+    assert scales.kwargs(forecasts[0])["residual_decay"] == scales.residual_decay
+    assert SamplingScales.from_dict(scales.to_dict()) == scales
+    with pytest.raises(InputError, match="residual_decay"):
+        SamplingScales.from_dict({**scales.to_dict(), "residual_decay": 2.0})
