@@ -13,10 +13,12 @@ from mocap_gpdm.core import Clip
 from mocap_gpdm.geometry import rotate_vectors
 from mocap_gpdm.io import load_clip, sample_clip_path
 from mocap_gpdm.kinematics import joint_positions
+from mocap_gpdm.model.latent import make_latent
 from mocap_gpdm.predictions import mpjpe_per_frame
 from mocap_gpdm.presentation import (
     MODEL_CENTRE,
     OBSERVED_CENTRE,
+    Eye,
     clip_scene,
     forecast_scene,
     latent_states,
@@ -27,6 +29,7 @@ from mocap_gpdm.presentation import (
     skeleton_extent,
     spread_ellipsoids,
 )
+from mocap_gpdm.presentation.forecast import PREDICTED_CENTRE, forecast_layout
 from mocap_gpdm.training import forecast_from_clip, train_on_clips
 
 
@@ -304,6 +307,27 @@ def test_a_forecast_scene_has_the_forecast_a_capped_band_and_the_latent_samples(
     assert len(lat.labels) == int(lat.spread.clipped.sum())
     assert {s.entity for s in scene.spreads} >= {"joint_2sigma_m/largest", "latent_2sigma/largest"}
     assert scene.text.startswith("# forecast of walk") and "**12 samples**" in scene.text and "capped on" in scene.text
+
+
+@pytest.mark.parametrize("latent", ["se3", "so3", "euclidean"])
+def test_a_bare_forecast_layout_follows_the_forecast_and_leaves_the_latent_camera_to_the_viewer(latent):
+    """``viewers/forecast_<latent>.rbl``: no recording's numbers."""
+    layout = forecast_layout(latent)
+    assert layout.latent_view == make_latent(latent).view_name
+    assert layout.skeleton_eye.tracking_entity == PREDICTED_CENTRE and layout.skeleton_eye.position is None
+    assert layout.latent_eye is None
+    assert forecast_layout(make_latent(latent)) == layout
+    eye = forecast_layout(latent, latent_eye=Eye(position=np.ones(3))).latent_eye
+    np.testing.assert_array_equal(eye.position, np.ones(3))
+
+
+def test_a_forecast_scenes_layout_is_the_bare_one_with_the_recordings_cameras(sampled):
+    model, forecast = sampled
+    layout = _forecast_scene(model, forecast).layout
+    bare = forecast_layout(model.latent)
+    assert layout.latent_view == bare.latent_view
+    assert layout.skeleton_eye.tracking_entity == bare.skeleton_eye.tracking_entity == PREDICTED_CENTRE
+    assert layout.latent_eye is not None and layout.latent_eye.position.shape == (3,)
 
 
 def test_a_forecast_scene_draws_at_most_max_strips_and_ghosts(sampled):

@@ -10,6 +10,7 @@ model view's ball); the labels and the panel say where a size was capped.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +19,7 @@ from ..core.clip import Clip
 from ..errors import InputError
 from ..geometry import quaternion_from_matrix
 from ..model.gpdm import GPDM
+from ..model.latent import LatentSpace, make_latent
 from .latent import clipped_radii, latent_frames
 from .scenes import (
     BAND,
@@ -26,6 +28,7 @@ from .scenes import (
     OBSERVED,
     Array,
     Ellipsoids,
+    Eye,
     ForecastLayout,
     ForecastScene,
     SampledLatent,
@@ -33,9 +36,24 @@ from .scenes import (
 )
 from .skeleton import clip_scene, metres, overview_eye
 
-__all__ = ["forecast_scene", "spread_ellipsoids", "skeleton_extent"]
+__all__ = ["forecast_scene", "forecast_layout", "spread_ellipsoids", "skeleton_extent", "PREDICTED_CENTRE"]
+
+#: The entity the forecast's skeleton view follows: the centroid of the forecast's joints (not drawn).
+PREDICTED_CENTRE = "world/predicted/centre"
 
 _UP_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def forecast_layout(latent: str | LatentSpace = "se3", **numbers: Any) -> ForecastLayout:
+    """A sampled forecast's layout for a latent space (a :class:`LatentSpace` or its registered name).
+
+    Without ``numbers`` (:class:`ForecastLayout`'s other fields) the skeleton camera only
+    follows :data:`PREDICTED_CENTRE` and the latent camera is the viewer's: the layout of
+    ``viewers/forecast_<latent>.rbl``.
+    """
+    space = make_latent(latent) if isinstance(latent, str) else latent
+    numbers.setdefault("skeleton_eye", Eye(PREDICTED_CENTRE))
+    return ForecastLayout(latent_view=space.view_name, **numbers)
 
 
 def skeleton_extent(xyz: npt.ArrayLike) -> float:
@@ -192,7 +210,7 @@ def forecast_scene(
     )  # fmt: skip
     # the camera frames the learned trajectory and the forecast: samples that wander far off may leave the view
     in_view = np.concatenate([*lat.trajectories, lat.context, lat.forecast])
-    layout = ForecastLayout(latent_view=model.latent.view_name, skeleton_eye=pred.eye, latent_eye=overview_eye(in_view))
+    layout = forecast_layout(model.latent, skeleton_eye=pred.eye, latent_eye=overview_eye(in_view))
     text = _text(title, notes, S, len(ghost_scenes), band, lat, obs is not None)
     return ForecastScene(
         predicted=pred, observed=obs, ghosts=ghost_scenes, band=band, band_labels=labels,

@@ -185,7 +185,10 @@ def test_the_demo_recordings_cameras_follow_their_own_skeletons(tmp_path, rrd_vi
     assert views["observed"]["tracking_entity"] != views["model: reconstruction, then forecast"]["tracking_entity"]
 
 
-@pytest.mark.parametrize("name", ["clip.rbl", "model_se3.rbl", "model_so3.rbl", "model_euclidean.rbl"])
+@pytest.mark.parametrize(
+    "name",
+    ["clip.rbl", *(f"{kind}_{latent}.rbl" for kind in ("model", "forecast") for latent in ("se3", "so3", "euclidean"))],
+)
 def test_committed_layouts_follow_their_skeletons(name, rrd_views, view_query_matches):
     views = rrd_views(ROOT / "viewers" / name)
     skeleton_views = [v for v in views.values() if v["class"] == "3D" and v["origin"].strip("/") == "world"]
