@@ -162,8 +162,17 @@ def forecast_blueprint(layout: ForecastLayout):
                 column_shares=[3, 2],
             ),
             rrb.Horizontal(
-                rrb.TimeSeriesView(name=JOINT_SPREAD_VIEW_NAME, origin="metrics/joint_2sigma_m"),
-                rrb.TimeSeriesView(name=LATENT_SPREAD_VIEW_NAME, origin="metrics/latent_2sigma"),
+                # legends bottom right: the spread starts small (bottom left) and grows
+                rrb.TimeSeriesView(
+                    name=JOINT_SPREAD_VIEW_NAME,
+                    origin="metrics/joint_2sigma_m",
+                    plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightBottom),
+                ),
+                rrb.TimeSeriesView(
+                    name=LATENT_SPREAD_VIEW_NAME,
+                    origin="metrics/latent_2sigma",
+                    plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightBottom),
+                ),
                 rrb.TextDocumentView(name="settings", origin="settings"),
                 column_shares=[2, 2, 3],
             ),

@@ -17,7 +17,8 @@ Entities (``world`` in metres, ``latent`` in latent units; frames from 0, the fi
 * ``latent/state``, ``latent/sample_states``: points at each frame's forecast and sampled
   states (the samples' while they are in that box);
 * ``latent/spread``: the 2σ ellipsoid of the samples' states per frame, capped at a fraction
-  of the learned trajectory's extent, labelled with its true 2σ where clipped;
+  of the learned trajectory's extent; ``latent/spread_label`` an undrawn point at its centre
+  on the frames where it was clipped, labelled with its true 2σ (opaque: the band is not);
 * ``metrics/joint_2sigma_m/...``, ``metrics/latent_2sigma/...``: the spread per frame;
 * ``settings``: the panel (written by :func:`~mocap_gpdm.viz.write_recording`).
 
@@ -118,4 +119,16 @@ def _log_latent(rec, lat: SampledLatent) -> None:
         indexes=[frames],
         columns=rr.Points3D.columns(positions=lat.sample_states.astype(f32)).partition(lat.sample_counts),
     )
-    _log_ellipsoids(rec, "latent/spread", lat.spread, lat.frames, BAND, fill_mode="solid", labels=list(lat.labels))
+    _log_ellipsoids(rec, "latent/spread", lat.spread, lat.frames, BAND, fill_mode="solid")
+    # the labels of clipped frames in the band's colour, opaque (the band itself is translucent)
+    clipped = lat.spread.clipped.reshape(n)
+    rec.log("latent/spread_label", rr.Points3D.from_fields(radii=0.0, colors=BAND[:3]), static=True)
+    if np.any(clipped):
+        rec.send_columns(
+            "latent/spread_label",
+            indexes=[rr.TimeColumn("frame", sequence=lat.frames[clipped])],
+            columns=[
+                *rr.Points3D.columns(positions=lat.spread.centres.reshape(n, 3)[clipped].astype(f32)),
+                *rr.Points3D.columns(labels=list(lat.labels)),
+            ],
+        )
