@@ -215,6 +215,7 @@ class GPDMPredictions:
         previous: npt.ArrayLike | None = None,
         observation_noise: float = 0.0,
         variance_scale: float = 1.0,
+        noise_correlation: float = 0.0,
     ) -> SampledTrajectories:
         """Sampled latent trajectories from ``start`` and their observations.
 
@@ -230,7 +231,8 @@ class GPDMPredictions:
             ``observations`` (n_samples, n_steps + 1, D).
         """
         return sample_trajectories(self, start, n_steps, n_samples, rng, previous=previous,
-                                   observation_noise=observation_noise, variance_scale=variance_scale)  # fmt: skip
+                                   observation_noise=observation_noise, variance_scale=variance_scale,
+                                   noise_correlation=noise_correlation)  # fmt: skip
 
     def simulate(self, start: npt.ArrayLike | None = None, n_steps: int = 100, previous: npt.ArrayLike | None = None
                  ) -> Array:  # fmt: skip

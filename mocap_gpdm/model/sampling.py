@@ -10,7 +10,8 @@ and 20), so one step is a draw from the projected Gaussian of
 :meth:`~mocap_gpdm.model.prediction.GPDMPredictions.step_distribution`. ``s²`` is a
 variance scale (1: the model's own). The sampled states map to observations through the
 observation GP's predictive mean, optionally plus a draw of ``c²`` times its predictive
-variance and noise, ``c² (var_f + σ_Y²) / w_d²`` per column in standardised units.
+variance and noise, ``c² (var_f + σ_Y²) / w_d²`` per column in standardised units,
+independent at every step or an AR(1) over the steps (``noise_correlation``).
 
 All samples move together: a step is one kernel evaluation and one triangular solve
 for the ``n_samples`` states, not a loop over samples.
@@ -67,6 +68,7 @@ def sample_trajectories(
     previous: npt.ArrayLike | None = None,
     observation_noise: float = 0.0,
     variance_scale: float = 1.0,
+    noise_correlation: float = 0.0,
 ) -> SampledTrajectories:
     """Draw ``n_samples`` latent trajectories of ``n_steps`` steps from ``start`` (module docstring).
 
@@ -90,6 +92,11 @@ def sample_trajectories(
     variance_scale : float
         ``s²``, multiplies the dynamics' predictive variance (a calibration fitted on
         held-out training data; 0 gives the mean dynamics, :meth:`GPDM.simulate`).
+    noise_correlation : float in [0, 1)
+        ``ρ``: the observation noise of step k is a stationary AR(1) over the steps,
+        ``e_k = ρ e_{k-1} + √(1 - ρ²) z_k`` from ``e_0 = 0`` (variance ``1 - ρ^{2k}`` at step
+        k, so none at the start and the full ``c²`` spread far from it); 0 (default) draws
+        it independently at every step, the start included.
 
     Returns
     -------
@@ -104,17 +111,20 @@ def sample_trajectories(
     for name, value in (("variance_scale", variance_scale), ("observation_noise", observation_noise)):
         if isinstance(value, str) or not (np.isfinite(value) and value >= 0):
             raise InputError(f"{name}: expected a non-negative variance scale, got {value!r}")
+    if isinstance(noise_correlation, str) or not (np.isfinite(noise_correlation) and 0 <= noise_correlation < 1):
+        raise InputError(f"noise_correlation: expected a number in [0, 1), got {noise_correlation!r}")
     dim = model.latent_points.shape[1]
     x = np.asarray(start, dtype=np.float64)
     before = x if previous is None else np.asarray(previous, dtype=np.float64)
     for name, value in (("start", x), ("previous", before)):
         if value.shape != (dim,) or not np.all(np.isfinite(value)):
             raise InputError(f"{name}: expected a finite latent state of shape ({dim},), got shape {value.shape}")
-    return _sample(model, x, before, n_steps, n_samples, rng, float(observation_noise), float(variance_scale))
+    return _sample(model, x, before, n_steps, n_samples, rng, float(observation_noise), float(variance_scale),
+                   float(noise_correlation))  # fmt: skip
 
 
 def _sample(model: Any, x: Array, before: Array, n_steps: int, n_samples: int, rng: np.random.Generator,
-            observation_noise: float, variance_scale: float) -> SampledTrajectories:  # fmt: skip
+            observation_noise: float, variance_scale: float, rho: float = 0.0) -> SampledTrajectories:  # fmt: skip
     m = model.latent.dof
     X = np.repeat(x[None, :], n_samples, axis=0)
     prev = np.repeat(before[None, :], n_samples, axis=0)
@@ -130,6 +140,11 @@ def _sample(model: Any, x: Array, before: Array, n_steps: int, n_samples: int, r
     Yn = model.observation_gp_.mean(Ks)
     if observation_noise > 0:
         var = model.observation_gp_.variance(Ks, model.observation_kernel_.diag(flat)) + model.observation_noise_
-        Yn = Yn + np.sqrt(observation_noise * var)[:, None] / model.scales_ * rng.standard_normal(Yn.shape)
+        z = rng.standard_normal((n_samples, n_steps + 1, Yn.shape[1]))
+        if rho > 0:  # AR(1) over the steps from e_0 = 0, every sample and column at once
+            z[:, 0] = 0.0
+            for t in range(1, n_steps + 1):
+                z[:, t] = rho * z[:, t - 1] + np.sqrt(1.0 - rho**2) * z[:, t]
+        Yn = Yn + np.sqrt(observation_noise * var)[:, None] / model.scales_ * z.reshape(Yn.shape)
     Y = Yn * model.y_std_ + model.y_mean_
     return SampledTrajectories(out, Y.reshape(n_samples, n_steps + 1, -1))

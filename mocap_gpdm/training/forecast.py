@@ -48,6 +48,10 @@ __all__ = [
 #: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
 DEFAULT_CONTEXT_SECONDS = 0.25
 
+#: The largest AR(1) coefficient of a sampled forecast's pose noise (a decay of 1 carries the
+#: residual unchanged; its noise then still has to start from zero and grow).
+MAX_NOISE_CORRELATION = 0.995
+
 #: How far (per-joint RMS, mm) a new clip's poses may lie from the model's for free (:func:`pose_metric`).
 DEFAULT_POSE_NOISE_MM = 20.0
 
@@ -252,10 +256,13 @@ def sample_forecast(
     variance_scale, observation_noise : float
         As in :meth:`GPDM.sample_trajectories`.
     residual_decay : float in [0, 1]
-        ``ρ``: forecast frame k (1, 2, …) of every sample gets ``ρ^k`` times the context's
-        residual (:attr:`ClipForecast.context_residual`) added to its observation row, so a
-        clip that differs from the model's poses keeps its difference for a while (an AR(1)
-        of the residual); 0 (default) carries nothing.
+        ``ρ``: the difference of the clip's poses from the model's is an AR(1) over the
+        frames. Forecast frame k (1, 2, …) of every sample gets ``ρ^k`` times the context's
+        residual (:attr:`ClipForecast.context_residual`) added to its observation row, and
+        the pose noise (``observation_noise``) follows the same AR(1) from zero, variance
+        ``1 - ρ^{2k}`` of its full size (``noise_correlation`` of
+        :meth:`GPDM.sample_trajectories`; below 1). 0 (default) carries nothing and draws
+        the pose noise independently per frame.
 
     Returns
     -------
@@ -267,9 +274,11 @@ def sample_forecast(
     c, n = forecast.context_frames, forecast.predicted.n_frames
     X_ctx = forecast.latent[:c]
     previous = X_ctx[-2] if c > 1 else X_ctx[-1]
+    residual_decay = _check_decay(residual_decay)
     drawn = model.sample_trajectories(X_ctx[-1], n, n_samples, np.random.default_rng(0) if rng is None else rng,
                                       previous=previous, observation_noise=observation_noise,
-                                      variance_scale=variance_scale)  # fmt: skip
+                                      variance_scale=variance_scale,
+                                      noise_correlation=min(residual_decay, MAX_NOISE_CORRELATION))  # fmt: skip
     rows = carry_residual(forecast, drawn.observations[:, 1:], residual_decay)
     clips = tuple(clip_from_observations(Y, forecast.spec, **forecast.root) for Y in rows)
     return replace(forecast, samples=clips, sample_latent=drawn.points)
@@ -277,12 +286,17 @@ def sample_forecast(
 
 def carry_residual(forecast: ClipForecast, rows: np.ndarray, decay: float) -> np.ndarray:
     """``rows`` (..., n, D) of forecast frames 1..n plus ``decay^k`` times the context's residual."""
-    if isinstance(decay, bool) or not (np.isfinite(decay) and 0.0 <= decay <= 1.0):
-        raise InputError(f"residual_decay: expected a number from 0 to 1, got {decay!r}")
+    decay = _check_decay(decay)
     if decay == 0.0 or forecast.context_residual is None:
         return rows
     k = np.arange(1, rows.shape[-2] + 1, dtype=np.float64)
-    return rows + (float(decay) ** k)[:, None] * forecast.context_residual
+    return rows + (decay**k)[:, None] * forecast.context_residual
+
+
+def _check_decay(decay: float) -> float:
+    if isinstance(decay, (bool, str)) or not (np.isfinite(decay) and 0.0 <= decay <= 1.0):
+        raise InputError(f"residual_decay: expected a number from 0 to 1, got {decay!r}")
+    return float(decay)
 
 
 def forecast_latents(
