@@ -159,3 +159,23 @@ def test_observation_misfit_is_about_one_on_the_model_s_own_draws(model):
     assert model.observation_misfit(Y + 3 * model.y_std_, states) > 10
     with pytest.raises(InputError, match="row"):
         model.observation_misfit(Y[:, :-1], states)
+
+
+def test_correlated_observation_noise_is_an_ar1_from_zero(model):
+    """With ``noise_correlation`` ρ the noise has variance (1 - ρ^2k) of the full one at step k
+    and lag-one correlation ρ; the latent draws are those of independent noise (same seed)."""
+    x, before = _start(model)
+    rho, n = 0.8, 20_000
+    kw = {"previous": before, "variance_scale": 0.0, "observation_noise": 4.0}
+    plain = model.sample_trajectories(x, 6, n, np.random.default_rng(0), previous=before, variance_scale=0.0)
+    ar = model.sample_trajectories(x, 6, n, np.random.default_rng(1), noise_correlation=rho, **kw)
+    iid = model.sample_trajectories(x, 6, n, np.random.default_rng(2), **kw)
+    e_ar, e_iid = ar.observations - plain.observations, iid.observations - plain.observations
+    np.testing.assert_array_equal(e_ar[:, 0], 0.0)  # the start is the start
+    for k in (1, 3, 6):
+        ratio = e_ar[:, k].var(axis=0) / e_iid[:, k].var(axis=0)
+        np.testing.assert_allclose(ratio, 1 - rho ** (2 * k), rtol=0.08)
+    corr = [np.corrcoef(e_ar[:, 5, d], e_ar[:, 6, d])[0, 1] for d in range(3)]
+    np.testing.assert_allclose(corr, np.sqrt((1 - rho**10) / (1 - rho**12)) * rho, atol=0.03)
+    with pytest.raises(InputError, match="noise_correlation"):
+        model.sample_trajectories(x, 2, 2, np.random.default_rng(0), noise_correlation=1.0)
