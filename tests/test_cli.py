@@ -431,9 +431,10 @@ def test_predict_samples_recording_draws_bounded_sizes(trained, tmp_path, capsys
     extent = np.max(np.ptp(np.concatenate([np.asarray(s) for s in strips]), axis=0))
     spread = np.array([r for r in data["/latent/spread"]["Ellipsoids3D:half_sizes"] if r is not None])[:, 0]
     assert spread.shape == (12, 3) and np.all(spread <= 0.1 * extent * (1 + 1e-4))
-    latent_labels = [r for r in data["/latent/spread"]["Ellipsoids3D:labels"] if r is not None]
+    latent_labels = [r[0] for r in data["/latent/spread_label"]["Points3D:labels"] if r]  # clipped frames only
     clipped = np.isclose(spread.max(axis=1), 0.1 * extent, rtol=1e-3)
-    assert [bool(r) for r in latent_labels] == list(clipped) and clipped.any()
+    assert clipped.any() and len(latent_labels) == int(clipped.sum())
+    assert all(label.startswith("2σ = ") and "clipped to" in label for label in latent_labels)
     for entity, columns in data.items():  # every drawn radius is small next to what it belongs to
         bound = 0.05 * (extent if entity.startswith("/latent") else size)
         for name, rows in columns.items():

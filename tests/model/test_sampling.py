@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import multivariate_normal
 
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.geometry import quaternion_from_rotation_vector, velocity_from_dual_quaternions
@@ -56,14 +57,18 @@ def test_one_step_moments_match_the_dynamics_predictive(model):
 
 
 def test_one_step_is_a_draw_of_the_step_distribution(model):
-    """Same law as ``step_distribution(x).sample``: compare the mean log-density of both."""
-    if not model.latent.projected:
-        pytest.skip("Euclidean steps are Gaussian, not projected")
+    """Same law as ``step_distribution(x).sample`` (on R^d: the Gaussian of the next state):
+    the mean log-density of our draws and of theirs agree."""
     x, before = _start(model)
-    dist = model.step_distribution(x[None], before[None])
     ours = model.sample_trajectories(x, 1, 20_000, np.random.default_rng(1), previous=before).points[:, 1]
-    theirs = dist.sample(np.random.default_rng(2), 20_000)[:, 0]
-    a, b = dist.logpdf(ours[:, None])[:, 0], dist.logpdf(theirs[:, None])[:, 0]
+    if model.latent.projected:
+        dist = model.step_distribution(x[None], before[None])
+        theirs = dist.sample(np.random.default_rng(2), 20_000)[:, 0]
+        a, b = dist.logpdf(ours[:, None])[:, 0], dist.logpdf(theirs[:, None])[:, 0]
+    else:
+        mean, var = model.dynamics_predictive(x[None], before[None], noise=True)
+        gauss = multivariate_normal(mean[0], var[0] * np.eye(mean.shape[1]))
+        a, b = gauss.logpdf(ours), gauss.logpdf(gauss.rvs(20_000, random_state=np.random.default_rng(2)))
     assert abs(a.mean() - b.mean()) < 5 * np.hypot(a.std(), b.std()) / np.sqrt(20_000)
 
 
