@@ -48,10 +48,6 @@ __all__ = [
 #: Context of a forecast (s) when none is given (DESIGN.md §6, §10).
 DEFAULT_CONTEXT_SECONDS = 0.25
 
-#: The largest AR(1) coefficient of a sampled forecast's pose noise (a decay of 1 carries the
-#: residual unchanged; its noise then still has to start from zero and grow).
-MAX_NOISE_CORRELATION = 0.995
-
 #: How far (per-joint RMS, mm) a new clip's poses may lie from the model's for free (:func:`pose_metric`).
 DEFAULT_POSE_NOISE_MM = 20.0
 
@@ -256,13 +252,14 @@ def sample_forecast(
     variance_scale, observation_noise : float
         As in :meth:`GPDM.sample_trajectories`.
     residual_decay : float in [0, 1]
-        ``ρ``: the difference of the clip's poses from the model's is an AR(1) over the
-        frames. Forecast frame k (1, 2, …) of every sample gets ``ρ^k`` times the context's
-        residual (:attr:`ClipForecast.context_residual`) added to its observation row, and
-        the pose noise (``observation_noise``) follows the same AR(1) from zero, variance
-        ``1 - ρ^{2k}`` of its full size (``noise_correlation`` of
-        :meth:`GPDM.sample_trajectories`; below 1). 0 (default) carries nothing and draws
-        the pose noise independently per frame.
+        ``ρ``: forecast frame k (1, 2, …) of every sample gets ``ρ^k`` times the context's
+        residual (:attr:`ClipForecast.context_residual`) added to its observation row, so a
+        clip that differs from the model's poses keeps its difference for a while (the mean
+        of an AR(1) of the residual); 0 (default) carries nothing. The pose noise stays
+        independent per frame: letting it follow the same AR(1) from zero
+        (``noise_correlation`` of :meth:`GPDM.sample_trajectories`) was measured on the
+        calibration benchmark and scored worse (energy score 5-18 % higher on the Xia
+        folds, the same coverage).
 
     Returns
     -------
@@ -277,8 +274,7 @@ def sample_forecast(
     residual_decay = _check_decay(residual_decay)
     drawn = model.sample_trajectories(X_ctx[-1], n, n_samples, np.random.default_rng(0) if rng is None else rng,
                                       previous=previous, observation_noise=observation_noise,
-                                      variance_scale=variance_scale,
-                                      noise_correlation=min(residual_decay, MAX_NOISE_CORRELATION))  # fmt: skip
+                                      variance_scale=variance_scale)  # fmt: skip
     rows = carry_residual(forecast, drawn.observations[:, 1:], residual_decay)
     clips = tuple(clip_from_observations(Y, forecast.spec, **forecast.root) for Y in rows)
     return replace(forecast, samples=clips, sample_latent=drawn.points)
