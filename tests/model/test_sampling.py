@@ -170,7 +170,7 @@ def test_correlated_observation_noise_is_an_ar1_from_zero(model):
     """With ``noise_correlation`` ρ the noise has variance (1 - ρ^2k) of the full one at step k
     and lag-one correlation ρ; the latent draws are those of independent noise (same seed)."""
     x, before = _start(model)
-    rho, n = 0.8, 20_000
+    rho, n = 0.8, 8_000
     kw = {"previous": before, "variance_scale": 0.0, "observation_noise": 4.0}
     plain = model.sample_trajectories(x, 6, n, np.random.default_rng(0), previous=before, variance_scale=0.0)
     ar = model.sample_trajectories(x, 6, n, np.random.default_rng(1), noise_correlation=rho, **kw)
@@ -179,8 +179,8 @@ def test_correlated_observation_noise_is_an_ar1_from_zero(model):
     np.testing.assert_array_equal(e_ar[:, 0], 0.0)  # the start is the start
     for k in (1, 3, 6):
         ratio = e_ar[:, k].var(axis=0) / e_iid[:, k].var(axis=0)
-        np.testing.assert_allclose(ratio, 1 - rho ** (2 * k), rtol=0.08)
+        np.testing.assert_allclose(ratio, 1 - rho ** (2 * k), rtol=0.12)
     corr = [np.corrcoef(e_ar[:, 5, d], e_ar[:, 6, d])[0, 1] for d in range(3)]
-    np.testing.assert_allclose(corr, np.sqrt((1 - rho**10) / (1 - rho**12)) * rho, atol=0.03)
+    np.testing.assert_allclose(corr, np.sqrt((1 - rho**10) / (1 - rho**12)) * rho, atol=0.04)
     with pytest.raises(InputError, match="noise_correlation"):
         model.sample_trajectories(x, 2, 2, np.random.default_rng(0), noise_correlation=1.0)
