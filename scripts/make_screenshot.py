@@ -192,7 +192,9 @@ def headless_viewer(rerun: str, size: tuple[int, int], home: Path, timeout: floa
     cmd = [rerun, "--headless", "--renderer", "vulkan", "--window-size", f"{size[0]}x{size[1]}", "--port", str(port),
            "--hide-welcome-screen"]  # fmt: skip
     log = (home / "viewer.log").open("w")
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+    # a session of its own: the rerun command is a launcher whose viewer is a child process, and
+    # stopping the launcher alone left the viewer running; the whole group is stopped below
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         deadline = time.monotonic() + timeout
         while True:
@@ -210,13 +212,26 @@ def headless_viewer(rerun: str, size: tuple[int, int], home: Path, timeout: floa
                 time.sleep(0.25)
         yield viewer
     finally:
-        proc.terminate()
+        _stop_group(proc)
+        log.close()
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to the viewer's process group, SIGKILL after 10 s."""
+    import signal
+
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
         try:
             proc.wait(10)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+            continue
+        # the launcher is gone; give its viewer the same moment, then make sure
+        time.sleep(0.5)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        return
 
 
 def _tail(path: Path, n: int = 2000) -> str:
