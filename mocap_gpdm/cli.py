@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
+from .cli_predict import check_output_folder, parent_folder
 
 __all__ = ["build_parser", "main"]
 
@@ -187,15 +188,6 @@ def _load_clips(paths: Sequence[Path], skeleton: Path | None, frame_rate: float 
     return clips
 
 
-def _check_writable(folder: Path, files: tuple[str, ...] = ()) -> None:
-    from .atomic import OutputError, check_writable
-
-    try:
-        check_writable(folder, files)
-    except OutputError as exc:
-        raise _UserError(str(exc)) from None
-
-
 class _TrainingProgress:
     """A progress line for L-BFGS-B: iterations, objective and its relative change, elapsed time.
 
@@ -295,7 +287,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0),
                             features=args.features)  # fmt: skip
     out: Path = args.out
-    _check_writable(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
+    check_output_folder(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
     checkpoint = out / "checkpoint.npz"
     settings = {"latent": args.latent, "kernel": args.kernel, "seed": args.seed, "order": args.order,
                 "balanced": args.balanced, "features": args.features,
@@ -447,7 +439,7 @@ def _view(args: argparse.Namespace) -> int:
         from .viz import write_recording
 
         result = result_from_model_file(args.input)
-        _check_writable(_parent(args.rrd))
+        check_output_folder(parent_folder(args.rrd))
         write_recording(args.rrd, result.scene())
         what = f"a {result.model.latent.name} model of {result.model.params_.shape[0]} frames"
         written.append(str(args.rrd))
@@ -458,14 +450,14 @@ def _view(args: argparse.Namespace) -> int:
             from .presentation import clip_scene
             from .viz import write_recording
 
-            _check_writable(_parent(args.rrd))
+            check_output_folder(parent_folder(args.rrd))
             write_recording(args.rrd, clip_scene(clip))
             written.append(str(args.rrd))
         if args.glb is not None:
             from .presentation import mesh_pose
             from .viz import export_glb
 
-            _check_writable(_parent(args.glb))
+            check_output_folder(parent_folder(args.glb))
             export_glb(mesh_pose(clip, args.frame), args.glb)
             written.append(f"{args.glb} (frame {args.frame})")
     print(f"{args.input}: {what}; wrote {', '.join(written)}")
@@ -480,7 +472,7 @@ def _convert(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise _UserError(f"--jobs: expected a positive number of processes, got {args.jobs}")
     pairs = plan_conversion(args.inputs, args.to, args.out)
-    _check_writable(args.out)
+    check_output_folder(args.out)
     failed = []
     with _progress_bar(len(pairs), f"converting to {args.to}") as bar:
 
@@ -498,10 +490,6 @@ def _convert(args: argparse.Namespace) -> int:
     print(f"{len(results)} file(s) to {args.to} in {args.out}: {counts['written']} written, "
           f"{counts['skipped']} up to date, {counts['failed']} failed")  # fmt: skip
     return 1 if counts["failed"] else 0
-
-
-def _parent(path: Path) -> Path:
-    return path.parent if str(path.parent) else Path(".")
 
 
 def _predict(args: argparse.Namespace) -> int:

@@ -105,7 +105,7 @@ def predict(args: argparse.Namespace) -> int:
     n_samples = _check_samples(args)
     for path in (args.bvh, args.rrd, args.npz):
         if path is not None:
-            _check_writable(_parent(path))
+            check_output_folder(parent_folder(path))
     model, spec, extra = load_trained(args.model)
     errors = ""
     if args.source is None:
@@ -283,15 +283,20 @@ def _write_recording(args: argparse.Namespace, model, forecast, n_samples: int, 
     write_recording(args.rrd, scene)
 
 
-def _check_writable(folder: Path) -> None:
+def check_output_folder(folder: Path, files: tuple[str, ...] = ()) -> None:
+    """Refuse, as bad input, an output folder (and the named files in it) that cannot be written.
+
+    Shared with :mod:`mocap_gpdm.cli` (which imports this module, never the other way round).
+    """
     from .atomic import OutputError, check_writable
     from .errors import InputError
 
     try:
-        check_writable(folder, ())
+        check_writable(folder, files)
     except OutputError as exc:
         raise InputError(str(exc)) from None
 
 
-def _parent(path: Path) -> Path:
+def parent_folder(path: Path) -> Path:
+    """The folder ``path`` is written into (``.`` for a bare file name)."""
     return path.parent if str(path.parent) else Path(".")

@@ -88,7 +88,7 @@ def _folds(quick: bool) -> list[dict[str, Any]]:
     return folds
 
 
-def _forecasts_of(model_result, clip, every: int, settings: dict[str, Any], n_origins: int) -> list:
+def _forecasts_of(model_result, clip, every: int, n_origins: int) -> tuple[list, dict[float, list[int]]]:
     """Forecasts of ``clip`` from up to ``n_origins`` origins, each as long as its longest horizon."""
     plan = bench.origin_plan(clip.n_frames, every, clip.frame_time, context_seconds=bench.CONTEXT_SECONDS,
                              horizons=bench.HORIZONS, max_origins=n_origins)  # fmt: skip
@@ -96,36 +96,30 @@ def _forecasts_of(model_result, clip, every: int, settings: dict[str, Any], n_or
     for h, origins in plan.items():
         for k in origins:
             longest[k] = max(longest.get(k, 0), bench.frames_for(h, every, clip.frame_time))
-    out = []
-    for k in sorted(longest):
-        fc = forecast_from_clip(model_result.model, model_result.spec, model_result.encoding, clip, k, longest[k],
-                                context_seconds=bench.CONTEXT_SECONDS)  # fmt: skip
-        out.append(fc)
+    out = [forecast_from_clip(model_result.model, model_result.spec, model_result.encoding, clip, k, longest[k],
+                              context_seconds=bench.CONTEXT_SECONDS) for k in sorted(longest)]  # fmt: skip
     return out, plan
 
 
 def _validation(train: list, every: int, seed: int, settings: dict[str, Any]) -> tuple[list, list, str]:
     """Validation models and forecasts from the training clips only (module docstring)."""
+    if len(train) >= 2:  # leave one training clip out
+        folds = [([c for j, c in enumerate(train) if j != i], clip) for i, clip in enumerate(train)]
+        how = f"leave one of the {len(train)} training clips out"
+    else:  # the two halves of the one training clip, each forecast by a model of the other
+        clip = train[0]
+        cut = (clip.n_frames // (2 * every)) * every
+        halves = [clip.subsample(1, 0, cut), clip.subsample(1, cut, None)]
+        folds = [([halves[1 - i]], halves[i]) for i in (0, 1)]
+        how = "the two halves of the training clip, each forecast by a model of the other"
     models, forecasts = [], []
-    if len(train) >= 2:
-        for i, clip in enumerate(train):
-            others = [c for j, c in enumerate(train) if j != i]
-            res = train_on_clips(others, every=every, holdout=0.0, iters=settings["iters"], seed=seed,
-                                 latent=settings["latent"])  # fmt: skip
-            fcs, _ = _forecasts_of(res, clip, every, settings, settings["validation_origins"])
-            models += [res.model] * len(fcs)
-            forecasts += fcs
-        return models, forecasts, f"leave one of the {len(train)} training clips out"
-    clip = train[0]
-    cut = (clip.n_frames // (2 * every)) * every
-    halves = [clip.subsample(1, 0, cut), clip.subsample(1, cut, None)]
-    for i in (0, 1):
-        res = train_on_clips([halves[1 - i]], every=every, holdout=0.0, iters=settings["iters"], seed=seed,
+    for clips, held in folds:
+        res = train_on_clips(clips, every=every, holdout=0.0, iters=settings["iters"], seed=seed,
                              latent=settings["latent"])  # fmt: skip
-        fcs, _ = _forecasts_of(res, halves[i], every, settings, settings["validation_origins"])
+        fcs, _ = _forecasts_of(res, held, every, settings["validation_origins"])
         models += [res.model] * len(fcs)
         forecasts += fcs
-    return models, forecasts, "the two halves of the training clip, each forecast by a model of the other"
+    return models, forecasts, how
 
 
 def run_fold(data: str, fold: dict[str, Any], seed: int, settings: dict[str, Any]) -> dict[str, Any]:
@@ -154,7 +148,7 @@ def _run_fold(data: str, fold: dict[str, Any], seed: int, settings: dict[str, An
         "fitted": fit_sampling_scales(models, val, residual_decays=RESIDUAL_DECAYS, **fit),
     }  # fmt: skip
     walk = GaussianRandomWalk.fit([pose_coordinates(c.subsample(every)) for c in train])
-    forecasts, plan = _forecasts_of(result, test, every, settings, bench.MAX_ORIGINS)
+    forecasts, plan = _forecasts_of(result, test, every, bench.MAX_ORIGINS)
     hframes = {h: bench.frames_for(h, every, test.frame_time) for h in bench.HORIZONS}
     rng = np.random.default_rng(seed)
     cells = []

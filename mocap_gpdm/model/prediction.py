@@ -55,7 +55,7 @@ class GPDMPredictions:
             raise InputError(f"Y: expected one row of width {self.y_mean_.shape[0]} per state, got shape {Y.shape}")
         Ks = self.observation_kernel_(X, self.latent_points)
         var = self.observation_gp_.variance(Ks, self.observation_kernel_.diag(X)) + self.observation_noise_
-        r = (Y - self.reconstruct(X)) / self.y_std_ * self.scales_
+        r = ((Y - self.y_mean_) / self.y_std_ - self.observation_gp_.mean(Ks)) * self.scales_  # one kernel evaluation
         return float(np.mean(r**2 / var[:, None]))
 
     def infer(

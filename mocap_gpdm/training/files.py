@@ -20,7 +20,7 @@ from ..model.gpdm import GPDM
 from ..model.persistence import ModelFileError, load_gpdm, save_gpdm
 from ..observations import FeatureSpec, clip_from_observations
 from .calibrate import SamplingScales
-from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, context_frames, forecast_latents
+from .forecast import DEFAULT_CONTEXT_SECONDS, ClipForecast, context_fit, context_frames, forecast_latents
 from .records import TrainingData, TrainingResult, clip_names
 
 __all__ = [
@@ -183,8 +183,7 @@ def forecast_after_training(model: GPDM, spec: FeatureSpec, extra: dict[str, Any
     root = {"initial_position": last.get("position"), "initial_heading": last.get("heading")} if heading else {}
     predicted = clip_from_observations(model.reconstruct(X), spec, sequence=0, **root)
     return ClipForecast(predicted, None, end, 1, X_ctx.shape[0], np.concatenate([X_ctx, X]), spec=spec, root=root,
-                        context_misfit=model.observation_misfit(context, X_ctx),
-                        context_residual=context[-1] - model.reconstruct(X_ctx[-1:])[0])  # fmt: skip
+                        **context_fit(model, context, X_ctx))  # fmt: skip
 
 
 def sampling_scales_of(extra: dict[str, Any]) -> SamplingScales | None:

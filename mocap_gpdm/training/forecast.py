@@ -213,14 +213,20 @@ def forecast_from_clip(
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
                        observed_rows=rows[lead + c :], spec=obs.spec, root=root,
-                       context_misfit=model.observation_misfit(context, X_ctx),
-                       context_residual=context[-1] - model.reconstruct(X_ctx[-1:])[0])  # fmt: skip
+                       **context_fit(model, context, X_ctx))  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
     if samples:
         out = sample_forecast(model, out, samples, rng, variance_scale=variance_scale,
                               observation_noise=observation_noise)  # fmt: skip
     return out
+
+
+def context_fit(model: GPDM, context: np.ndarray, X_context: np.ndarray) -> dict[str, Any]:
+    """How the context rows (c, D) differ from the model at their inferred states (c, point_dim):
+    :class:`ClipForecast`'s ``context_misfit`` and ``context_residual`` (of the last row)."""
+    return {"context_misfit": model.observation_misfit(context, X_context),
+            "context_residual": context[-1] - model.reconstruct(X_context[-1:])[0]}  # fmt: skip
 
 
 def sample_forecast(
