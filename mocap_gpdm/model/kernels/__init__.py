@@ -20,7 +20,7 @@ import numpy as np
 
 from ...errors import InputError
 from ..spaces import space_from_dict
-from .base import Constant, Gram, Hyperparameter, Kernel, Product, Sum, White
+from .base import Constant, CrossGram, DiagGram, Gram, Hyperparameter, Kernel, Product, Sum, White
 from .euclidean import RBF, Linear
 from .history import StateHistoryKernel
 from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
@@ -28,6 +28,8 @@ from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
 __all__ = [
     "Kernel",
     "Gram",
+    "CrossGram",
+    "DiagGram",
     "Hyperparameter",
     "Sum",
     "Product",

@@ -9,7 +9,13 @@ Hyperparameters live in log space (``theta``), with bounds. A kernel evaluates
   never form one n×n matrix per hyperparameter:
 
   - ``gram.theta_gradient(W)`` = ``[Σ_ij W_ij ∂K_ij/∂θ_p]_p`` for symmetric ``W``;
-  - ``gram.input_gradient(A)`` = ``∂/∂X Σ_ij A_ij K(X, X)_ij``, shape (n, dim).
+  - ``gram.input_gradient(A)`` = ``∂/∂X Σ_ij A_ij K(X, X)_ij``, shape (n, dim);
+
+* ``kernel.cross_gram(X, Z)`` → a :class:`CrossGram` (for the inducing-point solver):
+  ``K(X, Z)`` (n, m) with ``theta_gradient(W)`` for any ``W`` (n, m) and
+  ``input_gradients(W)`` = ``(∂/∂X, ∂/∂Z) Σ_ij W_ij K(X, Z)_ij``, shapes (n, dim), (m, dim);
+* ``kernel.diag_gram(X)`` → a :class:`DiagGram`: ``k_i = k(x_i, x_i)`` (n,) with
+  ``theta_gradient(w)`` and ``input_gradient(w)`` = ``∂/∂X Σ_i w_i k_i``, shape (n, dim).
 
 Sums and products compose these rules (``∂(K₁⊙K₂) = ∂K₁⊙K₂ + K₁⊙∂K₂``).
 """
@@ -31,6 +37,8 @@ _REAL_LINE = Euclidean(1)
 __all__ = [
     "Hyperparameter",
     "Gram",
+    "CrossGram",
+    "DiagGram",
     "Kernel",
     "Sum",
     "Product",
@@ -79,9 +87,40 @@ class Gram:
         raise NotImplementedError
 
 
+class CrossGram:
+    """``K(X, Z)`` (n, m) of one kernel with the data for its contracted derivatives."""
+
+    def __init__(self, K: np.ndarray) -> None:
+        self.K = K
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        """``[Σ_ij W_ij ∂K_ij/∂θ_p]_p`` for any ``W`` (n, m); shape (n_theta,)."""
+        raise NotImplementedError
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``∂/∂X`` and ``∂/∂Z`` of ``Σ_ij W_ij K_ij`` for any ``W`` (n, m); shapes (n, dim), (m, dim)."""
+        raise NotImplementedError
+
+
+class DiagGram:
+    """``k_i = k(x_i, x_i)`` (n,) of one kernel with the data for its contracted derivatives."""
+
+    def __init__(self, k: np.ndarray) -> None:
+        self.k = k
+
+    def theta_gradient(self, w: np.ndarray) -> np.ndarray:
+        """``[Σ_i w_i ∂k_i/∂θ_p]_p`` for ``w`` (n,); shape (n_theta,)."""
+        raise NotImplementedError
+
+    def input_gradient(self, w: np.ndarray) -> np.ndarray:
+        """``∂/∂X Σ_i w_i k_i`` for ``w`` (n,); shape (n, dim)."""
+        raise NotImplementedError
+
+
 class Kernel:
     """Base class. Subclasses set ``space`` and ``_params`` (name → positive value array)
-    and implement ``_gram(X)``, ``_cross(X, Y)`` and ``_diag(X)``."""
+    and implement ``_gram(X)``, ``_cross(X, Y)`` and ``_diag(X)``, and for the
+    inducing-point solver ``_cross_gram(X, Z)`` and ``_diag_gram(X)``."""
 
     space: Space = _REAL_LINE
 
@@ -177,6 +216,11 @@ class Kernel:
             if predicate(name):
                 self._specs[name] = Hyperparameter(h.name, h.n_elements, h.bounds, True)
 
+    def _theta_mask(self, names: tuple[str, ...]) -> np.ndarray:
+        """1 on the ``theta`` entries of the hyperparameters ``names``, 0 elsewhere; shape (n_theta,)."""
+        parts = [np.full(h.n_elements, float(h.name in names)) for h in self.hyperparameters if not h.fixed]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
     def get_params(self) -> dict[str, np.ndarray]:
         """Hyperparameter values (not logs) by name."""
         return {n: v.copy() for n, v in self._params.items()}
@@ -226,6 +270,14 @@ class Kernel:
         """``diag K(X, X)``, shape (n,), without forming the matrix."""
         return self._diag(self.space.check(X))
 
+    def cross_gram(self, X: npt.ArrayLike, Z: npt.ArrayLike) -> CrossGram:
+        """``K(X, Z)`` (n, m) with its contracted derivatives; see :class:`CrossGram`."""
+        return self._cross_gram(self.space.check(X), self.space.check(Z, "Z"))
+
+    def diag_gram(self, X: npt.ArrayLike) -> DiagGram:
+        """``k(x_i, x_i)`` (n,) with its contracted derivatives; see :class:`DiagGram`."""
+        return self._diag_gram(self.space.check(X))
+
     def definiteness(self, X: npt.ArrayLike) -> dict:
         """Whether ``K(X, X)`` is positive definite, and its smallest eigenvalue."""
         return definiteness_report(self(X))
@@ -238,6 +290,18 @@ class Kernel:
 
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return np.diag(self._gram(X).K).copy()
+
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        raise NotImplementedError(self._no_cross_message())
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        raise NotImplementedError(self._no_cross_message())
+
+    def _no_cross_message(self) -> str:
+        return (
+            f"{type(self).__name__} does not implement cross_gram/diag_gram: the inducing-point solver "
+            "needs its cross-covariance gradients"
+        )
 
     # ---------------------------------------------------------------- algebra
     def __add__(self, other: Kernel | float) -> Kernel:
@@ -284,6 +348,42 @@ class _PairGram(Gram):
         if self.product:
             d1, d2 = d1 * self.g2.K[..., None], d2 * self.g1.K[..., None]
         return np.concatenate([d1, d2], axis=-1)
+
+
+class _PairCrossGram(CrossGram):
+    """Sum or product of two cross grams; ``split``: the factors see disjoint input columns."""
+
+    def __init__(self, g1: CrossGram, g2: CrossGram, product: bool, split: bool = False) -> None:
+        super().__init__(g1.K * g2.K if product else g1.K + g2.K)
+        self.g1, self.g2, self.product, self.split = g1, g2, product, split
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        W1, W2 = (W * self.g2.K, W * self.g1.K) if self.product else (W, W)
+        return np.concatenate([self.g1.theta_gradient(W1), self.g2.theta_gradient(W2)])
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        W1, W2 = (W * self.g2.K, W * self.g1.K) if self.product else (W, W)
+        (x1, z1), (x2, z2) = self.g1.input_gradients(W1), self.g2.input_gradients(W2)
+        if self.split:
+            return np.concatenate([x1, x2], axis=1), np.concatenate([z1, z2], axis=1)
+        return x1 + x2, z1 + z2
+
+
+class _PairDiagGram(DiagGram):
+    """Sum or product of two diagonals; ``split``: the factors see disjoint input columns."""
+
+    def __init__(self, g1: DiagGram, g2: DiagGram, product: bool, split: bool = False) -> None:
+        super().__init__(g1.k * g2.k if product else g1.k + g2.k)
+        self.g1, self.g2, self.product, self.split = g1, g2, product, split
+
+    def theta_gradient(self, w: np.ndarray) -> np.ndarray:
+        w1, w2 = (w * self.g2.k, w * self.g1.k) if self.product else (w, w)
+        return np.concatenate([self.g1.theta_gradient(w1), self.g2.theta_gradient(w2)])
+
+    def input_gradient(self, w: np.ndarray) -> np.ndarray:
+        w1, w2 = (w * self.g2.k, w * self.g1.k) if self.product else (w, w)
+        a, b = self.g1.input_gradient(w1), self.g2.input_gradient(w2)
+        return np.concatenate([a, b], axis=1) if self.split else a + b
 
 
 class _Pair(Kernel):
@@ -344,6 +444,12 @@ class _Pair(Kernel):
         a, b = self.k1._diag(X), self.k2._diag(X)
         return a * b if self._product else a + b
 
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _PairCrossGram(self.k1._cross_gram(X, Z), self.k2._cross_gram(X, Z), self._product)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        return _PairDiagGram(self.k1._diag_gram(X), self.k2._diag_gram(X), self._product)
+
 
 class Sum(_Pair):
     """``k1 + k2``."""
@@ -383,6 +489,35 @@ class _ScaledGram(Gram):
         return np.repeat(self.K[..., None], self.n_theta, axis=-1)
 
 
+class _ScaledCrossGram(CrossGram):
+    """``K = c · M`` with ``M`` constant in θ and in the inputs: ``∂K/∂log c = K``."""
+
+    def __init__(self, K: np.ndarray, n_theta: int, dim: int) -> None:
+        super().__init__(K)
+        self.n_theta, self.dim = n_theta, dim
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        return np.full(self.n_theta, np.sum(W * self.K))
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n, m = self.K.shape
+        return np.zeros((n, self.dim)), np.zeros((m, self.dim))
+
+
+class _ScaledDiagGram(DiagGram):
+    """``k`` constant in the inputs with ``∂k/∂θ_p = mask_p · k`` (mask 1 on scale hyperparameters, 0 elsewhere)."""
+
+    def __init__(self, k: np.ndarray, mask: np.ndarray, dim: int) -> None:
+        super().__init__(k)
+        self.mask, self.dim = mask, dim
+
+    def theta_gradient(self, w: np.ndarray) -> np.ndarray:
+        return float(w @ self.k) * self.mask
+
+    def input_gradient(self, w: np.ndarray) -> np.ndarray:
+        return np.zeros((self.k.shape[0], self.dim))
+
+
 class Constant(Kernel):
     """``k(x, x') = c``.
 
@@ -414,6 +549,12 @@ class Constant(Kernel):
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], self._params["value"][0])
 
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _ScaledCrossGram(self._cross(X, Z), self.n_theta, self.space.dim)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        return _ScaledDiagGram(self._diag(X), self._theta_mask(("value",)), self.space.dim)
+
 
 class White(Kernel):
     """White noise: ``k(x_i, x_j) = σ² δ_ij`` on the training points, 0 across sets.
@@ -444,3 +585,9 @@ class White(Kernel):
 
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], self._params["noise_variance"][0])
+
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _ScaledCrossGram(self._cross(X, Z), self.n_theta, self.space.dim)  # zeros: no gradients
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        return _ScaledDiagGram(self._diag(X), self._theta_mask(("noise_variance",)), self.space.dim)

@@ -7,10 +7,32 @@ import numpy.typing as npt
 
 from ...errors import InputError
 from ..spaces import Euclidean
-from ._sqdist import sq_dist, sq_dist_contraction, sq_dist_contraction_per_dim, sq_dist_input_gradient
-from .base import Gram, Kernel
+from ._sqdist import (
+    sq_dist,
+    sq_dist_contraction,
+    sq_dist_contraction_per_dim,
+    sq_dist_cross_contraction,
+    sq_dist_cross_contraction_per_dim,
+    sq_dist_cross_input_gradients,
+    sq_dist_input_gradient,
+)
+from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
 
 __all__ = ["RBF", "Linear"]
+
+
+def _rbf_theta_gradient(kernel: RBF, WK: np.ndarray, length_sums) -> np.ndarray:
+    """``theta`` order: variance, then length scale(s), free ones only.
+
+    ``∂K/∂log σ² = K`` and ``∂K/∂log ℓ_d = K ⊙ (x_d - z_d)² / ℓ_d²``; ``length_sums(WK)``
+    gives ``Σ WK ⊙ (Δ/ℓ)²`` (one value, or one per dimension for ARD).
+    """
+    out = []
+    if not kernel._specs["variance"].fixed:
+        out.append([WK.sum()])
+    if not kernel._specs["length_scale"].fixed:
+        out.append(length_sums(WK))
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 class _RBFGram(Gram):
@@ -20,14 +42,11 @@ class _RBFGram(Gram):
         self.D = sq_dist(self.Xs)
         super().__init__(kernel.variance * np.exp(-0.5 * self.D))
 
+    def _length_sums(self, WK: np.ndarray):
+        return sq_dist_contraction_per_dim(WK, self.Xs) if self.k.ard else [sq_dist_contraction(WK, self.Xs)]
+
     def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        k, WK = self.k, W * self.K
-        out = []
-        if not k._specs["variance"].fixed:
-            out.append([WK.sum()])
-        if not k._specs["length_scale"].fixed:  # ∂K/∂log ℓ_d = K ⊙ (x_id - x_jd)² / ℓ_d²
-            out.append(sq_dist_contraction_per_dim(WK, self.Xs) if k.ard else [sq_dist_contraction(WK, self.Xs)])
-        return np.concatenate(out) if out else np.zeros(0)
+        return _rbf_theta_gradient(self.k, W * self.K, self._length_sums)
 
     def input_gradient(self, A: np.ndarray) -> np.ndarray:
         return sq_dist_input_gradient(-0.5 * A * self.K, self.Xs) / self.k.length_scale
@@ -44,6 +63,25 @@ class _RBFGram(Gram):
                 out.append((self.K * self.D)[..., None])
         n = self.K.shape[0]
         return np.concatenate(out, axis=-1) if out else np.zeros((n, n, 0))
+
+
+class _RBFCrossGram(CrossGram):
+    def __init__(self, kernel: RBF, X: np.ndarray, Z: np.ndarray) -> None:
+        self.k = kernel
+        self.Xs, self.Zs = X / kernel.length_scale, Z / kernel.length_scale
+        super().__init__(kernel.variance * np.exp(-0.5 * sq_dist(self.Xs, self.Zs)))
+
+    def _length_sums(self, WK: np.ndarray):
+        if self.k.ard:
+            return sq_dist_cross_contraction_per_dim(WK, self.Xs, self.Zs)
+        return [sq_dist_cross_contraction(WK, self.Xs, self.Zs)]
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        return _rbf_theta_gradient(self.k, W * self.K, self._length_sums)
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gX, gZ = sq_dist_cross_input_gradients(-0.5 * W * self.K, self.Xs, self.Zs)
+        return gX / self.k.length_scale, gZ / self.k.length_scale
 
 
 class RBF(Kernel):
@@ -102,6 +140,12 @@ class RBF(Kernel):
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], self.variance)
 
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _RBFCrossGram(self, X, Z)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        return _ScaledDiagGram(self._diag(X), self._theta_mask(("variance",)), self.space.dim)
+
 
 class _LinearGram(Gram):
     def __init__(self, kernel: Linear, X: np.ndarray) -> None:
@@ -117,6 +161,31 @@ class _LinearGram(Gram):
     def full_gradient(self) -> np.ndarray:
         n = self.K.shape[0]
         return self.K[..., None] if self.k.n_theta else np.zeros((n, n, 0))
+
+
+class _LinearCrossGram(CrossGram):
+    def __init__(self, kernel: Linear, X: np.ndarray, Z: np.ndarray) -> None:
+        self.k, self.X, self.Z = kernel, X, Z
+        super().__init__(kernel.variance * (X @ Z.T))
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        return np.array([np.sum(W * self.K)]) if self.k.n_theta else np.zeros(0)
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = self.k.variance
+        return s * (W @ self.Z), s * (W.T @ self.X)
+
+
+class _LinearDiagGram(DiagGram):
+    def __init__(self, kernel: Linear, X: np.ndarray) -> None:
+        self.kernel, self.X = kernel, X
+        super().__init__(kernel._diag(X))
+
+    def theta_gradient(self, w: np.ndarray) -> np.ndarray:
+        return np.array([w @ self.k]) if self.kernel.n_theta else np.zeros(0)
+
+    def input_gradient(self, w: np.ndarray) -> np.ndarray:
+        return 2.0 * self.kernel.variance * w[:, None] * self.X
 
 
 class Linear(Kernel):
@@ -150,3 +219,9 @@ class Linear(Kernel):
 
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return self.variance * np.sum(X * X, axis=1)
+
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _LinearCrossGram(self, X, Z)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        return _LinearDiagGram(self, X)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import StateHistory
-from .base import Gram, Kernel, _Pair
+from .base import CrossGram, DiagGram, Gram, Kernel, _Pair, _PairCrossGram, _PairDiagGram
 
 __all__ = ["StateHistoryKernel"]
 
@@ -78,3 +78,11 @@ class StateHistoryKernel(_Pair):
     def _diag(self, X: np.ndarray) -> np.ndarray:
         x, h = self._split(X)
         return self.k1._diag(x) * self.k2._diag(h)
+
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        (x, h), (z, g) = self._split(X), self._split(Z)
+        return _PairCrossGram(self.k1._cross_gram(x, z), self.k2._cross_gram(h, g), product=True, split=True)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        x, h = self._split(X)
+        return _PairDiagGram(self.k1._diag_gram(x), self.k2._diag_gram(h), product=True, split=True)

@@ -28,8 +28,14 @@ import numpy as np
 from ...errors import InputError
 from ...geometry.quaternion import _qconj, _qmul
 from ..spaces import UnitDualQuaternions, UnitQuaternions
-from ._sqdist import sq_dist, sq_dist_contraction, sq_dist_input_gradient
-from .base import Gram, Kernel
+from ._sqdist import (
+    sq_dist,
+    sq_dist_contraction,
+    sq_dist_cross_contraction,
+    sq_dist_cross_input_gradients,
+    sq_dist_input_gradient,
+)
+from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
 
 __all__ = ["ArcKernel", "ChordalKernel", "MagKernel", "SE3Kernel", "ROTATION_DISTANCES"]
 
@@ -76,15 +82,50 @@ def _pure(v: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((v.shape[0], 1)), v], axis=1)
 
 
+def _ambient_gradient(
+    X: np.ndarray, Q: np.ndarray, norm: np.ndarray, grad_qhat: np.ndarray, T=None, grad_t=None
+) -> np.ndarray:
+    """Chain rule from the gradient on ``(q̂, t)`` to the ambient inputs ``X``.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, 4) or (n, 8)
+        Ambient (dual) quaternions.
+    Q, norm : ndarray, shapes (n, 4), (n,)
+        ``q̂ = q_r / |q_r|`` and ``|q_r|`` (:func:`_rotations`).
+    grad_qhat : ndarray, shape (n, 4)
+        Gradient with respect to ``q̂`` (any radial part is projected out).
+    T, grad_t : ndarray, shape (n, 3), optional
+        Translations (:func:`_translations`) and the gradient with respect to them.
+
+    Returns
+    -------
+    ndarray, shape of ``X``
+    """
+    # q̂ = q / |q|: project onto the tangent space and scale by 1/|q|
+    radial = np.einsum("ij,ij->i", grad_qhat, Q)[:, None]
+    grad_q = (grad_qhat - radial * Q) / norm[:, None]
+    if grad_t is None:
+        return grad_q
+    # t = 2 vec(q_d ⊗ q_r*) / n², n = |q_r|:
+    #   ∂S/∂q_d = 2 (0, g) ⊗ q_r / n²
+    #   ∂S/∂q_r = -2 (0, g) ⊗ q_d / n² - 2 q_r (g · t) / n²
+    n2 = (norm**2)[:, None]
+    gq = _pure(grad_t)
+    out = np.empty_like(X)
+    out[:, :4] = grad_q - (2.0 * _qmul(gq, X[:, 4:]) + 2.0 * X[:, :4] * np.sum(grad_t * T, axis=1)[:, None]) / n2
+    out[:, 4:] = 2.0 * _qmul(gq, X[:, :4]) / n2
+    return out
+
+
 class _PoseGram(Gram):
     def __init__(self, kernel: _PoseKernel, X: np.ndarray) -> None:
-        self.k = kernel
+        self.k, self.X = kernel, X
         self.Q, self.norm = _rotations(X)
         self.G = _unit_gram(self.Q)
         self.D_rot = _rotation_term(self.G, kernel.rotation_distance)
         expo = self.D_rot / kernel.rotation_length_scale**2
         if kernel.has_translation:
-            self.dq = X
             self.T = _translations(X, self.norm)
             self.D_tra = sq_dist(self.T)
             expo = expo + self.D_tra / kernel.translation_length_scale**2
@@ -99,19 +140,8 @@ class _PoseGram(Gram):
         return sums
 
     def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        k, WK = self.k, W * self.K
-        out = []
-        if not k._specs["variance"].fixed:
-            out.append(WK.sum())
-        sums = self._length_scale_sums(WK)
-        if k.tied:
-            if not k._specs["length_scale"].fixed:
-                out.append(sum(sums))
-        else:
-            for name, s in zip(k._length_names, sums, strict=True):
-                if not k._specs[name].fixed:
-                    out.append(s)
-        return np.array(out, dtype=np.float64)
+        WK = W * self.K
+        return self.k._theta_gradient(WK.sum(), self._length_scale_sums(WK))
 
     def input_gradient(self, A: np.ndarray) -> np.ndarray:
         k = self.k
@@ -119,23 +149,10 @@ class _PoseGram(Gram):
         # ∂K/∂D_rot = -K / (2 ℓ_r²);  ∂G_ij/∂q_k: Σ_ij C_ij ∂G_ij/∂q_k = 2 (C q)_k for symmetric C
         C_rot = (-0.5 / k.rotation_length_scale**2) * B * _rotation_term_derivative(self.G, k.rotation_distance)
         grad_qhat = 2.0 * (C_rot @ self.Q)
-        # q̂ = q / |q|: project onto the tangent space and scale by 1/|q|
-        radial = np.einsum("ij,ij->i", grad_qhat, self.Q)[:, None]
-        grad_q = (grad_qhat - radial * self.Q) / self.norm[:, None]
         if not k.has_translation:
-            return grad_q
+            return _ambient_gradient(self.X, self.Q, self.norm, grad_qhat)
         g = sq_dist_input_gradient((-0.5 / k.translation_length_scale**2) * B, self.T)
-        # t = 2 vec(q_d ⊗ q_r*) / n², n = |q_r|:
-        #   ∂S/∂q_d = 2 (0, g) ⊗ q_r / n²
-        #   ∂S/∂q_r = -2 (0, g) ⊗ q_d / n² - 2 q_r (g · t) / n²
-        n2 = (self.norm**2)[:, None]
-        gq = _pure(g)
-        out = np.empty_like(self.dq)
-        out[:, :4] = (
-            grad_q - (2.0 * _qmul(gq, self.dq[:, 4:]) + 2.0 * self.dq[:, :4] * np.sum(g * self.T, axis=1)[:, None]) / n2
-        )
-        out[:, 4:] = 2.0 * _qmul(gq, self.dq[:, :4]) / n2
-        return out
+        return _ambient_gradient(self.X, self.Q, self.norm, grad_qhat, self.T, g)
 
     def full_gradient(self) -> np.ndarray:
         k, out = self.k, []
@@ -153,6 +170,40 @@ class _PoseGram(Gram):
                     out.append(term)
         n = self.K.shape[0]
         return np.stack(out, axis=-1) if out else np.zeros((n, n, 0))
+
+
+class _PoseCrossGram(CrossGram):
+    def __init__(self, kernel: _PoseKernel, X: np.ndarray, Z: np.ndarray) -> None:
+        self.k, self.X, self.Z = kernel, X, Z
+        (self.QX, self.nX), (self.QZ, self.nZ) = _rotations(X), _rotations(Z)
+        self.G = self.QX @ self.QZ.T  # no diagonal set to 1: X and Z are different sets
+        self.D_rot = _rotation_term(self.G, kernel.rotation_distance)
+        expo = self.D_rot / kernel.rotation_length_scale**2
+        if kernel.has_translation:
+            self.TX, self.TZ = _translations(X, self.nX), _translations(Z, self.nZ)
+            expo = expo + sq_dist(self.TX, self.TZ) / kernel.translation_length_scale**2
+        super().__init__(kernel.variance * np.exp(-0.5 * expo))
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        k, WK = self.k, W * self.K
+        sums = [float(np.sum(WK * self.D_rot)) / k.rotation_length_scale**2]
+        if k.has_translation:
+            sums.append(sq_dist_cross_contraction(WK, self.TX, self.TZ) / k.translation_length_scale**2)
+        return k._theta_gradient(WK.sum(), sums)
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = self.k
+        B = W * self.K
+        # Σ_ij C_ij ∂G_ij/∂q̂_X = C Q̂_Z, ∂/∂q̂_Z = Cᵀ Q̂_X
+        C_rot = (-0.5 / k.rotation_length_scale**2) * B * _rotation_term_derivative(self.G, k.rotation_distance)
+        gqX, gqZ = C_rot @ self.QZ, C_rot.T @ self.QX
+        if not k.has_translation:
+            return _ambient_gradient(self.X, self.QX, self.nX, gqX), _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ)
+        gtX, gtZ = sq_dist_cross_input_gradients((-0.5 / k.translation_length_scale**2) * B, self.TX, self.TZ)
+        return (
+            _ambient_gradient(self.X, self.QX, self.nX, gqX, self.TX, gtX),
+            _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ, self.TZ, gtZ),
+        )
 
 
 class _PoseKernel(Kernel):
@@ -201,6 +252,27 @@ class _PoseKernel(Kernel):
 
     def _diag(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], self.variance)
+
+    def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        return _PoseCrossGram(self, X, Z)
+
+    def _diag_gram(self, X: np.ndarray) -> DiagGram:
+        # stationary: k(x, x) = σ² for every ambient x; only the variance moves it
+        return _ScaledDiagGram(self._diag(X), self._theta_mask(("variance",)), self.space.dim)
+
+    def _theta_gradient(self, total: float, sums: list[float]) -> np.ndarray:
+        """``theta``-ordered gradient from ``Σ W⊙K`` (variance) and ``Σ W⊙K⊙D_c/ℓ_c²`` per length scale."""
+        out = []
+        if not self._specs["variance"].fixed:
+            out.append(total)
+        if self.tied:
+            if not self._specs["length_scale"].fixed:
+                out.append(sum(sums))
+        else:
+            for name, s in zip(self._length_names, sums, strict=True):
+                if not self._specs[name].fixed:
+                    out.append(s)
+        return np.array(out, dtype=np.float64)
 
 
 class ArcKernel(_PoseKernel):
