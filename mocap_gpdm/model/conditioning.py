@@ -30,7 +30,7 @@ from scipy.linalg import solve_triangular
 
 from .linalg import CholeskyFactor, jittered_cholesky
 
-__all__ = ["ConditionedGP", "LOG_2PI"]
+__all__ = ["ConditionedGP", "LOG_2PI", "clip_variance"]
 
 Array = npt.NDArray[np.float64]
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -123,14 +123,26 @@ class ConditionedGP:
         which means the kernel matrix is (nearly) indefinite.
         """
         v = solve_triangular(self.factor.L, np.asarray(K_cross).T, lower=True, check_finite=False)  # line 5
-        k_diag = np.asarray(k_diag, dtype=np.float64)
-        var = k_diag - np.sum(v * v, axis=0)  # line 6
-        bad = var < -_ROUND_OFF * np.maximum(np.abs(k_diag), 1e-300)
-        if np.any(bad):
-            warnings.warn(
-                f"clipped {int(np.sum(bad))} negative predictive variances (down to {float(np.min(var)):.3g}) to 0: "
-                "the kernel matrix is nearly indefinite",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-        return np.maximum(var, 0.0)
+        return clip_variance(np.asarray(k_diag, dtype=np.float64) - np.sum(v * v, axis=0), k_diag)  # line 6
+
+    def variance_matrix(self) -> Array:
+        """``C = (K + σ²I)⁻¹`` (n, n): the predictive variance is ``k_** - k_*ᵀ C k_*``."""
+        return self.factor.inverse()
+
+
+def clip_variance(var: Array, k_diag: npt.ArrayLike) -> Array:
+    """Predictive variances ``var`` with negative round-off clipped to 0 (a warning beyond round-off).
+
+    Values down to ``-1e-8`` of the prior variance ``k_diag`` are round-off; larger negative
+    ones mean the kernel matrix is (nearly) indefinite and raise a ``RuntimeWarning``.
+    """
+    k_diag = np.asarray(k_diag, dtype=np.float64)
+    bad = var < -_ROUND_OFF * np.maximum(np.abs(k_diag), 1e-300)
+    if np.any(bad):
+        warnings.warn(
+            f"clipped {int(np.sum(bad))} negative predictive variances (down to {float(np.min(var)):.3g}) to 0: "
+            "the kernel matrix is nearly indefinite",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return np.maximum(var, 0.0)

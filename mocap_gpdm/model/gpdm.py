@@ -45,13 +45,14 @@ from scipy.optimize import minimize
 
 from ..errors import InputError
 from .conditioning import ConditionedGP
-from .gpdm_objective import GPDMObjective, ObjectiveParts, Transitions
+from .gpdm_objective import GPDMObjective, ObjectiveParts, Transitions, inducing_points
+from .inducing import InducingGP
 from .kernels import RBF, Kernel, StateHistoryKernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import blas_threads_for
 from .prediction import GPDMPredictions
 
-__all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE"]
+__all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE", "SPARSE_ABOVE", "DEFAULT_INDUCING"]
 
 Array = npt.NDArray[np.float64]
 
@@ -60,6 +61,10 @@ Array = npt.NDArray[np.float64]
 #: rotation angle φ, ||R - R'||²_F ≈ 2φ² and d_arc² = φ²/4, so exp(-||R - R'||²_F / 2)
 #: and exp(-d_arc² / 2λ²) agree for λ = 1 / (2√2).
 ARC_LENGTH_SCALE = 1.0 / (2.0 * np.sqrt(2.0))
+#: ``inducing="auto"`` fits exact GPs below this many training frames, sparse ones from it on.
+SPARSE_ABOVE = 1500
+#: Inducing inputs per GP of ``inducing="auto"`` from :data:`SPARSE_ABOVE` frames on.
+DEFAULT_INDUCING = 200
 
 
 def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
@@ -135,6 +140,12 @@ class GPDM(GPDMPredictions):
         Give the dynamics GP the prior mean "repeat the last step" (on rotations and poses
         the last velocity, on R^d the constant-velocity next state): the GP learns how the
         step changes, and off the data a prediction keeps moving instead of stalling.
+    inducing : int or "auto"
+        The GP solver. 0: exact GPs (``O(N³)`` per evaluation). M > 0: both GPs through M
+        learned inducing inputs each (Titsias' variational bound, ``O(N M²)``; see
+        :mod:`~mocap_gpdm.model.inducing`). ``"auto"`` (default): exact below
+        :data:`SPARSE_ABOVE` training frames, :data:`DEFAULT_INDUCING` inducing inputs from
+        there on. The fitted choice is ``n_inducing_`` (0 for exact).
     """
 
     def __init__(
@@ -153,7 +164,13 @@ class GPDM(GPDMPredictions):
         order: int = 1,
         history_length_scale: float = 1.0,
         mean_last_step: bool = False,
+        inducing: int | str = "auto",
     ) -> None:
+        if inducing != "auto" and (isinstance(inducing, bool) or not isinstance(inducing, (int, np.integer))
+                                   or inducing < 0):  # fmt: skip
+            raise InputError(
+                f"inducing: expected 'auto' or a number of inducing inputs ≥ 0 (0: exact), got {inducing!r}"
+            )
         if order not in (1, 2):
             raise InputError(f"order: expected 1 or 2 (first- or second-order dynamics), got {order!r}")
         if not (np.isfinite(history_length_scale) and history_length_scale > 0):
@@ -170,7 +187,21 @@ class GPDM(GPDMPredictions):
         self.order = int(order)
         self.history_length_scale = float(history_length_scale)
         self.mean_last_step = bool(mean_last_step)
+        self.inducing = inducing if inducing == "auto" else int(inducing)
         self.params_: Array | None = None
+        self.n_inducing_ = 0
+        self.inducing_params_: tuple[Array, Array] | None = None
+
+    def inducing_for(self, n_frames: int) -> int:
+        """Inducing inputs per GP that a fit of ``n_frames`` training frames uses (0: the exact solver)."""
+        if self.inducing != "auto":
+            return int(self.inducing)
+        return DEFAULT_INDUCING if n_frames >= SPARSE_ABOVE else 0
+
+    @property
+    def solver(self) -> str:
+        """The fitted model's GP solver: ``"exact"`` or ``"inducing"``."""
+        return "inducing" if self.n_inducing_ else "exact"
 
     def initial_kernels(self) -> tuple[Kernel, Kernel]:
         """The observation and dynamics kernels a fit starts from.
@@ -252,7 +283,7 @@ class GPDM(GPDMPredictions):
         Y = np.asarray(Y, dtype=np.float64)
         if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
             raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
-        start_params = None
+        start_params = start_inducing = None
         previous_history: list[float] = []
         start = (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
         if resume is not None:
@@ -267,6 +298,7 @@ class GPDM(GPDMPredictions):
             start = (previous.observation_kernel_, previous.dynamics_kernel_, previous.observation_noise_,
                      previous.dynamics_noise_)  # fmt: skip
             start_params, start_scales = previous.params_, previous.scales_
+            start_inducing = previous.inducing_params_
             previous_history = list(previous.report_.history)
         self.y_mean_, self.y_std_, Yn, self.sequence_starts_, obj = self._objective_for(Y, sequence_starts, start)
         if start_params is not None:
@@ -274,7 +306,10 @@ class GPDM(GPDMPredictions):
             P0 = start_params
         else:
             P0 = self.initial_params(Y) if init is None else np.asarray(init, dtype=np.float64)
-        x0 = obj.pack(P0)
+        if start_inducing is not None and (start_inducing[0].shape[0], start_inducing[1].shape[0]) != (
+                obj.n_inducing_Y, obj.n_inducing_X):  # fmt: skip
+            start_inducing = None  # another number of inducing inputs: start them from the resumed latents
+        x0 = obj.pack(P0, start_inducing)
         history: list[float] = list(previous_history)
         resumed_at = len(history)
         best = {"value": np.inf, "x": x0.copy()}
@@ -331,7 +366,7 @@ class GPDM(GPDMPredictions):
         obj = GPDMObjective(
             self.latent, Yn, starts, k_Y, k_X, observation_noise=noise_Y, dynamics_noise=noise_X,
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
-            mean_last_step=self.mean_last_step,
+            mean_last_step=self.mean_last_step, inducing=self.inducing_for(Y.shape[0]),
         )  # fmt: skip
         return mean, std, Yn, starts, obj
 
@@ -369,7 +404,10 @@ class GPDM(GPDMPredictions):
         obj.apply(x)
         self.objective_ = obj
         self._Yn = Yn
-        self.params_ = obj.unpack(x)["latent"].copy()
+        u = obj.unpack(x)
+        self.params_ = u["latent"].copy()
+        self.n_inducing_ = obj.n_inducing_Y
+        self.inducing_params_ = (u["inducing_Y"].copy(), u["inducing_X"].copy()) if obj.sparse else None
         self.observation_kernel_, self.dynamics_kernel_ = obj.k_Y, obj.k_X
         self.observation_noise_, self.dynamics_noise_ = obj.noise_Y, obj.noise_X
         self.scales_ = obj.scales.copy()
@@ -382,11 +420,17 @@ class GPDM(GPDMPredictions):
         """Condition both GPs on the learned state, for predictions (after fit or load)."""
         self._Yn = Yn
         X = self.latent_points
-        self.observation_gp_ = ConditionedGP(self.observation_kernel_(X), Yn, self.observation_noise_)
         self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order, self.mean_last_step)
         X_in, V = self.transitions_.inputs(self.latent, self.params_, X)
-        self.dynamics_gp_ = ConditionedGP(self.dynamics_kernel_(X_in), V, self.dynamics_noise_)
-        self._X_in = X_in
+        if self.inducing_params_ is None:
+            self.observation_gp_ = ConditionedGP(self.observation_kernel_(X), Yn, self.observation_noise_)
+            self.dynamics_gp_ = ConditionedGP(self.dynamics_kernel_(X_in), V, self.dynamics_noise_)
+            self.observation_support_, self.dynamics_support_ = X, X_in
+            return
+        Z_Y, Z_X = inducing_points(self.latent, *self.inducing_params_)
+        self.observation_gp_ = _inducing_gp(self.observation_kernel_, X, Z_Y, Yn, self.observation_noise_)
+        self.dynamics_gp_ = _inducing_gp(self.dynamics_kernel_, X_in, Z_X, V, self.dynamics_noise_)
+        self.observation_support_, self.dynamics_support_ = Z_Y, Z_X
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> tuple[dict[str, Array], dict[str, Any]]:
@@ -409,6 +453,8 @@ class GPDM(GPDMPredictions):
             "scales": self.scales_, "sequence_starts": self.sequence_starts_,
             "history": np.asarray(r.history, dtype=np.float64),
         }  # fmt: skip
+        if self.inducing_params_ is not None:
+            arrays["inducing_observation"], arrays["inducing_dynamics"] = self.inducing_params_
         meta = {
             "latent": self.latent.to_dict(),
             "observation_kernel": self.observation_kernel_.to_dict(),
@@ -422,6 +468,8 @@ class GPDM(GPDMPredictions):
             "order": self.order,
             "history_length_scale": self.history_length_scale,
             "mean_last_step": self.mean_last_step,
+            "inducing": self.inducing,
+            "solver": self.solver,
             "report": {k: getattr(r, k) for k in ("objective", "iterations", "evaluations", "converged", "message",
                                                     "seconds")},
         }  # fmt: skip
@@ -444,7 +492,7 @@ class GPDM(GPDMPredictions):
             balanced=bool(meta["balanced"]), learn_observation_kernel=bool(meta.get("learn_observation_kernel", False)),
             noise_floor=float(meta.get("noise_floor", 1e-3)), order=int(meta.get("order", 1)),
             history_length_scale=float(meta.get("history_length_scale", 1.0)),
-            mean_last_step=bool(meta.get("mean_last_step", False)),
+            mean_last_step=bool(meta.get("mean_last_step", False)), inducing=meta.get("inducing", 0),
         )  # fmt: skip
         model.observation_kernel_, model.dynamics_kernel_ = k_Y, k_X
         model.observation_noise_, model.dynamics_noise_ = model.observation_noise, model.dynamics_noise
@@ -457,6 +505,12 @@ class GPDM(GPDMPredictions):
         model.y_std_ = np.asarray(arrays["y_std"], dtype=np.float64)
         model.scales_ = np.asarray(arrays["scales"], dtype=np.float64)
         model.sequence_starts_ = np.asarray(arrays["sequence_starts"], dtype=np.intp)
+        if meta.get("solver", "exact") == "inducing":
+            U_Y = np.asarray(arrays["inducing_observation"], dtype=np.float64)
+            U_X = np.asarray(arrays["inducing_dynamics"], dtype=np.float64)
+            if U_Y.ndim != 2 or U_X.ndim != 2 or U_Y.shape[1] != latent.param_dim or U_X.shape[1] < latent.param_dim:
+                raise InputError(f"inducing parameters of shapes {U_Y.shape} and {U_X.shape} do not fit the latent")
+            model.inducing_params_, model.n_inducing_ = (U_Y, U_X), int(U_Y.shape[0])
         history = np.asarray(arrays["history"], dtype=np.float64).tolist() if "history" in arrays else []
         report = meta["report"]
         model.report_ = GPDMReport(
@@ -465,3 +519,8 @@ class GPDM(GPDMPredictions):
         )
         model._condition(Yn)
         return model
+
+
+def _inducing_gp(kernel: Kernel, X: Array, Z: Array, T: Array, noise: float) -> InducingGP:
+    """The GP on targets ``T`` at inputs ``X`` conditioned through the inducing inputs ``Z``."""
+    return InducingGP(kernel(Z), kernel(X, Z), kernel.diag(X), T, noise)

@@ -19,6 +19,10 @@ Gradients (R&W eq. 5.9 for both GP terms): with ``W = α αᵀ - c K⁻¹`` (c t
 output columns, α = K⁻¹ targets), ``∂(ln-likelihood)/∂K = ½ W``, contracted with the
 kernel derivatives by :class:`~mocap_gpdm.model.kernels.Gram` — hyperparameters and
 latent inputs alike, one Cholesky per kernel matrix per evaluation.
+
+With ``inducing=M`` both GP terms are replaced by the negative of Titsias' collapsed
+variational bound with M learned inducing inputs each (:mod:`~mocap_gpdm.model.gp_term`,
+:mod:`~mocap_gpdm.model.inducing`): ``O(N M²)`` per evaluation instead of ``O(N³)``.
 """
 
 from __future__ import annotations
@@ -29,12 +33,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from .conditioning import ConditionedGP
+from .gp_term import gp_term
 from .kernels import Kernel
 from .latent import LatentSpace
 from .spaces import Space, StateHistory
 
-__all__ = ["GPDMObjective", "ObjectiveParts", "Transitions", "transition_indices", "dynamics_space"]
+__all__ = ["GPDMObjective", "ObjectiveParts", "Transitions", "transition_indices", "dynamics_space", "inducing_points"]
 
 Array = npt.NDArray[np.float64]
 
@@ -85,6 +89,13 @@ class GPDMObjective:
     mean_last_step : bool
         Give the dynamics GP the prior mean ``last_step(x_{t-1}, x_t)`` (see :class:`Transitions`);
         it, too, leaves out every sequence's first transition.
+    inducing : int
+        0 (default): the exact GP terms. M > 0: both terms are the negative of Titsias'
+        bound (:mod:`~mocap_gpdm.model.gp_term`) with M learned inducing inputs each (at
+        most as many as the term has rows): ``x`` then holds, after the latents, the
+        observation GP's inducing parameters (M_Y × param_dim, in the latents'
+        parametrisation) and the dynamics GP's (M_X × (param_dim + h), h = dof for the
+        history part of second-order inputs, else 0).
     """
 
     def __init__(
@@ -103,6 +114,7 @@ class GPDMObjective:
         balanced: bool = False,
         order: int = 1,
         mean_last_step: bool = False,
+        inducing: int = 0,
     ) -> None:
         self.latent = latent
         self.Y = np.asarray(Y, dtype=np.float64)
@@ -133,6 +145,36 @@ class GPDMObjective:
         self.learn_scales = bool(learn_scales)
         self.scales = np.ones(self.D)
         self.weight = self.D / latent.dof if balanced else 1.0
+        if isinstance(inducing, bool) or int(inducing) != inducing or inducing < 0:
+            raise InputError(f"inducing: expected a number of inducing inputs ≥ 0 (0: exact), got {inducing!r}")
+        self.n_inducing_Y = min(int(inducing), self.N)
+        self.n_inducing_X = min(int(inducing), self.transitions.this.size)
+        self._history_dim = latent.dof if self.transitions.history else 0
+
+    # ------------------------------------------------------------------ inducing inputs
+    @property
+    def sparse(self) -> bool:
+        """Whether the terms are inducing-point bounds (``inducing > 0``)."""
+        return self.n_inducing_Y > 0
+
+    def initial_inducing(self, P: Array) -> tuple[Array, Array]:
+        """Inducing parameters from the latents ``P``: evenly spaced rows of the observation term's
+        inputs (M_Y, param_dim) and of the dynamics term's (M_X, param_dim + h)."""
+        P = np.asarray(P, dtype=np.float64)
+        rows_Y = np.unique(np.round(np.linspace(0, self.N - 1, self.n_inducing_Y)).astype(np.intp))
+        tr = self.transitions
+        rows_X = np.unique(np.round(np.linspace(0, tr.this.size - 1, self.n_inducing_X)).astype(np.intp))
+        U_X = P[tr.this[rows_X]]
+        if tr.history:
+            U_X = np.concatenate([U_X, self.latent.history(P[tr.before[rows_X]], U_X)], axis=1)
+        return P[rows_Y].copy(), U_X
+
+    def _inducing_vjp(self, U_Y: Array, U_X: Array, g_Y: Array, g_X: Array) -> tuple[Array, Array]:
+        pd, d = self.latent.param_dim, self.latent.kernel_space.dim
+        g_UX = self.latent.points_vjp(U_X[:, :pd], g_X[:, :d])
+        if self._history_dim:
+            g_UX = np.concatenate([g_UX, g_X[:, d:]], axis=1)
+        return self.latent.points_vjp(U_Y, g_Y), g_UX
 
     # ------------------------------------------------------------------ layout
     @property
@@ -142,6 +184,8 @@ class GPDMObjective:
     def sizes(self) -> list[tuple[str, int]]:
         return [
             ("latent", self.n_latent),
+            ("inducing_Y", self.n_inducing_Y * self.latent.param_dim),
+            ("inducing_X", self.n_inducing_X * (self.latent.param_dim + self._history_dim)),
             ("theta_Y", self.k_Y.n_theta),
             ("log_noise_Y", int(self.learn_noise_Y)),
             ("log_scales", self.D if self.learn_scales else 0),
@@ -152,7 +196,9 @@ class GPDMObjective:
     def bounds(self, noise_floor: float = 1e-4) -> list[tuple[float | None, float | None]]:
         """L-BFGS-B bounds of ``x``: none on the latents, the kernels' log bounds on their θ,
         ``log noise_floor`` as the lower bound of the log noise variances, ±log 1e3 on log w."""
-        out: list[tuple[float | None, float | None]] = [(None, None)] * self.n_latent
+        n_free = self.n_latent + self.n_inducing_Y * self.latent.param_dim
+        n_free += self.n_inducing_X * (self.latent.param_dim + self._history_dim)
+        out: list[tuple[float | None, float | None]] = [(None, None)] * n_free
         out += [tuple(b) for b in self.k_Y.bounds]
         out += [(float(np.log(noise_floor)), None)] if self.learn_noise_Y else []
         out += [(-np.log(1e3), np.log(1e3))] * (self.D if self.learn_scales else 0)
@@ -160,9 +206,21 @@ class GPDMObjective:
         out += [(float(np.log(noise_floor)), None)] if self.learn_noise_X else []
         return out
 
-    def pack(self, P: Array) -> Array:
-        """The flat vector of latent parameters ``P`` and the current hyperparameters."""
-        parts = [np.asarray(P, dtype=np.float64).reshape(-1), self.k_Y.theta]
+    def pack(self, P: Array, inducing: tuple[Array, Array] | None = None) -> Array:
+        """The flat vector of latent parameters ``P``, the inducing parameters (default:
+        :meth:`initial_inducing` of ``P``) and the current hyperparameters."""
+        parts = [np.asarray(P, dtype=np.float64).reshape(-1)]
+        if self.sparse:
+            U_Y, U_X = self.initial_inducing(P) if inducing is None else inducing
+            if np.shape(U_Y) != (self.n_inducing_Y, self.latent.param_dim) or np.shape(U_X) != (
+                self.n_inducing_X, self.latent.param_dim + self._history_dim):  # fmt: skip
+                raise InputError(
+                    f"inducing: expected parameters of shapes ({self.n_inducing_Y}, {self.latent.param_dim}) and "
+                    f"({self.n_inducing_X}, {self.latent.param_dim + self._history_dim}), got "
+                    f"{np.shape(U_Y)} and {np.shape(U_X)}"
+                )
+            parts += [np.ravel(U_Y), np.ravel(U_X)]
+        parts += [self.k_Y.theta]
         parts += [[np.log(self.noise_Y)]] if self.learn_noise_Y else []
         parts += [np.log(self.scales)] if self.learn_scales else []
         parts += [self.k_X.theta]
@@ -178,6 +236,8 @@ class GPDMObjective:
         if i != x.size:
             raise InputError(f"x: expected {i} values, got {x.size}")
         out["latent"] = out["latent"].reshape(self.N, self.latent.param_dim)
+        out["inducing_Y"] = out["inducing_Y"].reshape(self.n_inducing_Y, self.latent.param_dim)
+        out["inducing_X"] = out["inducing_X"].reshape(self.n_inducing_X, self.latent.param_dim + self._history_dim)
         return out
 
     def apply(self, x: Array) -> None:
@@ -209,29 +269,32 @@ class GPDMObjective:
         grads = {name: np.zeros(size) for name, size in self.sizes()}
         gX = np.zeros((self.N, self.latent.kernel_space.dim))
 
-        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w
+        Z_Y, Z_X = inducing_points(self.latent, u["inducing_Y"], u["inducing_X"]) if self.sparse else (None, None)
+
+        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound)
         X = self.latent.points(P)
         Yw = self.Y * w
-        L_obs, W_Y, g_Y, alpha_Y, jitter_Y = _gp_term(k_Y, X, Yw, noise_Y)
-        L_obs -= self.N * float(np.sum(np.log(w)))
-        if k_Y.n_theta:
-            grads["theta_Y"] = -0.5 * g_Y.theta_gradient(W_Y)
+        obs = gp_term(k_Y, X, Yw, noise_Y, Z_Y)
+        L_obs = obs.value - self.N * float(np.sum(np.log(w)))
+        grads["theta_Y"] = obs.theta
         if self.learn_noise_Y:
-            grads["log_noise_Y"] = np.array([-0.5 * noise_Y * np.trace(W_Y)])
+            grads["log_noise_Y"] = np.array([obs.log_noise])
         if self.learn_scales:
-            grads["log_scales"] = np.sum(Yw * alpha_Y, axis=0) - self.N
-        gX += -0.5 * g_Y.input_gradient(W_Y)
+            grads["log_scales"] = np.sum(Yw * obs.targets, axis=0) - self.N
+        gX += obs.inputs
 
-        # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ))
+        # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ)) (or its inducing-point bound)
         tr = self.transitions
         X_in, V = tr.inputs(self.latent, P, X)
-        L_dyn, W_X, g_X, alpha_X, jitter_X = _gp_term(k_X, X_in, V, noise_X)
-        lam = self.weight
-        if k_X.n_theta:
-            grads["theta_X"] = -0.5 * lam * g_X.theta_gradient(W_X)
+        dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
+        L_dyn, lam = dyn.value, self.weight
+        grads["theta_X"] = lam * dyn.theta
         if self.learn_noise_X:
-            grads["log_noise_X"] = np.array([-0.5 * lam * noise_X * np.trace(W_X)])
-        gP = tr.inputs_vjp(self.latent, P, gX, -0.5 * lam * g_X.input_gradient(W_X), lam * alpha_X)
+            grads["log_noise_X"] = np.array([lam * dyn.log_noise])
+        gP = tr.inputs_vjp(self.latent, P, gX, lam * dyn.inputs, lam * dyn.targets)
+        if self.sparse:
+            g_UY, g_UX = self._inducing_vjp(u["inducing_Y"], u["inducing_X"], obs.inducing, lam * dyn.inducing)
+            grads["inducing_Y"], grads["inducing_X"] = g_UY.reshape(-1), g_UX.reshape(-1)
 
         # prior on the first state of every sequence
         L_first = 0.0
@@ -247,9 +310,22 @@ class GPDMObjective:
             grads[name] = grads[name] + 1.0
         grads["latent"] = gP.reshape(-1)
 
-        parts = ObjectiveParts(L_obs, lam * L_dyn, L_first, L_hyper, jitter_Y, jitter_X)
+        parts = ObjectiveParts(L_obs, lam * L_dyn, L_first, L_hyper, obs.jitter, dyn.jitter)
         grad = np.concatenate([grads[name].reshape(-1) for name, _ in self.sizes()])
         return parts.total, grad, parts
+
+
+def inducing_points(latent: LatentSpace, U_Y: Array, U_X: Array) -> tuple[Array, Array]:
+    """Inducing inputs of the observation GP (M_Y, dim) and of the dynamics GP from their parameters.
+
+    ``U_Y`` (M_Y, param_dim) are latent parameters; ``U_X`` (M_X, param_dim + h) are latent
+    parameters followed, for second-order dynamics (h = dof), by the free history part.
+    """
+    pd = latent.param_dim
+    Z_X = latent.points(U_X[:, :pd])
+    if U_X.shape[1] > pd:
+        Z_X = np.concatenate([Z_X, U_X[:, pd:]], axis=1)
+    return latent.points(U_Y), Z_X
 
 
 def dynamics_space(latent: LatentSpace, order: int) -> Space:
@@ -323,14 +399,3 @@ def transition_indices(starts: npt.ArrayLike, n: int) -> tuple[np.ndarray, np.nd
     ends = np.append(starts[1:], n)
     prev = np.concatenate([np.arange(a, b - 1) for a, b in zip(starts, ends, strict=True)]).astype(np.intp)
     return prev, prev + 1
-
-
-def _gp_term(kernel: Kernel, X: Array, T: Array, noise: float):
-    """``c/2 ln|K| + ½ tr(K⁻¹ T Tᵀ)`` (c = columns of T), with W = ααᵀ - c K⁻¹ for its gradient.
-
-    Returns the value, ``W``, the kernel's :class:`Gram`, ``α = K⁻¹ T`` and the jitter the
-    factorisation needed.
-    """
-    gram = kernel._gram(X)
-    gp = ConditionedGP(gram.K, T, noise, warn=False)  # the jitter is reported by the caller
-    return gp.data_term(), gp.gradient_weights(), gram, gp.alpha, gp.jitter

@@ -37,6 +37,7 @@ from scipy.optimize import minimize
 
 from .conditioning import ConditionedGP
 from .gpdm_objective import Transitions
+from .inducing import InducingGP
 from .kernels import Kernel
 from .latent import LatentSpace
 from .linalg import blas_threads_for
@@ -108,11 +109,16 @@ def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n:
 
 
 class PredictiveTerm:
-    """One GP of a fitted GPDM as a predictive density: kernel, training inputs, ``(K + σ²I)⁻¹``, ``α``, ``σ²``."""
+    """One GP of a fitted GPDM as a predictive density: kernel, support, ``C``, ``α``, ``σ²``.
 
-    def __init__(self, kernel: Kernel, X: Array, gp: ConditionedGP, noise: float) -> None:
+    The support ``X`` is what the GP's cross-covariances are taken against (its training
+    inputs, or its inducing inputs), ``C`` its :meth:`variance_matrix` (``(K + σ²I)⁻¹`` of an
+    exact GP).
+    """
+
+    def __init__(self, kernel: Kernel, X: Array, gp: ConditionedGP | InducingGP, noise: float) -> None:
         self.kernel, self.X, self.alpha, self.noise = kernel, X, gp.alpha, float(noise)
-        self.inverse = gp.factor.inverse()  # once: every evaluation then needs products, not solves
+        self.inverse = gp.variance_matrix()  # once: every evaluation then needs products, not solves
 
     def nll(self, Xs: Array, T: Array, metric: Array) -> tuple[float, Array, Array]:
         """``Σ_i ½ r_iᵀ M r_i / s_i² + m/2 ln s_i²`` (``r = t - μ``) and its gradients on ``Xs`` and ``T``.

@@ -39,6 +39,7 @@ __all__ = [
     "MAX_TOTAL_BYTES",
     "MAX_JSON_DEPTH",
     "MAX_MODEL_FRAMES",
+    "MAX_SPARSE_MODEL_FRAMES",
 ]
 
 FORMAT = "mocap_gpdm.gpdm"
@@ -117,10 +118,13 @@ def load_gpdm(path: str | os.PathLike[str]) -> tuple[GPDM, dict[str, Any], dict[
     if missing:
         raise ModelFileError(f"{path}: missing arrays {missing}")
     n_frames = files["Yn"].shape[0] if files["Yn"].ndim else 0
-    if n_frames > MAX_MODEL_FRAMES:
+    sparse = meta.get("solver") == "inducing"
+    limit = MAX_SPARSE_MODEL_FRAMES if sparse else MAX_MODEL_FRAMES
+    if n_frames > limit:
+        why = "N x M" if sparse else "an exact GPDM factorises an N x N matrix of them"
         raise ModelFileError(
-            f"{path}: a model of {n_frames} latent frames; at most {MAX_MODEL_FRAMES} are loaded "
-            "(an exact GPDM factorises an N x N matrix of them)"
+            f"{path}: a model of {n_frames} latent frames; at most {limit} are loaded "
+            f"({'a sparse GPDM holds ' + why + ' cross-covariances' if sparse else why})"
         )
     try:
         model = GPDM.from_state(files, meta)
@@ -144,6 +148,8 @@ MAX_MEMBERS = 1024
 MAX_JSON_DEPTH = 64
 #: Most latent frames of a loadable model: loading factorises an N x N Gram matrix (8192: 512 MiB).
 MAX_MODEL_FRAMES = 8192
+#: Most latent frames of a loadable sparse (inducing-point) model: N x M cross-covariances (200 000 x 200: 320 MB).
+MAX_SPARSE_MODEL_FRAMES = 200_000
 #: Zip flag bits numpy never writes and zipfile cannot read: encrypted (0), patched (5), strong encryption (6).
 _UNSUPPORTED_FLAGS = 0x0001 | 0x0020 | 0x0040
 #: dtype kinds a model file may hold: bool, integers, floats, complex, and unicode (the metadata).

@@ -6,7 +6,11 @@ Every method reads the fitted state that :meth:`GPDM.fit` or :meth:`GPDM.from_st
 leaves: the latent parameters ``params_`` and the latent space, the standardisation
 ``y_mean_``/``y_std_`` and scales ``scales_``, the fitted kernels and noises, and the two
 GPs conditioned on the learned states (``observation_gp_`` over all states,
-``dynamics_gp_`` over the dynamics inputs ``_X_in``).
+``dynamics_gp_`` over the dynamics inputs). Cross-covariances are taken against each GP's
+support, ``observation_support_`` and ``dynamics_support_``: the training inputs of an
+exact GP (:class:`~mocap_gpdm.model.conditioning.ConditionedGP`), the inducing inputs of
+a sparse one (:class:`~mocap_gpdm.model.inducing.InducingGP`), so every prediction works
+the same for both solvers.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ class GPDMPredictions:
     def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
         """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""
         X = self.latent_points if X is None else np.asarray(X, dtype=np.float64)
-        Ks = self.observation_kernel_(X, self.latent_points)
+        Ks = self.observation_kernel_(X, self.observation_support_)
         return self.observation_gp_.mean(Ks) * self.y_std_ + self.y_mean_
 
     def observation_misfit(self, Y: npt.ArrayLike, X: npt.ArrayLike) -> float:
@@ -53,7 +57,7 @@ class GPDMPredictions:
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         if Y.shape != (X.shape[0], self.y_mean_.shape[0]):
             raise InputError(f"Y: expected one row of width {self.y_mean_.shape[0]} per state, got shape {Y.shape}")
-        Ks = self.observation_kernel_(X, self.latent_points)
+        Ks = self.observation_kernel_(X, self.observation_support_)
         var = self.observation_gp_.variance(Ks, self.observation_kernel_.diag(X)) + self.observation_noise_
         r = ((Y - self.y_mean_) / self.y_std_ - self.observation_gp_.mean(Ks)) * self.scales_  # one kernel evaluation
         return float(np.mean(r**2 / var[:, None]))
@@ -128,9 +132,9 @@ class GPDMPredictions:
             if not rows or any(not 0 <= t < N for t in rows):
                 raise InputError(f"start_rows: expected training rows below {N}, got {rows}")
         starts = [warm_start(self, t, c, c + int(n_future)) for t in rows]
-        obs = PredictiveTerm(self.observation_kernel_, self.latent_points, self.observation_gp_,
+        obs = PredictiveTerm(self.observation_kernel_, self.observation_support_, self.observation_gp_,
                              self.observation_noise_)  # fmt: skip
-        dyn = PredictiveTerm(self.dynamics_kernel_, self._X_in, self.dynamics_gp_, self.dynamics_noise_)
+        dyn = PredictiveTerm(self.dynamics_kernel_, self.dynamics_support_, self.dynamics_gp_, self.dynamics_noise_)
         weight = D / self.latent.dof if self.balanced else 1.0
         transitions = Transitions.of([0], c + int(n_future), self.order, self.mean_last_step)
         P, value, converged = map_trajectory(self.latent, transitions, obs, dyn, Yn, starts, metric=metric,
@@ -170,7 +174,7 @@ class GPDMPredictions:
         """Mean dynamics targets ``μ_v`` (k, m) from the states ``X`` (k, point_dim) reached from ``previous``."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         Z = self.dynamics_inputs(X, previous)
-        return self.dynamics_gp_.mean(self.dynamics_kernel_(Z, self._X_in)) + self._prior_mean(X, previous)
+        return self.dynamics_gp_.mean(self.dynamics_kernel_(Z, self.dynamics_support_)) + self._prior_mean(X, previous)
 
     def dynamics_predictive(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None, *, noise: bool = False
                             ) -> tuple[Array, Array]:  # fmt: skip
@@ -184,7 +188,7 @@ class GPDMPredictions:
         """
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         Z = self.dynamics_inputs(X, previous)
-        Ks = self.dynamics_kernel_(Z, self._X_in)
+        Ks = self.dynamics_kernel_(Z, self.dynamics_support_)
         mean = self.dynamics_gp_.mean(Ks) + self._prior_mean(X, previous)
         var = self.dynamics_gp_.variance(Ks, self.dynamics_kernel_.diag(Z))
         return mean, var + self.dynamics_noise_ if noise else var

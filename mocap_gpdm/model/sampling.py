@@ -136,7 +136,7 @@ def _sample(model: Any, x: Array, before: Array, n_steps: int, n_samples: int, r
         X, prev = model.latent.step(X, V), X
         out[:, t + 1] = X
     flat = out.reshape(-1, x.shape[0])
-    Ks = model.observation_kernel_(flat, model.latent_points)
+    Ks = model.observation_kernel_(flat, model.observation_support_)
     Yn = model.observation_gp_.mean(Ks)
     if observation_noise > 0:
         var = model.observation_gp_.variance(Ks, model.observation_kernel_.diag(flat)) + model.observation_noise_

@@ -19,7 +19,7 @@ CASES = {
 }
 
 
-def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1, mean=False):
+def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1, mean=False, inducing=0, perturb=True):
     name, ky, kx = CASES[case]
     latent = make_latent(name)
     if order == 2:  # the state kernel times an RBF on the last step, with free hyperparameters
@@ -31,9 +31,10 @@ def problem(case, rng, balanced=True, learn_dynamics_noise=True, order=1, mean=F
     Y = rng.normal(size=(12, 5))
     Y -= Y.mean(axis=0)
     obj = GPDMObjective(latent, Y, [0, 7], ky(), kx(), learn_dynamics_noise=learn_dynamics_noise, balanced=balanced,
-                        order=order, mean_last_step=mean)  # fmt: skip
+                        order=order, mean_last_step=mean, inducing=inducing)  # fmt: skip
     x = obj.pack(P)
-    x[obj.n_latent :] += 0.1 * rng.normal(size=x.size - obj.n_latent)
+    if perturb:  # inducing parameters off the latents, hyperparameters off their start
+        x[obj.n_latent :] += 0.1 * rng.normal(size=x.size - obj.n_latent)
     return obj, x
 
 
@@ -52,6 +53,42 @@ def test_gradient_matches_finite_differences(case, order, mean, rng):
     eps = 1e-6
     numeric = np.array([(obj(x + eps * e)[0] - obj(x - eps * e)[0]) / (2 * eps) for e in np.eye(x.size)])
     np.testing.assert_allclose(grad, numeric, rtol=1e-5, atol=1e-5 * np.abs(numeric).max())
+
+
+@pytest.mark.parametrize(
+    ("case", "order", "mean"),
+    [(case, 1, False) for case in CASES] + [(case, 2, False) for case in SECOND_ORDER] + [("se3-se3", 2, True)],
+)
+def test_inducing_gradient_matches_finite_differences(case, order, mean, rng):
+    """Latents, inducing inputs (in the latents' parametrisation) and hyperparameters of the sparse objective."""
+    obj, x = problem(case, rng, order=order, mean=mean, inducing=4)
+    assert obj.sparse and obj.n_inducing_Y == 4
+    _, grad = obj(x)
+    eps = 1e-6
+    numeric = np.array([(obj(x + eps * e)[0] - obj(x - eps * e)[0]) / (2 * eps) for e in np.eye(x.size)])
+    np.testing.assert_allclose(grad, numeric, rtol=1e-5, atol=1e-5 * np.abs(numeric).max())
+
+
+@pytest.mark.parametrize(("case", "order"), [(case, 1) for case in CASES] + [(case, 2) for case in SECOND_ORDER])
+def test_inducing_bound_is_exact_at_the_training_inputs_and_above_otherwise(case, order, rng):
+    """With every training input as an inducing input the bound is the likelihood; fewer give a larger objective."""
+    exact, x = problem(case, rng, order=order, perturb=False)
+    P = exact.unpack(x)["latent"]
+
+    def sparse(m):
+        obj = GPDMObjective(exact.latent, exact.Y, exact.starts, exact.k_Y, exact.k_X, order=order, inducing=m,
+                            learn_dynamics_noise=True, balanced=True)  # fmt: skip
+        return obj, obj.pack(P)  # inducing inputs at evenly spaced latents: all of them when m ≥ N
+
+    full, x_full = sparse(100)
+    assert (full.n_inducing_Y, full.n_inducing_X) == (exact.N, exact.transitions.this.size)
+    parts, parts_full = exact.evaluate(x)[2], full.evaluate(x_full)[2]
+    assert parts_full.observation == pytest.approx(parts.observation, rel=1e-8, abs=1e-8)
+    assert parts_full.dynamics == pytest.approx(parts.dynamics, rel=1e-8, abs=1e-8)
+    few, x_few = sparse(5)
+    parts_few = few.evaluate(x_few)[2]
+    assert parts_few.observation > parts.observation
+    assert parts_few.dynamics > parts.dynamics
 
 
 def test_terms_against_direct_formulas(rng):
@@ -98,6 +135,11 @@ def test_rejects_bad_setups(rng):
         GPDMObjective(latent, Y, [0, 9], make_kernel("se3"), make_kernel("se3"))
     with pytest.raises(ValueError, match="sequence_starts"):
         GPDMObjective(latent, Y, [3], make_kernel("se3"), make_kernel("se3"))
+    with pytest.raises(ValueError, match="inducing"):
+        GPDMObjective(latent, Y, [0], make_kernel("se3"), make_kernel("se3"), inducing=-1)
+    obj = GPDMObjective(latent, Y, [0], make_kernel("se3"), make_kernel("se3"), inducing=3)
+    with pytest.raises(ValueError, match="inducing: expected parameters of shapes"):
+        obj.pack(np.ones((10, 7)), (np.ones((2, 7)), np.ones((3, 7))))
 
 
 def test_second_order_transitions_need_a_predecessor():

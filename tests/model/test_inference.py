@@ -49,9 +49,9 @@ def test_trajectory_objective_gradient_matches_finite_differences(fitted, walk_r
         A = rng.normal(size=(D, D))
         metric = A @ A.T / D
     Yn = (walk_rows[95:99] - model.y_mean_) / model.y_std_
-    obs = PredictiveTerm(model.observation_kernel_, model.latent_points, model.observation_gp_,
+    obs = PredictiveTerm(model.observation_kernel_, model.observation_support_, model.observation_gp_,
                          model.observation_noise_)  # fmt: skip
-    dyn = PredictiveTerm(model.dynamics_kernel_, model._X_in, model.dynamics_gp_, model.dynamics_noise_)
+    dyn = PredictiveTerm(model.dynamics_kernel_, model.dynamics_support_, model.dynamics_gp_, model.dynamics_noise_)
     M = np.diag(model.scales_**2) if metric is None else metric
     transitions = Transitions.of([0], 6, model.order, model.mean_last_step)
     obj = _TrajectoryObjective(model.latent, transitions, obs, dyn, Yn, M, 1.7)

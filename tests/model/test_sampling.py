@@ -128,7 +128,7 @@ def test_observation_noise_adds_the_observation_predictive_spread(model):
     plain = model.sample_trajectories(x, 0, 20_000, np.random.default_rng(0), previous=before)
     noisy = model.sample_trajectories(x, 0, 20_000, np.random.default_rng(0), previous=before, observation_noise=4.0)
     np.testing.assert_allclose(plain.observations[:, 0], np.broadcast_to(model.reconstruct(x[None])[0], (20_000, 12)))
-    Ks = model.observation_kernel_(x[None], model.latent_points)
+    Ks = model.observation_kernel_(x[None], model.observation_support_)
     var = model.observation_gp_.variance(Ks, model.observation_kernel_.diag(x[None]))[0] + model.observation_noise_
     expected = np.sqrt(4.0 * var) / model.scales_ * model.y_std_
     np.testing.assert_allclose(noisy.observations[:, 0].std(axis=0), expected, rtol=0.03)

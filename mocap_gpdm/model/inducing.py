@@ -1,0 +1,230 @@
+"""A Gaussian process conditioned through M inducing inputs: Titsias' collapsed variational bound.
+
+:class:`InducingGP` is the sparse counterpart of
+:class:`~mocap_gpdm.model.conditioning.ConditionedGP`: it takes ``K_uu = K(Z, Z)`` of the
+M inducing inputs, the cross-covariances ``K_fu = K(X, Z)`` of the n training inputs,
+the prior variances ``diag K(X, X)``, the targets ``T`` (n, c) and the noise σ², and
+gives what the package needs from a GP, at ``O(n M²)`` cost and ``O(n M)`` memory (no
+n × n matrix is formed):
+
+* the variational free energy (VFE; Titsias, *Variational learning of inducing
+  variables in sparse Gaussian processes*, AISTATS 2009, eq. 9), summed over the c
+  columns that share the kernel,
+
+      F = log N(T | 0, Q + σ²I) - c/(2σ²) tr(K_ff - Q),      Q = K_fu K_uu⁻¹ K_uf,
+
+  a lower bound of the exact log marginal likelihood that equals it when the inducing
+  inputs are the training inputs;
+* the derivatives of ``-F`` with respect to ``K_uu``, ``K_fu``, ``diag K_ff``, σ² and
+  ``T`` (:meth:`InducingGP.gradients`), which the kernels' contracted gradients
+  (:class:`~mocap_gpdm.model.kernels.CrossGram`) carry on to hyperparameters, training
+  inputs and inducing inputs;
+* the predictive mean ``K_*u α_u`` and variance ``k_** - k_*uᵀ (K_uu⁻¹ - Σ) k_*u`` of the
+  optimal ``q(u) = N(σ⁻² Σ K_uf T, Σ)``, ``Σ = (K_uu + σ⁻² K_uf K_fu)⁻¹`` (Titsias eq. 10),
+  through the same ``mean(K_cross)`` / ``variance(K_cross, k_diag)`` interface as the exact
+  GP, with ``K_cross`` taken against the inducing inputs.
+
+Numerically everything goes through ``L_u L_uᵀ = K_uu`` and ``L_B L_Bᵀ = B = I + A Aᵀ``
+with ``A = L_u⁻¹ K_uf / σ`` (M × n), the formulation of GPflow's SGPR: ``B`` has
+eigenvalues ≥ 1, so its factor is well conditioned whatever ``K_uu`` is.
+
+With ``V = K_fu K_uu⁻¹ = σ Aᵀ L_u⁻¹`` and ``β = (Q + σ²I)⁻¹ T = σ⁻² (T - Aᵀ B⁻¹ A T)``,
+the derivatives of ``-F`` (without its constant) are
+
+    ∂/∂K_fu  = 2 G V,   G V = c/(2σ) Aᵀ B⁻¹ L_u⁻¹ - ½ β (βᵀ V) - c/(2σ²) V,
+    ∂/∂K_uu  = -Vᵀ (G V),
+    ∂/∂k_ii  = c/(2σ²),
+    ∂/∂σ²    = c/(2σ²) (n - M + tr B⁻¹) - ½ |β|² - c/(2σ⁴) (tr K_ff - tr Q),
+    ∂/∂T     = β,
+
+where ``G = ½ (c (Q + σ²I)⁻¹ - β βᵀ) - c/(2σ²) I`` is the derivative with respect to
+``Q`` (never formed) and ``(Q + σ²I)⁻¹ V = σ⁻¹ Aᵀ B⁻¹ L_u⁻¹``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import solve_triangular
+
+from ..errors import InputError
+from .conditioning import LOG_2PI, clip_variance
+from .linalg import CholeskyFactor, jittered_cholesky
+
+__all__ = ["InducingGP", "InducingGradients"]
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class InducingGradients:
+    """Derivatives of the negative bound ``-F`` (:meth:`InducingGP.data_term`).
+
+    Attributes
+    ----------
+    K_uu : ndarray, shape (M, M)
+        With respect to ``K(Z, Z)`` (symmetric).
+    K_fu : ndarray, shape (n, M)
+        With respect to ``K(X, Z)``.
+    k_diag : float
+        With respect to every ``k(x_i, x_i)`` (the same value for all i).
+    noise : float
+        With respect to σ².
+    targets : ndarray, shape (n, c)
+        With respect to ``T``.
+    """
+
+    K_uu: Array
+    K_fu: Array
+    k_diag: float
+    noise: float
+    targets: Array
+
+
+class InducingGP:
+    """A GP conditioned on targets ``T`` through M inducing inputs (VFE; see the module docstring).
+
+    Parameters
+    ----------
+    K_uu : array_like, shape (M, M)
+        Noiseless kernel matrix of the inducing inputs.
+    K_fu : array_like, shape (n, M)
+        Cross-covariances of the training inputs with the inducing inputs.
+    k_diag : array_like, shape (n,)
+        Prior variances ``k(x_i, x_i)`` of the training inputs.
+    targets : array_like, shape (n, c)
+    noise : float
+        Noise variance σ² > 0.
+    warn : bool
+        Whether factorising ``K_uu`` warns when it needs jitter beyond round-off.
+
+    Attributes
+    ----------
+    factor : CholeskyFactor
+        ``L_u L_uᵀ = K_uu (+ jitter I)``, with the jitter it needed.
+    alpha : ndarray, shape (M, c)
+        ``α_u = σ⁻² Σ K_uf T``: the predictive mean is ``K_*u α_u``.
+    """
+
+    def __init__(
+        self,
+        K_uu: npt.ArrayLike,
+        K_fu: npt.ArrayLike,
+        k_diag: npt.ArrayLike,
+        targets: npt.ArrayLike,
+        noise: float,
+        *,
+        warn: bool = True,
+    ) -> None:
+        K_fu = np.asarray(K_fu, dtype=np.float64)
+        self.targets = np.asarray(targets, dtype=np.float64)
+        self.k_diag = np.asarray(k_diag, dtype=np.float64)
+        n, M = K_fu.shape
+        if self.targets.ndim != 2 or self.targets.shape[0] != n or self.k_diag.shape != (n,):
+            raise InputError(
+                f"targets {self.targets.shape} and k_diag {self.k_diag.shape} do not fit K_fu {K_fu.shape}"
+            )
+        if not noise > 0:
+            raise InputError(f"noise: the inducing-point bound needs a positive noise variance, got {noise!r}")
+        self.noise = float(noise)
+        sigma = np.sqrt(self.noise)
+        self.factor: CholeskyFactor = jittered_cholesky(K_uu, warn=warn)
+        self._A = solve_triangular(self.factor.L, K_fu.T, lower=True, check_finite=False) / sigma  # (M, n)
+        self._AAt = self._A @ self._A.T
+        B = self._AAt.copy()
+        B[np.diag_indices(M)] += 1.0
+        self._factor_B: CholeskyFactor = jittered_cholesky(B, warn=False)  # eigenvalues ≥ 1: never needs jitter
+        self._AT = self._A @ self.targets  # (M, c)
+        self._c = self._factor_B.solve(self._AT)  # B⁻¹ A T
+        # α_u = σ⁻¹ L_u⁻ᵀ B⁻¹ A T
+        self.alpha = solve_triangular(self.factor.L, self._c, lower=True, trans="T", check_finite=False) / sigma
+
+    @property
+    def n(self) -> int:
+        """Training points."""
+        return int(self._A.shape[1])
+
+    @property
+    def m(self) -> int:
+        """Target columns."""
+        return int(self.targets.shape[1])
+
+    @property
+    def n_inducing(self) -> int:
+        """Inducing inputs M."""
+        return int(self._A.shape[0])
+
+    @property
+    def jitter(self) -> float:
+        """Absolute jitter the factorisation of ``K_uu`` added (0.0 when none was needed)."""
+        return self.factor.jitter
+
+    def _trace_Q(self) -> float:
+        """``tr Q = σ² tr(A Aᵀ)``."""
+        return self.noise * float(np.trace(self._AAt))
+
+    def logdet(self) -> float:
+        """``ln |Q + σ²I| = n ln σ² + ln |B|`` (matrix determinant lemma)."""
+        return self.n * np.log(self.noise) + self._factor_B.logdet()
+
+    def data_term(self) -> float:
+        """``-F`` without its constant: ``c/2 ln|Q + σ²I| + ½ tr(Tᵀ (Q + σ²I)⁻¹ T) + c/(2σ²) tr(K_ff - Q)``."""
+        c = self.m
+        quad = (float(np.sum(self.targets * self.targets)) - float(np.sum(self._AT * self._c))) / self.noise
+        trace = float(np.sum(self.k_diag)) - self._trace_Q()
+        return 0.5 * c * self.logdet() + 0.5 * quad + 0.5 * c * trace / self.noise
+
+    def log_marginal_likelihood(self) -> float:
+        """The bound ``F`` (≤ ``log p(T | X)``; equal when the inducing inputs are the training inputs)."""
+        return -self.data_term() - 0.5 * self.n * self.m * LOG_2PI
+
+    def gradients(self) -> InducingGradients:
+        """Derivatives of :meth:`data_term` (see the module docstring for the formulas).
+
+        Written so that one (n × M) · (M × M) product is their only ``O(n M²)`` work: with
+        ``A Aᵀ = B - I`` the formulas become ``∂/∂K_fu = (c/σ) Aᵀ (B⁻¹ - I) L_u⁻¹ - β (Vᵀβ)ᵀ``
+        and ``∂/∂K_uu = c/2 L_u⁻ᵀ (B - 2I + B⁻¹) L_u⁻¹ + ½ (Vᵀβ)(Vᵀβ)ᵀ`` (M × M only).
+        """
+        sigma, s2, c, M = np.sqrt(self.noise), self.noise, self.m, self.n_inducing
+        L, eye = self.factor.L, np.eye(M)
+        beta = (self.targets - self._A.T @ self._c) / s2  # (Q + σ²I)⁻¹ T, (n, c)
+        Vt_beta = sigma * solve_triangular(L, self._A @ beta, lower=True, trans="T", check_finite=False)  # (M, c)
+        L_inv = solve_triangular(L, eye, lower=True, check_finite=False)
+        B_inv = self._factor_B.solve(eye)
+        d_fu = self._A.T @ ((c / sigma) * ((B_inv - eye) @ L_inv))
+        d_fu -= beta @ Vt_beta.T
+        # B - 2I + B⁻¹ = A Aᵀ - I + B⁻¹
+        d_uu = 0.5 * c * (L_inv.T @ ((self._AAt - eye + B_inv) @ L_inv)) + 0.5 * (Vt_beta @ Vt_beta.T)
+        d_uu = 0.5 * (d_uu + d_uu.T)
+        trace = float(np.sum(self.k_diag)) - self._trace_Q()
+        d_noise = 0.5 * c / s2 * (self.n - M + float(np.trace(B_inv))) - 0.5 * float(np.sum(beta * beta))
+        d_noise -= 0.5 * c * trace / s2**2
+        return InducingGradients(d_uu, d_fu, 0.5 * c / s2, d_noise, beta)
+
+    def mean(self, K_cross: npt.ArrayLike) -> Array:
+        """Predictive mean ``K_*u α_u`` (k, c) from the cross-covariances ``K_*u`` (k, M) with the inducing inputs."""
+        return np.asarray(K_cross) @ self.alpha
+
+    def variance_matrix(self) -> Array:
+        """``C = K_uu⁻¹ - Σ`` (M, M): the predictive variance is ``k_** - k_*uᵀ C k_*u``."""
+        M = self.n_inducing
+        L_inv = solve_triangular(self.factor.L, np.eye(M), lower=True, check_finite=False)
+        W = solve_triangular(self._factor_B.L, L_inv, lower=True, check_finite=False)  # L_B⁻¹ L_u⁻¹
+        return L_inv.T @ L_inv - W.T @ W
+
+    def variance(self, K_cross: npt.ArrayLike, k_diag: npt.ArrayLike) -> Array:
+        """Predictive variance of the latent function (k,) at test points (Titsias eq. 10).
+
+        Parameters
+        ----------
+        K_cross : array_like, shape (k, M)
+            Cross-covariances of the test points with the inducing inputs.
+        k_diag : array_like, shape (k,)
+            Prior variances of the test points.
+        """
+        v = solve_triangular(self.factor.L, np.asarray(K_cross).T, lower=True, check_finite=False)  # L_u⁻¹ k_*u
+        w = solve_triangular(self._factor_B.L, v, lower=True, check_finite=False)
+        var = np.asarray(k_diag, dtype=np.float64) - np.sum(v * v, axis=0) + np.sum(w * w, axis=0)
+        return clip_variance(var, k_diag)
