@@ -84,6 +84,11 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
         help="rotation features of skeletal clips: continuous Euler angles, unit quaternions or rotation vectors "
         "(default euler)",
     )  # fmt: skip
+    p.add_argument(
+        "--inducing", type=_inducing_count, default="auto", metavar="M",
+        help="GP solver: M inducing inputs per GP (sparse, cost linear in the frames), 0 for the exact GPs, "
+        "or 'auto' (default: exact below 1500 training frames, 200 inducing inputs from there on)",
+    )  # fmt: skip
     p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")
     p.add_argument("--out", type=Path, default=Path(out), metavar="DIR", help=f"output folder (default {out})")
@@ -285,13 +290,13 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     if args.iters < 1:
         raise _UserError(f"--iters: expected a positive number of iterations, got {args.iters}")
     data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0),
-                            features=args.features)  # fmt: skip
+                            features=args.features, inducing=args.inducing)  # fmt: skip
     out: Path = args.out
     check_output_folder(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
     checkpoint = out / "checkpoint.npz"
     settings = {"latent": args.latent, "kernel": args.kernel, "seed": args.seed, "order": args.order,
                 "balanced": args.balanced, "features": args.features,
-                "mean_last_step": args.last_step_mean}  # fmt: skip
+                "mean_last_step": args.last_step_mean, "inducing": args.inducing}  # fmt: skip
     with FolderLock(out, f"mocap-gpdm {args.command}"):
         remove_stale_temporaries(out)
         resume = None
@@ -306,15 +311,18 @@ def _run_training(clips, args: argparse.Namespace) -> int:
 
             print("choosing the dynamics on the training clips' last 20 % (4 fits)...", file=sys.stderr, flush=True)
             selection = select_dynamics(data, args.latent, args.kernel, iters=args.iters, seed=args.seed,
-                                        balanced=args.balanced, mean_last_step=args.last_step_mean)  # fmt: skip
+                                        balanced=args.balanced, mean_last_step=args.last_step_mean,
+                                        inducing=args.inducing)  # fmt: skip
             dynamics = selection.options
             scores = ", ".join(_dynamics_label(c) + f": {c['validation_mpjpe_mm']:.1f} mm" for c in selection.scores)
             print(f"chose {_dynamics_label(dynamics)} ({scores})", file=sys.stderr, flush=True)
         model = make_gpdm(args.latent, args.kernel, balanced=args.balanced, mean_last_step=args.last_step_mean,
-                          **dynamics)  # fmt: skip
+                          inducing=args.inducing, **dynamics)  # fmt: skip
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
-        what = (
-            f"a {args.latent} GPDM on {len(clips)} clip(s), {data.obs.Y.shape[0]} frames × {data.obs.Y.shape[1]} dims"
+        n_rows = data.obs.Y.shape[0]
+        m = model.inducing_for(n_rows)
+        what = f"a {args.latent} GPDM on {len(clips)} clip(s), {n_rows} frames × {data.obs.Y.shape[1]} dims, " + (
+            f"sparse solver with {m} inducing inputs per GP" if m else "exact solver"
         )
         print(f"training {what}" + (f", resuming at iteration {resume.report_.iterations}" if resume else "") + "...",
               file=sys.stderr, flush=True)  # fmt: skip
@@ -387,6 +395,19 @@ def _write_training(result, out: Path, checkpoint: Path) -> dict[str, Path]:
         raise _WriteFailed(f"{exc}; the model could not be saved anywhere else either{kept}") from None
 
 
+def _inducing_count(text: str) -> int | str:
+    """``--inducing``: ``auto`` or a number of inducing inputs ≥ 0."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a number of inducing inputs, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 (exact) or a positive number of inducing inputs, got {value}")
+    return value
+
+
 def _duration(seconds: float) -> str:
     return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
@@ -396,9 +417,11 @@ def _summary(report: dict, paths: dict[str, Path]) -> list[str]:
     names = {"nearest_neighbour": "nearest-neighbour replay", "constant_velocity": "constant velocity",
              "freeze": "freeze", "mean": "mean pose", "gpdm": "GPDM"}  # fmt: skip
     status = "converged" if report["converged"] else "not converged"
+    m = report.get("inducing_points", 0)
+    solver = f"sparse solver, {m} inducing inputs per GP" if m else "exact solver"
     lines = [
         f"wrote {paths['model']}, {paths['recording']}, {paths['report']}",
-        f"{report['n_frames']} frames × {report['n_dims']} dims, {report['iterations']} iterations in "
+        f"{report['n_frames']} frames × {report['n_dims']} dims, {solver}, {report['iterations']} iterations in "
         f"{report['seconds']:.1f} s ({status}); reconstruction {report['reconstruction_mpjpe_mm']:.1f} mm MPJPE",
     ]
     for row in report.get("forecast", []):

@@ -206,3 +206,25 @@ def test_marker_clips_train_from_the_command_line(mocap_data, tmp_path, capsys):
                  "--latent", "euclidean", "--out", str(tmp_path)])  # fmt: skip
     assert code == 0
     assert "forecast of Eb015pr.c3d" in capsys.readouterr().out
+
+
+def test_inducing_trains_the_sparse_solver_and_says_so(tmp_path, capsys):
+    out = tmp_path / "sparse"
+    args = ["train", str(SAMPLE), "--every", "4", "--holdout", "0.2", "--iters", "20", "--out", str(out)]
+    assert main([*args, "--inducing", "16"]) == 0
+    captured = capsys.readouterr()
+    assert "sparse solver with 16 inducing inputs per GP" in captured.err
+    assert "sparse solver, 16 inducing inputs per GP" in captured.out
+    report = json.loads((out / "report.json").read_text())
+    assert (report["solver"], report["inducing_points"]) == ("inducing", 16)
+    assert main(["predict", str(out / "model.npz"), "--frames", "5", "--samples", "3", "--npz", str(tmp_path / "p.npz"),
+                 "--rrd", str(tmp_path / "p.rrd")]) == 0  # fmt: skip
+    assert main(["view", str(out / "model.npz"), "--rrd", str(tmp_path / "v.rrd")]) == 0
+    exact = tmp_path / "exact"
+    assert main([*args[:-1], str(exact)]) == 0  # "auto": a short clip trains the exact GPs
+    report = json.loads((exact / "report.json").read_text())
+    assert (report["solver"], report["inducing_points"]) == ("exact", None)
+    for bad in ("-3", "many"):
+        with pytest.raises(SystemExit):
+            main([*args, "--inducing", bad])
+        assert "--inducing" in capsys.readouterr().err

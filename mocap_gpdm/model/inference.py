@@ -127,12 +127,10 @@ class PredictiveTerm:
         variance at the test inputs ``Xs`` (k, dim) (R&W Alg. 2.1 lines 4-6); ``M`` (m, m) is
         the metric of the residuals (``diag w²`` for the observation GP, ``I`` for the
         dynamics GP). The derivatives with respect to ``K_*`` and ``k_**`` are contracted
-        with the kernel's input gradient over the training and test inputs together.
+        with the kernel's cross-covariance and diagonal gradients (k × n, never (n + k)²).
         """
-        n, k = self.X.shape[0], Xs.shape[0]
-        gram = self.kernel._gram(np.concatenate([self.X, Xs]))
-        Ks = gram.K[n:, :n]
-        kss = np.diag(gram.K)[n:]
+        cross, diag = self.kernel._cross_gram(Xs, self.X), self.kernel._diag_gram(Xs)
+        Ks, kss = cross.K, diag.k
         B = self.inverse @ Ks.T  # K⁻¹ k_*, (n, k)
         s2 = np.maximum(kss - np.sum(Ks.T * B, axis=0) + self.noise, 1e-12)
         r = T - Ks @ self.alpha
@@ -143,11 +141,8 @@ class PredictiveTerm:
         g_mu = -rM / s2[:, None]
         g_s2 = -0.5 * q / s2**2 + 0.5 * m / s2
         g_Ks = g_mu @ self.alpha.T - 2.0 * g_s2[:, None] * B.T  # ∂/∂K_* through μ and s²
-        A = np.zeros((n + k, n + k))
-        A[n:, :n] = 0.5 * g_Ks  # the symmetric contraction counts K_* twice
-        A[:n, n:] = 0.5 * g_Ks.T
-        A[np.arange(n, n + k), np.arange(n, n + k)] = g_s2  # ∂s²/∂k_** = 1
-        return value, gram.input_gradient(A)[n:], -g_mu
+        g_Xs = cross.input_gradients(g_Ks)[0] + diag.input_gradient(g_s2)  # ∂s²/∂k_** = 1
+        return value, g_Xs, -g_mu
 
 
 class _Simulating(Protocol):

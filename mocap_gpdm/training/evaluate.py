@@ -64,8 +64,8 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "latent": settings.get("latent", model.latent.name),
         "kernel": settings.get("kernel") or model.latent.default_kernel_name,
         "dynamics_kernel": model.dynamics_kernel_.describe(),
-        "solver": "exact",
-        "inducing_points": None,
+        "solver": model.solver,
+        "inducing_points": int(model.n_inducing_) if model.n_inducing_ else None,
         "n_clips": len(data.clips),
         "clips": clip_names(data.clips),
         "n_frames": int(obs.Y.shape[0]),
@@ -92,10 +92,9 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         recon_mm.append(float(np.nanmean(mpjpe_per_frame(back, clip))))
     report["reconstruction_mpjpe_mm"] = float(np.mean(recon_mm))
     # the paper's kernels are indefinite (DESIGN.md errata 1): say how much, never hide it
-    X = model.latent_points
-    for name, kern, points in (
-        ("observation", model.observation_kernel_, X),
-        ("dynamics", model.dynamics_kernel_, X[:-1]),
+    for name, kern, points in (  # the matrices the solver factorises: over the training or the inducing inputs
+        ("observation", model.observation_kernel_, model.observation_support_),
+        ("dynamics", model.dynamics_kernel_, model.dynamics_support_),
     ):
         if not kern.positive_definite:  # sums and products with a paper kernel too
             report[f"{name}_kernel_min_eig"] = min_eigenvalue(kern(points))

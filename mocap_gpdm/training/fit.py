@@ -15,9 +15,9 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
-from ..model.gpdm import GPDM, observation_kernel
+from ..model.gpdm import GPDM, SPARSE_ABOVE, observation_kernel
 from ..model.latent import make_latent
-from ..model.persistence import MAX_MODEL_FRAMES
+from ..model.persistence import MAX_MODEL_FRAMES, MAX_SPARSE_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
 from .records import TrainingData
 
@@ -64,7 +64,7 @@ FEATURES = {
 
 
 def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0,
-                     features: str = "euler") -> TrainingData:  # fmt: skip
+                     features: str = "euler", inducing: int | str = "auto") -> TrainingData:  # fmt: skip
     """Thin, split and encode clips of one skeleton for training.
 
     Parameters
@@ -83,6 +83,12 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         Rotation features of skeletal clips (:data:`FEATURES`): Euler angles made
         continuous (radians), one sign-continuous unit quaternion per joint, or its
         rotation vector (radians); the last two do not wrap near gimbal lock.
+    inducing : int or "auto"
+        The solver the data is for (:class:`~mocap_gpdm.model.gpdm.GPDM`'s ``inducing``):
+        the exact one (0, or "auto" below :data:`~mocap_gpdm.model.gpdm.SPARSE_ABOVE`
+        frames) trains on at most :data:`~mocap_gpdm.model.persistence.MAX_MODEL_FRAMES`
+        frames, the sparse one on up to
+        :data:`~mocap_gpdm.model.persistence.MAX_SPARSE_MODEL_FRAMES`.
 
     Raises
     ------
@@ -119,11 +125,14 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         train.append(c.subsample(1, 0, n_train))
         held.append(c.subsample(1, n_train) if n_train < c.n_frames else None)
     n_rows = sum(c.n_frames for c in train)
-    if n_rows > MAX_MODEL_FRAMES:
+    exact = inducing == 0 or (inducing == "auto" and n_rows < SPARSE_ABOVE)
+    limit = MAX_MODEL_FRAMES if exact else MAX_SPARSE_MODEL_FRAMES
+    if n_rows > limit:
+        why = "its kernel matrices are frames × frames; --inducing M trains more" if exact else "frames × M"
         raise InputError(
-            f"{n_rows} training frames: the exact GPDM trains and loads at most {MAX_MODEL_FRAMES} "
-            f"(its kernel matrices are frames × frames); keep fewer with --every (e.g. --every "
-            f"{int(np.ceil(every * n_rows / MAX_MODEL_FRAMES))}) or train on fewer clips"
+            f"{n_rows} training frames: the {'exact' if exact else 'sparse'} GPDM trains and loads at most {limit} "
+            f"({why}); keep fewer with --every (e.g. --every {int(np.ceil(every * n_rows / limit))}) or train on "
+            "fewer clips"
         )
     try:
         obs = stack_observations(train, **options)
@@ -139,15 +148,17 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
 
 
 def make_gpdm(latent: str = "se3", kernel: str | None = None, *, order: int = DEFAULT_ORDER, balanced: bool = False,
-              history_length_scale: float = 1.0, mean_last_step: bool = False) -> GPDM:  # fmt: skip
+              history_length_scale: float = 1.0, mean_last_step: bool = False,
+              inducing: int | str = "auto") -> GPDM:  # fmt: skip
     """A GPDM with the named latent space and observation kernel (default: positive definite).
 
-    ``order`` (1 or 2), ``balanced`` (B-GPDM), ``history_length_scale`` and
-    ``mean_last_step``: as in :class:`GPDM`.
+    ``order`` (1 or 2), ``balanced`` (B-GPDM), ``history_length_scale``,
+    ``mean_last_step`` and ``inducing`` (the solver): as in :class:`GPDM`.
     """
     lat, obs_kernel = check_training_options(latent, kernel, 1, 0.0)
     return GPDM(lat, observation_kernel=obs_kernel, order=order, balanced=bool(balanced),
-                history_length_scale=history_length_scale, mean_last_step=bool(mean_last_step))  # fmt: skip
+                history_length_scale=history_length_scale, mean_last_step=bool(mean_last_step),
+                inducing=inducing)  # fmt: skip
 
 
 def fit_gpdm(

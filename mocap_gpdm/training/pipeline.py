@@ -30,6 +30,7 @@ def train_on_clips(
     history_length_scale: float = 1.0,
     mean_last_step: bool = False,
     select_dynamics: bool = False,
+    inducing: int | str = "auto",
     callback=None,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> TrainingResult:
@@ -47,6 +48,9 @@ def train_on_clips(
         As in :func:`prepare_training`.
     order, balanced, history_length_scale, mean_last_step :
         As in :class:`~mocap_gpdm.model.gpdm.GPDM`.
+    inducing : int or "auto"
+        The GP solver (:class:`~mocap_gpdm.model.gpdm.GPDM`): 0 exact, M inducing inputs per
+        GP, or by the number of training frames.
     select_dynamics : bool
         Choose ``order`` and ``history_length_scale`` by forecast error on the last 20 % of
         each training clip (:func:`~mocap_gpdm.training.select.select_dynamics`; the
@@ -61,14 +65,15 @@ def train_on_clips(
         Checkpoint file (:func:`save_checkpoint`), written every ten iterations.
     """
     check_training_options(latent, kernel, every, holdout)
-    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap, features=features)
+    data = prepare_training(clips, every=every, holdout=holdout, max_gap=max_gap, features=features,
+                            inducing=inducing)  # fmt: skip
     dynamics = {"order": order, "history_length_scale": history_length_scale}
     choice = None
     if select_dynamics:
         choice = choose_dynamics(data, latent, kernel, iters=iters, seed=seed, balanced=balanced,
-                                 mean_last_step=mean_last_step)  # fmt: skip
+                                 mean_last_step=mean_last_step, inducing=inducing)  # fmt: skip
         dynamics = {"history_length_scale": history_length_scale, **choice.options}
-    model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, **dynamics)
+    model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, inducing=inducing, **dynamics)
     settings = {"latent": latent, "kernel": kernel, "seed": seed, "order": model.order, "balanced": bool(balanced),
                 "features": features, "mean_last_step": bool(mean_last_step)}  # fmt: skip
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))

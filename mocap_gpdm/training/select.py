@@ -72,6 +72,7 @@ def select_dynamics(
     seed: int = 0,
     balanced: bool = False,
     mean_last_step: bool = False,
+    inducing: int | str = "auto",
 ) -> DynamicsChoice:
     """The candidate dynamics with the lowest forecast error on the training clips' validation tails.
 
@@ -79,7 +80,7 @@ def select_dynamics(
     ----------
     data : TrainingData
         The prepared training data (:func:`prepare_training`); only its training frames are used.
-    latent, kernel, balanced, mean_last_step :
+    latent, kernel, balanced, mean_last_step, inducing :
         As in :func:`make_gpdm`, the same for every candidate.
     candidates : tuple of dict
         Options of :func:`make_gpdm` to compare (``order``, ``history_length_scale``).
@@ -100,10 +101,12 @@ def select_dynamics(
         raise InputError(f"validation: expected a fraction in (0, 1), got {validation}")
     features = features_name(data.options)
     max_gap = float(data.options.get("max_gap", 0) or 0) * data.train[0].frame_time
-    inner = prepare_training(data.train, every=1, holdout=validation, max_gap=max_gap, features=features)
+    inner = prepare_training(data.train, every=1, holdout=validation, max_gap=max_gap, features=features,
+                             inducing=inducing)  # fmt: skip
     scores = []
     for options in candidates:
-        model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, **options)
+        model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, inducing=inducing,
+                          **options)  # fmt: skip
         fit_gpdm(inner, model, iters=iters, seed=seed)
         scores.append({**options, "validation_mpjpe_mm": _validation_error(inner, model)})
     finite = [s for s in scores if np.isfinite(s["validation_mpjpe_mm"])]
