@@ -12,16 +12,27 @@ __all__ = [
     "sq_dist_cross_contraction",
     "sq_dist_cross_contraction_per_dim",
     "sq_dist_cross_input_gradients",
+    "bilinear_cross",
+    "bilinear_cross_vjp",
 ]
 
 
 def sq_dist(X: np.ndarray, Y: np.ndarray | None = None) -> np.ndarray:
-    """``D_ij = |x_i - y_j|²``, shape (n, m), clipped at 0 against round-off."""
-    Y = X if Y is None else Y
-    D = np.sum(X * X, axis=1)[:, None] + np.sum(Y * Y, axis=1)[None, :] - 2.0 * (X @ Y.T)
-    np.maximum(D, 0.0, out=D)
-    if Y is X:
+    """``D_ij = |x_i - y_j|²``, shape (n, m), clipped at 0 against round-off.
+
+    One (n, m) array: the cross case is one matrix product (:func:`bilinear_cross`), the
+    symmetric one ``X Xᵀ`` scaled and shifted in place (exactly symmetric, zero diagonal).
+    """
+    if Y is None or Y is X:
+        xx = np.sum(X * X, axis=1)
+        D = X @ X.T
+        D *= -2.0
+        D += np.add.outer(xx, xx)
+        np.maximum(D, 0.0, out=D)
         D[np.diag_indices_from(D)] = 0.0
+        return D
+    D = bilinear_cross(X, -2.0 * Y, np.einsum("ij,ij->i", X, X), np.einsum("ij,ij->i", Y, Y))
+    np.maximum(D, 0.0, out=D)
     return D
 
 
@@ -61,9 +72,72 @@ def sq_dist_cross_contraction_per_dim(M: np.ndarray, X: np.ndarray, Z: np.ndarra
 def sq_dist_cross_input_gradients(C: np.ndarray, X: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``∂/∂X`` and ``∂/∂Z`` of ``Σ_ij C_ij |x_i - z_j|²``: ``2 (r_i x_i - (C Z)_i)``, ``2 (c_j z_j - (Cᵀ X)_j)``.
 
+    Two passes over C (:func:`bilinear_cross_vjp`; the sums r, c come with the products).
+
     Returns
     -------
     gX : ndarray, shape (n, dim)
     gZ : ndarray, shape (m, dim)
     """
-    return 2.0 * (C.sum(axis=1)[:, None] * X - C @ Z), 2.0 * (C.sum(axis=0)[:, None] * Z - C.T @ X)
+    CZ, r, CtX, c = bilinear_cross_vjp(C, X, Z)
+    return 2.0 * (r[:, None] * X - CZ), 2.0 * (c[:, None] * Z - CtX)
+
+
+# E_ij = a_i · b_j + u_i + v_j as one matrix product: the exponents of the Gaussian kernels'
+# cross grams (n, m) are of this form, so they cost one pass and one (n, m) array.
+
+
+def bilinear_cross(A: np.ndarray, B: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``E_ij = a_i · b_j + u_i + v_j`` (n, m) as ``[A, u, 1] [B, 1, v]ᵀ``.
+
+    Parameters
+    ----------
+    A, B : ndarray, shapes (n, k), (m, k)
+        Features (k may be 0).
+    u, v : ndarray, shapes (n,), (m,)
+        Offsets per row and per column.
+    """
+    k = A.shape[1]
+    PA = np.empty((A.shape[0], k + 2))
+    PA[:, :k], PA[:, k], PA[:, k + 1] = A, u, 1.0
+    PB = np.empty((B.shape[0], k + 2))
+    PB[:, :k], PB[:, k], PB[:, k + 1] = B, 1.0, v
+    return PA @ PB.T
+
+
+#: Elements of C per block in :func:`bilinear_cross_vjp`: 512 KB, which stays in cache between
+#: the two products (measured at n = 10,000, m = 200: 64-512 KB blocks all beat one pass per product).
+_BLOCK = 65536
+
+
+def bilinear_cross_vjp(
+    C: np.ndarray, A: np.ndarray, B: np.ndarray, factor: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gradients of ``Σ_ij C_ij E_ij`` for :func:`bilinear_cross`'s ``E``: by A, u, B, v.
+
+    ``C B``, ``r = C 1``, ``Cᵀ A``, ``c = Cᵀ 1`` (the sums ride along as a column of ones),
+    formed over blocks of rows of C that stay in cache for both products; ``factor``
+    (n, m): use ``C ⊙ factor`` instead of C, one block at a time (no (n, m) temporary).
+
+    Returns
+    -------
+    CB : ndarray, shape (n, k)
+    r : ndarray, shape (n,)
+    CtA : ndarray, shape (m, k)
+    c : ndarray, shape (m,)
+    """
+    (n, k), m = A.shape, B.shape[0]
+    PB = np.empty((m, k + 1))
+    PB[:, :k], PB[:, k] = B, 1.0
+    PA = np.empty((k + 1, n))  # Cᵀ [A, 1] as ([A, 1]ᵀ C)ᵀ: faster in OpenBLAS
+    PA[:k], PA[k] = A.T, 1.0
+    gA, gB = np.empty((n, k + 1)), np.zeros((k + 1, m))
+    rows = max(1, _BLOCK // max(m, 1))
+    buf = None if factor is None else np.empty((min(rows, n), m))
+    for s in range(0, n, rows):
+        block = C[s : s + rows]
+        if factor is not None:
+            block = np.multiply(block, factor[s : s + rows], out=buf[: block.shape[0]])
+        np.matmul(block, PB, out=gA[s : s + rows])
+        gB += PA[:, s : s + rows] @ block
+    return gA[:, :k], gA[:, k], gB[:k].T, gB[k]

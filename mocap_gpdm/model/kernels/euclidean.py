@@ -8,12 +8,13 @@ import numpy.typing as npt
 from ...errors import InputError
 from ..spaces import Euclidean
 from ._sqdist import (
+    bilinear_cross,
+    bilinear_cross_vjp,
     sq_dist,
     sq_dist_contraction,
     sq_dist_contraction_per_dim,
     sq_dist_cross_contraction,
     sq_dist_cross_contraction_per_dim,
-    sq_dist_cross_input_gradients,
     sq_dist_input_gradient,
 )
 from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
@@ -66,10 +67,17 @@ class _RBFGram(Gram):
 
 
 class _RBFCrossGram(CrossGram):
+    """``K = exp(E)`` with ``E = x̃·z̃ - ½|x̃|² - ½|z̃|² + log σ²`` (x̃ = x/ℓ) one matrix product
+    (:func:`bilinear_cross`), exponentiated in place: K is the only (n, m) array. The
+    input gradients form ``W ⊙ K`` by blocks inside their two products."""
+
     def __init__(self, kernel: RBF, X: np.ndarray, Z: np.ndarray) -> None:
         self.k = kernel
         self.Xs, self.Zs = X / kernel.length_scale, Z / kernel.length_scale
-        super().__init__(kernel.variance * np.exp(-0.5 * sq_dist(self.Xs, self.Zs)))
+        u = np.log(kernel.variance) - 0.5 * np.einsum("ij,ij->i", self.Xs, self.Xs)
+        E = bilinear_cross(self.Xs, self.Zs, u, -0.5 * np.einsum("ij,ij->i", self.Zs, self.Zs))
+        np.exp(E, out=E)
+        super().__init__(E)
 
     def _length_sums(self, WK: np.ndarray):
         if self.k.ard:
@@ -80,8 +88,10 @@ class _RBFCrossGram(CrossGram):
         return _rbf_theta_gradient(self.k, W * self.K, self._length_sums)
 
     def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        gX, gZ = sq_dist_cross_input_gradients(-0.5 * W * self.K, self.Xs, self.Zs)
-        return gX / self.k.length_scale, gZ / self.k.length_scale
+        # ∂E/∂x̃_i = z̃_j - x̃_i, ∂E/∂z̃_j = x̃_i - z̃_j; B = W ⊙ K by blocks, r, c its row and column sums
+        BZ, r, BtX, c = bilinear_cross_vjp(W, self.Xs, self.Zs, factor=self.K)
+        ls = self.k.length_scale
+        return (BZ - r[:, None] * self.Xs) / ls, (BtX - c[:, None] * self.Zs) / ls
 
 
 class RBF(Kernel):

@@ -29,10 +29,11 @@ from ...errors import InputError
 from ...geometry.quaternion import _qconj, _qmul
 from ..spaces import UnitDualQuaternions, UnitQuaternions
 from ._sqdist import (
+    bilinear_cross,
+    bilinear_cross_vjp,
     sq_dist,
     sq_dist_contraction,
     sq_dist_cross_contraction,
-    sq_dist_cross_input_gradients,
     sq_dist_input_gradient,
 )
 from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
@@ -53,11 +54,19 @@ def _rotation_term_derivative(G: np.ndarray, distance: str) -> np.ndarray:
     """``∂D_rot/∂G``."""
     if distance == "chordal":
         return -16.0 * G
-    # d = arccos|G|: ∂d²/∂G = -2 sign(G) d / sin d, with d/sin d → 1 + d²/6 as d → 0
-    d = np.arccos(np.minimum(np.abs(G), 1.0))
+    # d = arccos|G|: ∂d²/∂G = -2 sign(G) d / sin d
+    return -2.0 * np.sign(G) * _arc_ratio(np.arccos(np.minimum(np.abs(G), 1.0)))
+
+
+def _arc_ratio(d: np.ndarray) -> np.ndarray:
+    """``d / sin d`` for arc distances ``d`` in [0, π/2], ``1 + d²/6`` below ``_SMALL``."""
+    ratio = np.sin(d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(d, ratio, out=ratio)
     small = d < _SMALL
-    ratio = np.where(small, 1.0 + d * d / 6.0, d / np.where(small, 1.0, np.sin(d)))
-    return -2.0 * np.sign(G) * ratio
+    ds = d[small]
+    ratio[small] = 1.0 + ds * ds / 6.0
+    return ratio
 
 
 def _rotations(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -76,6 +85,26 @@ def _unit_gram(Q: np.ndarray, Q2: np.ndarray | None = None) -> np.ndarray:
     if Q2 is None:
         G[np.diag_indices_from(G)] = 1.0
     return G
+
+
+# quaternion products q_a q_b, a ≤ b: G² = <q, p>² = quad(q) · (w ⊙ quad(p)), w = 1 on a = b, 2 off it
+_QUAD_A, _QUAD_B = np.triu_indices(4)
+_QUAD_WEIGHTS = np.where(_QUAD_A == _QUAD_B, 1.0, 2.0)
+#: ∂² quad_c / ∂q_a ∂q_b, (10, 16)
+_QUAD_HESSIAN = np.zeros((10, 4, 4))
+_QUAD_HESSIAN[np.arange(10), _QUAD_A, _QUAD_B] += 1.0
+_QUAD_HESSIAN[np.arange(10), _QUAD_B, _QUAD_A] += 1.0
+_QUAD_HESSIAN = _QUAD_HESSIAN.reshape(10, 16)
+
+
+def _quad(Q: np.ndarray) -> np.ndarray:
+    """``[q_a q_b]_{a ≤ b}`` (n, 10)."""
+    return Q[:, _QUAD_A] * Q[:, _QUAD_B]
+
+
+def _quad_vjp(Q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """``∂/∂q Σ_c g_c quad_c(q)`` = ``H q``, H symmetric with ``H_ab = g_ab`` (a < b), ``H_aa = 2 g_aa``; (n, 4)."""
+    return np.einsum("nab,nb->na", (g @ _QUAD_HESSIAN).reshape(-1, 4, 4), Q)
 
 
 def _pure(v: np.ndarray) -> np.ndarray:
@@ -173,33 +202,87 @@ class _PoseGram(Gram):
 
 
 class _PoseCrossGram(CrossGram):
+    """``K = exp(E)`` with the exponent ``E`` (n, m) one matrix product (:func:`bilinear_cross`).
+
+    ``E = -D_rot / 2ℓ_r² - |t - t'|² / 2ℓ_t² + log σ²`` is bilinear in features of the two
+    sides: the chordal term is ``-4/ℓ_r² + (4/ℓ_r²) G²`` with ``G² = quad(q̂) · (w ⊙ quad(q̂'))``
+    (:func:`_quad`), the translation term ``(t·t' - ½|t|² - ½|t'|²) / ℓ_t²``. So K is the one
+    (n, m) array, written by the product and exponentiated in place, and the input gradients
+    are two products of ``W ⊙ K`` (formed by blocks, :func:`bilinear_cross_vjp`) with the
+    features. The arc term ``arccos(|G|)²`` is not bilinear: that path keeps ``G`` and the
+    arc distance and adds the term to the exponent. Distances are not stored otherwise;
+    :meth:`theta_gradient` (rare: the hyperparameters are usually fixed) recomputes them.
+    """
+
     def __init__(self, kernel: _PoseKernel, X: np.ndarray, Z: np.ndarray) -> None:
         self.k, self.X, self.Z = kernel, X, Z
         (self.QX, self.nX), (self.QZ, self.nZ) = _rotations(X), _rotations(Z)
-        self.G = self.QX @ self.QZ.T  # no diagonal set to 1: X and Z are different sets
-        self.D_rot = _rotation_term(self.G, kernel.rotation_distance)
-        expo = self.D_rot / kernel.rotation_length_scale**2
-        if kernel.has_translation:
+        self.chordal = kernel.rotation_distance == "chordal"
+        inv_r2 = 1.0 / kernel.rotation_length_scale**2
+        # E = FX FZᵀ + u + v: features FX (n, f) with their scales folded in (self.scale), FZ (m, f)
+        fx, fz, scale = [], [], []
+        u, v = np.full(X.shape[0], np.log(kernel.variance)), np.zeros(Z.shape[0])
+        if self.chordal:  # -½ · 8 (1 - G²) / ℓ_r²
+            c = (4.0 * inv_r2) * _QUAD_WEIGHTS
+            fx.append(_quad(self.QX) * c)
+            fz.append(_quad(self.QZ))
+            scale.append(c)
+            u -= 4.0 * inv_r2
+        if kernel.has_translation:  # -½ |t - t'|² / ℓ_t²
+            inv_t2 = 1.0 / kernel.translation_length_scale**2
             self.TX, self.TZ = _translations(X, self.nX), _translations(Z, self.nZ)
-            expo = expo + sq_dist(self.TX, self.TZ) / kernel.translation_length_scale**2
-        super().__init__(kernel.variance * np.exp(-0.5 * expo))
+            fx.append(self.TX * inv_t2)
+            fz.append(self.TZ)
+            scale.append(np.full(3, inv_t2))
+            u -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TX, self.TX)
+            v -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TZ, self.TZ)
+        self.FX = np.concatenate(fx, axis=1) if fx else np.zeros((X.shape[0], 0))
+        self.FZ = np.concatenate(fz, axis=1) if fz else np.zeros((Z.shape[0], 0))
+        self.scale = np.concatenate(scale) if scale else np.zeros(0)
+        E = bilinear_cross(self.FX, self.FZ, u, v)
+        if not self.chordal:  # E -= d² / 2ℓ_r², d = arccos(min(1, |G|))
+            self.G = self.QX @ self.QZ.T  # no diagonal set to 1: X and Z are different sets
+            self.d = np.abs(self.G)
+            np.minimum(self.d, 1.0, out=self.d)
+            np.arccos(self.d, out=self.d)
+            term = self.d * self.d
+            term *= 0.5 * inv_r2
+            E -= term
+        np.exp(E, out=E)
+        super().__init__(E)
 
     def theta_gradient(self, W: np.ndarray) -> np.ndarray:
         k, WK = self.k, W * self.K
-        sums = [float(np.sum(WK * self.D_rot)) / k.rotation_length_scale**2]
+        D_rot = _rotation_term(self.QX @ self.QZ.T, "chordal") if self.chordal else self.d * self.d
+        sums = [float(np.sum(WK * D_rot)) / k.rotation_length_scale**2]
         if k.has_translation:
             sums.append(sq_dist_cross_contraction(WK, self.TX, self.TZ) / k.translation_length_scale**2)
         return k._theta_gradient(WK.sum(), sums)
 
     def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = self.k
-        B = W * self.K
-        # Σ_ij C_ij ∂G_ij/∂q̂_X = C Q̂_Z, ∂/∂q̂_Z = Cᵀ Q̂_X
-        C_rot = (-0.5 / k.rotation_length_scale**2) * B * _rotation_term_derivative(self.G, k.rotation_distance)
-        gqX, gqZ = C_rot @ self.QZ, C_rot.T @ self.QX
+        # ∂(Σ W ⊙ K)/∂E = B = W ⊙ K; by blocks inside the products unless the arc term needs it whole
+        B = None if self.chordal else W * self.K
+        if self.FX.shape[1]:
+            if B is None:
+                gFX, r, gFZ, c = bilinear_cross_vjp(W, self.FX, self.FZ, factor=self.K)
+            else:
+                gFX, r, gFZ, c = bilinear_cross_vjp(B, self.FX, self.FZ)
+            gFX = gFX * self.scale  # by the unscaled X features (FX has the scales folded in)
+        if self.chordal:
+            gqX, gqZ = _quad_vjp(self.QX, gFX[:, :10]), _quad_vjp(self.QZ, gFZ[:, :10])
+        else:
+            # ∂E/∂G = -(∂d²/∂G) / 2ℓ_r² = sign(G) (d / sin d) / ℓ_r²;  Σ_ij C_ij ∂G_ij/∂q̂_X = C Q̂_Z, ∂/∂q̂_Z = Cᵀ Q̂_X
+            B *= _arc_ratio(self.d)
+            B *= np.sign(self.G)
+            B *= 1.0 / k.rotation_length_scale**2
+            gqX, gqZ = B @ self.QZ, B.T @ self.QX
         if not k.has_translation:
             return _ambient_gradient(self.X, self.QX, self.nX, gqX), _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ)
-        gtX, gtZ = sq_dist_cross_input_gradients((-0.5 / k.translation_length_scale**2) * B, self.TX, self.TZ)
+        # E ∋ t·t'/ℓ_t² - ½(|t|² + |t'|²)/ℓ_t²: the offsets' parts come with the row and column sums
+        inv_t2 = 1.0 / k.translation_length_scale**2
+        gtX = gFX[:, -3:] - (inv_t2 * r)[:, None] * self.TX
+        gtZ = gFZ[:, -3:] - (inv_t2 * c)[:, None] * self.TZ
         return (
             _ambient_gradient(self.X, self.QX, self.nX, gqX, self.TX, gtX),
             _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ, self.TZ, gtZ),
