@@ -17,8 +17,15 @@ fit uses, one thread below 2048 frames); per side the min and the median over th
 and the ratio **objective time / two-Cholesky time** (and floor / two Choleskys) as the min
 and the median of the per-round ratios.
 
-Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 2 minutes
-on 2 cores); ``--quick`` uses N = 130 only, 3 rounds and one fit round.
+3. The sparse (inducing-point) solver (``scripts/_bench_sparse.py``): time per evaluation
+   at N = 1000, 2000, 5000 and 10,000 against the BLAS floor of the bound and against the
+   exact solver, with the fitted exponent; exact against sparse (M = 200) at N = 1000 on
+   the benchmark of DESIGN.md §10; and a 10,000-frame fit's wall time and peak memory.
+
+Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 12 minutes
+on 2 cores; ``--no-sparse-fits`` leaves out the three fits of part 3, about 8 of them);
+``--quick`` uses N = 130 only, 3 rounds and one fit round, and sparse sizes 1000 and 2000
+without the fits.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ import argparse
 import os
 from pathlib import Path
 
+import _bench_sparse as sparse
 import _timing as T
 import numpy as np
 import scipy.linalg as sla
@@ -154,6 +162,11 @@ def main(argv: list[str] | None = None) -> int:
         "MOCAP_GPDM_DATA", str(Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap")
     )
     p.add_argument("--data", type=Path, default=Path(default_data))
+    p.add_argument("--inducing", type=int, default=200, metavar="M", help="inducing inputs of part 3 (default 200)")
+    p.add_argument("--sparse-sizes", default=",".join(map(str, sparse.SIZES)), help="N of part 3's evaluations")
+    p.add_argument("--exact-max", type=int, default=2000, help="largest N of part 3 the exact solver is timed at")
+    p.add_argument("--sparse-rounds", type=int, default=5, help="rounds of part 3's evaluations (default 5)")
+    p.add_argument("--no-sparse-fits", action="store_true", help="leave out part 3's fits")
     T.add_timing_args(p, "gpdm", rounds=15)
     args = T.finish_args(p.parse_args(argv))
     if args.fit_rounds is None:
@@ -166,8 +179,18 @@ def main(argv: list[str] | None = None) -> int:
         for n in sizes:
             ratios += objective_ratio(n, args.dims, args)
         fits, fit_title = train_07_01(args.data, args)
+        sizes = (1000, 2000) if args.quick else tuple(int(s) for s in args.sparse_sizes.split(","))
+        scaling = sparse.evaluation_scaling(args.data, args.inducing, sizes, args.exact_max,
+                                            3 if args.quick else args.sparse_rounds, args.warmup)  # fmt: skip
+        accuracy, long = {}, {}
+        if not (args.quick or args.no_sparse_fits):
+            accuracy = sparse.accuracy_at_1000(args.data, args.inducing, 2000, 0)
+            long = sparse.long_fit(args.data, args.inducing, 5, 2000)
     print(load.note())
-    T.write_markdown(args.markdown, markdown(ratios, fits, fit_title, args, argv, load))
+    lines = markdown(ratios, fits, fit_title, args, argv, load) + sparse.markdown(
+        scaling, accuracy, long, args.inducing
+    )
+    T.write_markdown(args.markdown, lines)
     return 0
 
 

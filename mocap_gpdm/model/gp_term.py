@@ -47,8 +47,10 @@ class GPTerm:
         With respect to the kernel's free log hyperparameters.
     log_noise : float
         With respect to ``log σ²``.
-    targets : ndarray, shape (n, c)
-        With respect to the targets T (``K_y⁻¹ T`` for the exact solver).
+    targets : ndarray, shape (n, c), or None
+        With respect to the targets T (``K_y⁻¹ T`` for the exact solver); None when not asked for.
+    target_products : ndarray, shape (c,)
+        ``Σ_t T_td ∂/∂T_td`` per column: the derivative with respect to a log scale of column d.
     jitter : float
         Jitter the factorisation needed (of ``K + σ²I``, or of ``K_uu``).
     """
@@ -58,11 +60,13 @@ class GPTerm:
     inducing: Array | None
     theta: Array
     log_noise: float
-    targets: Array
+    targets: Array | None
+    target_products: Array
     jitter: float
 
 
-def gp_term(kernel: Kernel, X: Array, T: Array, noise: float, Z: Array | None = None) -> GPTerm:
+def gp_term(kernel: Kernel, X: Array, T: Array, noise: float, Z: Array | None = None, *,
+            targets: bool = True) -> GPTerm:  # fmt: skip
     """Evaluate one GP term (see the module docstring).
 
     Parameters
@@ -76,17 +80,20 @@ def gp_term(kernel: Kernel, X: Array, T: Array, noise: float, Z: Array | None = 
         σ².
     Z : ndarray, shape (M, dim), optional
         Inducing inputs: use the inducing-point bound instead of the exact likelihood.
+    targets : bool
+        Whether to compute the gradient with respect to T (n × c; the sparse solver saves an
+        (n × M)·(M × c) product without it); the per-column products are always computed.
     """
     if Z is None:
         gram = kernel._gram(X)
         gp = ConditionedGP(gram.K, T, noise, warn=False)  # the jitter is reported by the caller
         W = gp.gradient_weights()  # eq. 5.9
         theta = -0.5 * gram.theta_gradient(W) if kernel.n_theta else np.zeros(0)
-        return GPTerm(gp.data_term(), -0.5 * gram.input_gradient(W), None, theta,
-                      -0.5 * noise * float(np.trace(W)), gp.alpha, gp.jitter)  # fmt: skip
+        return GPTerm(gp.data_term(), -0.5 * gram.input_gradient(W), None, theta, -0.5 * noise * float(np.trace(W)),
+                      gp.alpha, np.einsum("ij,ij->j", T, gp.alpha), gp.jitter)  # fmt: skip
     g_uu, g_fu, g_diag = kernel._gram(Z), kernel._cross_gram(X, Z), kernel._diag_gram(X)
     gp = InducingGP(g_uu.K, g_fu.K, g_diag.k, T, noise, warn=False)
-    d = gp.gradients()
+    d = gp.gradients(targets)
     w_diag = np.full(X.shape[0], d.k_diag)
     g_X, g_Z = g_fu.input_gradients(d.K_fu)
     g_X = g_X + g_diag.input_gradient(w_diag)
@@ -94,4 +101,4 @@ def gp_term(kernel: Kernel, X: Array, T: Array, noise: float, Z: Array | None = 
     theta = np.zeros(0)
     if kernel.n_theta:
         theta = g_uu.theta_gradient(d.K_uu) + g_fu.theta_gradient(d.K_fu) + g_diag.theta_gradient(w_diag)
-    return GPTerm(gp.data_term(), g_X, g_Z, theta, noise * d.noise, d.targets, gp.jitter)
+    return GPTerm(gp.data_term(), g_X, g_Z, theta, noise * d.noise, d.targets, d.target_products, gp.jitter)

@@ -49,7 +49,7 @@ from .gpdm_objective import GPDMObjective, ObjectiveParts, Transitions, inducing
 from .inducing import InducingGP
 from .kernels import RBF, Kernel, StateHistoryKernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
-from .linalg import blas_threads_for
+from .linalg import available_cores, blas_threads_for
 from .prediction import GPDMPredictions
 
 __all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE", "SPARSE_ABOVE", "DEFAULT_INDUCING"]
@@ -340,7 +340,7 @@ class GPDM(GPDMPredictions):
             bounds = obj.bounds(self.noise_floor)
             x0 = np.array([x if lo is None else max(x, lo) for x, (lo, _) in zip(x0, bounds, strict=True)])
             options = {"maxiter": max_iter, "ftol": tol}
-            with blas_threads_for(Y.shape[0]):  # small matrices: one BLAS thread is much faster
+            with blas_threads_for(Y.shape[0], obj.parallel):
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)
             message, nit, nfev, success = str(res.message), int(res.nit), int(res.nfev), bool(res.success)
             nit += resumed_at
@@ -368,7 +368,21 @@ class GPDM(GPDMPredictions):
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
             mean_last_step=self.mean_last_step, inducing=self.inducing_for(Y.shape[0]),
         )  # fmt: skip
+        obj.parallel = available_cores() >= 2
         return mean, std, Yn, starts, obj
+
+    def fit_objective(self, Y: npt.ArrayLike, sequence_starts=(0,)) -> tuple[GPDMObjective, Array]:
+        """The objective a fit of ``Y`` minimises, set up as the fit runs it, and its start ``x0``.
+
+        A fit evaluates it inside ``blas_threads_for(N, objective.parallel)``
+        (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); benchmarks time it so. Does not
+        change the model.
+        """
+        Y = np.asarray(Y, dtype=np.float64)
+        if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
+            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+        *_, obj = self._objective_for(Y, sequence_starts)
+        return obj, obj.pack(self.initial_params(Y))
 
     def evaluation_seconds(self, Y: npt.ArrayLike, sequence_starts=(0,), *, repeat: int = 3) -> float:
         """Wall time (s) of one objective-and-gradient evaluation on ``Y``, as a fit would run it.
@@ -377,13 +391,9 @@ class GPDM(GPDMPredictions):
         of this size uses; a fit costs about this times its number of evaluations
         (L-BFGS-B needs 1-1.2 per iteration). Does not change the model.
         """
-        Y = np.asarray(Y, dtype=np.float64)
-        if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
-            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
-        *_, obj = self._objective_for(Y, sequence_starts)
-        x0 = obj.pack(self.initial_params(Y))
+        obj, x0 = self.fit_objective(Y, sequence_starts)
         best = np.inf
-        with blas_threads_for(Y.shape[0]):
+        with blas_threads_for(Y.shape[0], obj.parallel):
             for _ in range(max(1, int(repeat))):
                 start = time.perf_counter()
                 obj(x0)

@@ -27,6 +27,8 @@ variational bound with M learned inducing inputs each (:mod:`~mocap_gpdm.model.g
 
 from __future__ import annotations
 
+import functools
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +40,15 @@ from .kernels import Kernel
 from .latent import LatentSpace
 from .spaces import Space, StateHistory
 
-__all__ = ["GPDMObjective", "ObjectiveParts", "Transitions", "transition_indices", "dynamics_space", "inducing_points"]
+__all__ = [
+    "GPDMObjective",
+    "ObjectiveParts",
+    "Transitions",
+    "transition_indices",
+    "dynamics_space",
+    "inducing_points",
+    "spread_rows",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -150,6 +160,8 @@ class GPDMObjective:
         self.n_inducing_Y = min(int(inducing), self.N)
         self.n_inducing_X = min(int(inducing), self.transitions.this.size)
         self._history_dim = latent.dof if self.transitions.history else 0
+        #: Evaluate the two GP terms on two threads (set by GPDM.fit on machines with ≥ 2 cores).
+        self.parallel = False
 
     # ------------------------------------------------------------------ inducing inputs
     @property
@@ -158,12 +170,18 @@ class GPDMObjective:
         return self.n_inducing_Y > 0
 
     def initial_inducing(self, P: Array) -> tuple[Array, Array]:
-        """Inducing parameters from the latents ``P``: evenly spaced rows of the observation term's
-        inputs (M_Y, param_dim) and of the dynamics term's (M_X, param_dim + h)."""
+        """Inducing parameters from the latents ``P``: spread-out rows of the observation term's
+        inputs (M_Y, param_dim) and of the dynamics term's (M_X, param_dim + h).
+
+        The rows are chosen by farthest-point sampling of the kernel inputs
+        (:func:`spread_rows`), so that repeated takes of a motion (whose latents nearly
+        coincide) do not give nearly equal inducing inputs and a singular ``K_uu``.
+        """
         P = np.asarray(P, dtype=np.float64)
-        rows_Y = np.unique(np.round(np.linspace(0, self.N - 1, self.n_inducing_Y)).astype(np.intp))
+        rows_Y = spread_rows(self.latent.points(P), self.n_inducing_Y)
         tr = self.transitions
-        rows_X = np.unique(np.round(np.linspace(0, tr.this.size - 1, self.n_inducing_X)).astype(np.intp))
+        X_in, _ = tr.inputs(self.latent, P, self.latent.points(P))
+        rows_X = spread_rows(X_in, self.n_inducing_X)
         U_X = P[tr.this[rows_X]]
         if tr.history:
             U_X = np.concatenate([U_X, self.latent.history(P[tr.before[rows_X]], U_X)], axis=1)
@@ -271,22 +289,30 @@ class GPDMObjective:
 
         Z_Y, Z_X = inducing_points(self.latent, u["inducing_Y"], u["inducing_X"]) if self.sparse else (None, None)
 
-        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound)
+        # The two GP terms are independent until their gradients meet on the latents: with
+        # `parallel`, the observation term runs on a second thread (numpy and LAPACK release the GIL).
         X = self.latent.points(P)
         Yw = self.Y * w
-        obs = gp_term(k_Y, X, Yw, noise_Y, Z_Y)
+        tr = self.transitions
+        X_in, V = tr.inputs(self.latent, P, X)
+        if self.parallel:
+            pending = _worker().submit(gp_term, k_Y, X, Yw, noise_Y, Z_Y, targets=False)
+            dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
+            obs = pending.result()
+        else:
+            obs = gp_term(k_Y, X, Yw, noise_Y, Z_Y, targets=False)
+            dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
+
+        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound)
         L_obs = obs.value - self.N * float(np.sum(np.log(w)))
         grads["theta_Y"] = obs.theta
         if self.learn_noise_Y:
             grads["log_noise_Y"] = np.array([obs.log_noise])
         if self.learn_scales:
-            grads["log_scales"] = np.sum(Yw * obs.targets, axis=0) - self.N
+            grads["log_scales"] = obs.target_products - self.N
         gX += obs.inputs
 
         # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ)) (or its inducing-point bound)
-        tr = self.transitions
-        X_in, V = tr.inputs(self.latent, P, X)
-        dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
         L_dyn, lam = dyn.value, self.weight
         grads["theta_X"] = lam * dyn.theta
         if self.learn_noise_X:
@@ -315,6 +341,12 @@ class GPDMObjective:
         return parts.total, grad, parts
 
 
+@functools.cache
+def _worker() -> ThreadPoolExecutor:
+    """The one thread that evaluates the observation term next to the dynamics term."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="mocap-gpdm-term")
+
+
 def inducing_points(latent: LatentSpace, U_Y: Array, U_X: Array) -> tuple[Array, Array]:
     """Inducing inputs of the observation GP (M_Y, dim) and of the dynamics GP from their parameters.
 
@@ -326,6 +358,26 @@ def inducing_points(latent: LatentSpace, U_Y: Array, U_X: Array) -> tuple[Array,
     if U_X.shape[1] > pd:
         Z_X = np.concatenate([Z_X, U_X[:, pd:]], axis=1)
     return latent.points(U_Y), Z_X
+
+
+def spread_rows(points: Array, m: int) -> np.ndarray:
+    """``m`` rows of ``points`` (n, dim) chosen by farthest-point sampling, in row order.
+
+    Starts at the row farthest from the mean and adds, one at a time, the row farthest from
+    those chosen (Euclidean distance of the coordinates): ``O(n m dim)``, deterministic.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    n = points.shape[0]
+    m = min(int(m), n)
+    if m == n:
+        return np.arange(n)
+    chosen = np.empty(m, dtype=np.intp)
+    chosen[0] = int(np.argmax(np.sum((points - points.mean(axis=0)) ** 2, axis=1)))
+    nearest = np.sum((points - points[chosen[0]]) ** 2, axis=1)  # squared distance to the chosen set
+    for i in range(1, m):
+        chosen[i] = int(np.argmax(nearest))
+        np.minimum(nearest, np.sum((points - points[chosen[i]]) ** 2, axis=1), out=nearest)
+    return np.sort(chosen)
 
 
 def dynamics_space(latent: LatentSpace, order: int) -> Space:

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg import solve_triangular
+from scipy.linalg.blas import dtrsm
 
 from ..errors import InputError
 from .conditioning import LOG_2PI, clip_variance
@@ -72,15 +73,18 @@ class InducingGradients:
         With respect to every ``k(x_i, x_i)`` (the same value for all i).
     noise : float
         With respect to σ².
-    targets : ndarray, shape (n, c)
-        With respect to ``T``.
+    targets : ndarray, shape (n, c), or None
+        With respect to ``T`` (None when not asked for).
+    target_products : ndarray, shape (c,)
+        ``Σ_t T_td ∂/∂T_td`` per column (what the GPDM's per-dimension scales need).
     """
 
     K_uu: Array
     K_fu: Array
     k_diag: float
     noise: float
-    targets: Array
+    targets: Array | None
+    target_products: Array
 
 
 class InducingGP:
@@ -131,12 +135,15 @@ class InducingGP:
         self.noise = float(noise)
         sigma = np.sqrt(self.noise)
         self.factor: CholeskyFactor = jittered_cholesky(K_uu, warn=warn)
-        self._A = solve_triangular(self.factor.L, K_fu.T, lower=True, check_finite=False) / sigma  # (M, n)
-        self._AAt = self._A @ self._A.T
+        # Aᵀ = K_fu L_u⁻ᵀ / σ (n, M) by one BLAS trsm from the right. Forming A Aᵀ from K_uf K_fu
+        # instead (GPy's VarDTC) saves this solve but squares the condition number: with repeated
+        # clips the inducing inputs nearly coincide and B then comes out indefinite.
+        self._At = dtrsm(1.0 / sigma, self.factor.L, K_fu, side=1, lower=1, trans_a=1)
+        self._AAt = self._At.T @ self._At  # A Aᵀ (M, M)
         B = self._AAt.copy()
         B[np.diag_indices(M)] += 1.0
         self._factor_B: CholeskyFactor = jittered_cholesky(B, warn=False)  # eigenvalues ≥ 1: never needs jitter
-        self._AT = self._A @ self.targets  # (M, c)
+        self._AT = self._At.T @ self.targets  # A T (M, c)
         self._c = self._factor_B.solve(self._AT)  # B⁻¹ A T
         # α_u = σ⁻¹ L_u⁻ᵀ B⁻¹ A T
         self.alpha = solve_triangular(self.factor.L, self._c, lower=True, trans="T", check_finite=False) / sigma
@@ -144,7 +151,7 @@ class InducingGP:
     @property
     def n(self) -> int:
         """Training points."""
-        return int(self._A.shape[1])
+        return int(self._At.shape[0])
 
     @property
     def m(self) -> int:
@@ -154,7 +161,7 @@ class InducingGP:
     @property
     def n_inducing(self) -> int:
         """Inducing inputs M."""
-        return int(self._A.shape[0])
+        return int(self._At.shape[1])
 
     @property
     def jitter(self) -> float:
@@ -180,28 +187,35 @@ class InducingGP:
         """The bound ``F`` (≤ ``log p(T | X)``; equal when the inducing inputs are the training inputs)."""
         return -self.data_term() - 0.5 * self.n * self.m * LOG_2PI
 
-    def gradients(self) -> InducingGradients:
+    def gradients(self, targets: bool = True) -> InducingGradients:
         """Derivatives of :meth:`data_term` (see the module docstring for the formulas).
 
-        Written so that one (n × M) · (M × M) product is their only ``O(n M²)`` work: with
-        ``A Aᵀ = B - I`` the formulas become ``∂/∂K_fu = (c/σ) Aᵀ (B⁻¹ - I) L_u⁻¹ - β (Vᵀβ)ᵀ``
-        and ``∂/∂K_uu = c/2 L_u⁻ᵀ (B - 2I + B⁻¹) L_u⁻¹ + ½ (Vᵀβ)(Vᵀβ)ᵀ`` (M × M only).
+        ``targets=False`` leaves out ``∂/∂T`` (n × c), e.g. when only
+        :attr:`InducingGradients.target_products` are needed.
+
+        With ``A Aᵀ = B - I`` and ``β = (T - Aᵀ B⁻¹ A T)/σ²`` the formulas become
+        ``∂/∂K_fu = Aᵀ ((c/σ)(B⁻¹ - I) L_u⁻¹ + B⁻¹ A T Eᵀ/σ²) - T Eᵀ/σ²`` with ``E = Vᵀ β``
+        (M × c), and ``∂/∂K_uu = c/2 L_u⁻ᵀ (A Aᵀ - I + B⁻¹) L_u⁻¹ + ½ E Eᵀ``: one
+        (n × M)·(M × M) and one (n × c)·(c × M) product are the only work of order n.
         """
         sigma, s2, c, M = np.sqrt(self.noise), self.noise, self.m, self.n_inducing
-        L, eye = self.factor.L, np.eye(M)
-        beta = (self.targets - self._A.T @ self._c) / s2  # (Q + σ²I)⁻¹ T, (n, c)
-        Vt_beta = sigma * solve_triangular(L, self._A @ beta, lower=True, trans="T", check_finite=False)  # (M, c)
+        L, eye, T, C = self.factor.L, np.eye(M), self.targets, self._c
+        A_beta = (self._AT - self._AAt @ C) / s2  # A β (M, c), β = (Q + σ²I)⁻¹ T never formed here
+        E = sigma * solve_triangular(L, A_beta, lower=True, trans="T", check_finite=False)  # Vᵀ β
         L_inv = solve_triangular(L, eye, lower=True, check_finite=False)
         B_inv = self._factor_B.solve(eye)
-        d_fu = self._A.T @ ((c / sigma) * ((B_inv - eye) @ L_inv))
-        d_fu -= beta @ Vt_beta.T
-        # B - 2I + B⁻¹ = A Aᵀ - I + B⁻¹
-        d_uu = 0.5 * c * (L_inv.T @ ((self._AAt - eye + B_inv) @ L_inv)) + 0.5 * (Vt_beta @ Vt_beta.T)
+        R = (c / sigma) * ((B_inv - eye) @ L_inv) + (C @ E.T) / s2
+        d_fu = self._At @ R
+        d_fu -= T @ (E.T / s2)
+        d_uu = 0.5 * c * (L_inv.T @ ((self._AAt - eye + B_inv) @ L_inv)) + 0.5 * (E @ E.T)
         d_uu = 0.5 * (d_uu + d_uu.T)
+        TT = np.einsum("ij,ij->j", T, T)  # |T_d|² per column
+        products = (TT - np.einsum("ij,ij->j", self._AT, C)) / s2  # Σ_t T_td β_td
+        beta_sq = float(np.sum(TT) - 2.0 * np.sum(self._AT * C) + np.sum(C * (self._AAt @ C))) / s2**2  # |β|²
         trace = float(np.sum(self.k_diag)) - self._trace_Q()
-        d_noise = 0.5 * c / s2 * (self.n - M + float(np.trace(B_inv))) - 0.5 * float(np.sum(beta * beta))
-        d_noise -= 0.5 * c * trace / s2**2
-        return InducingGradients(d_uu, d_fu, 0.5 * c / s2, d_noise, beta)
+        d_noise = 0.5 * c / s2 * (self.n - M + float(np.trace(B_inv))) - 0.5 * beta_sq - 0.5 * c * trace / s2**2
+        beta = (T - self._At @ C) / s2 if targets else None
+        return InducingGradients(d_uu, d_fu, 0.5 * c / s2, d_noise, beta, products)
 
     def mean(self, K_cross: npt.ArrayLike) -> Array:
         """Predictive mean ``K_*u α_u`` (k, c) from the cross-covariances ``K_*u`` (k, M) with the inducing inputs."""

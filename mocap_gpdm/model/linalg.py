@@ -10,6 +10,7 @@ eigenvalue of the matrix.
 
 from __future__ import annotations
 
+import os
 import warnings
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ __all__ = [
     "DEFAULT_JITTER",
     "SMALL_MATRIX",
     "blas_threads_for",
+    "available_cores",
     "CholeskyFactor",
     "KernelMatrixError",
     "IndefiniteKernelWarning",
@@ -44,13 +46,23 @@ DEFAULT_JITTER = float(np.sqrt(np.finfo(np.float64).eps))
 SMALL_MATRIX = 2048
 
 
-def blas_threads_for(n: int) -> AbstractContextManager:
-    """A context that limits BLAS to one thread while matrices are smaller than :data:`SMALL_MATRIX`."""
-    if n >= SMALL_MATRIX:
+def blas_threads_for(n: int, parallel: bool = False) -> AbstractContextManager:
+    """A context that limits BLAS to one thread while matrices are smaller than :data:`SMALL_MATRIX`,
+    or always when the caller runs its own threads (``parallel``: e.g. the GPDM's two GP terms
+    side by side, each on one core)."""
+    if n >= SMALL_MATRIX and not parallel:
         return nullcontext()
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1, user_api="blas")
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return os.cpu_count() or 1
 
 
 class KernelMatrixError(np.linalg.LinAlgError):

@@ -187,3 +187,29 @@ def test_the_last_step_mean_is_taken_off_the_targets(rng):
     expected = 0.5 * 6 * np.linalg.slogdet(Kx)[1] + 0.5 * np.trace(np.linalg.solve(Kx, V @ V.T))
     assert parts.dynamics == pytest.approx(expected, rel=1e-10)
     assert tr.order == 1 and tr.mean and 0 not in tr.this and 7 not in tr.this
+
+
+def test_spread_rows_covers_the_points_without_repeats(rng):
+    from mocap_gpdm.model.gpdm_objective import spread_rows
+
+    take = rng.normal(size=(50, 3))
+    points = np.concatenate([take, take + 1e-9])  # the same motion twice
+    rows = spread_rows(points, 20)
+    assert rows.size == 20 and np.all(np.diff(rows) > 0)
+    chosen = points[rows]
+    assert np.min(np.sum((chosen[:, None] - chosen[None]) ** 2, axis=2)[np.triu_indices(20, 1)]) > 1e-6
+    # every point lies closer to the chosen set than the chosen points lie to each other (a covering)
+    gaps = np.min(np.sum((points[:, None] - chosen[None]) ** 2, axis=2), axis=1)
+    assert gaps.max() <= np.sort(np.sum((chosen[:, None] - chosen[None]) ** 2, axis=2), axis=1)[:, 1].max()
+    np.testing.assert_array_equal(spread_rows(points, 500), np.arange(100))
+
+
+@pytest.mark.parametrize("inducing", [0, 4])
+def test_terms_on_two_threads_give_the_same_numbers(inducing, rng):
+    obj, x = problem("se3-se3", rng, order=2, inducing=inducing)
+    obj.parallel = False
+    value, grad = obj(x)
+    obj.parallel = True
+    value_2, grad_2 = obj(x)
+    assert value_2 == value
+    np.testing.assert_array_equal(grad_2, grad)
