@@ -52,7 +52,16 @@ from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import available_cores, blas_threads_for
 from .prediction import GPDMPredictions
 
-__all__ = ["GPDM", "GPDMReport", "observation_kernel", "ARC_LENGTH_SCALE", "SPARSE_ABOVE", "DEFAULT_INDUCING"]
+__all__ = [
+    "GPDM",
+    "GPDMReport",
+    "observation_kernel",
+    "ARC_LENGTH_SCALE",
+    "SPARSE_ABOVE",
+    "DEFAULT_INDUCING",
+    "EXACT_TOL",
+    "SPARSE_TOL",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -65,6 +74,13 @@ ARC_LENGTH_SCALE = 1.0 / (2.0 * np.sqrt(2.0))
 SPARSE_ABOVE = 1500
 #: Inducing inputs per GP of ``inducing="auto"`` from :data:`SPARSE_ABOVE` frames on.
 DEFAULT_INDUCING = 200
+#: Default convergence tolerance (relative decrease per L-BFGS-B iteration) of an exact fit.
+EXACT_TOL = 1e-6
+#: Default convergence tolerance of a sparse fit (see :meth:`GPDM.fit`).
+SPARSE_TOL = 1e-5
+#: From this many frames on (and with two cores or more) a fit evaluates its two GP terms on two
+#: threads; below, handing a term to a thread costs more than it saves.
+PARALLEL_TERMS_FROM = 1000
 
 
 def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
@@ -235,7 +251,7 @@ class GPDM(GPDMPredictions):
         sequence_starts=(0,),
         *,
         max_iter: int = 2000,
-        tol: float = 1e-6,
+        tol: float | None = None,
         init: Array | None = None,
         callback=None,
         checkpoint: str | os.PathLike[str] | Callable[[GPDM], object] | None = None,
@@ -253,8 +269,12 @@ class GPDM(GPDMPredictions):
             First row of every sequence.
         max_iter : int
             Safety cap on L-BFGS-B iterations (the report says whether it converged).
-        tol : float
-            Relative decrease of the objective below which L-BFGS-B stops (``ftol``).
+        tol : float, optional
+            Relative decrease of the objective below which L-BFGS-B stops (``ftol``). Default
+            :data:`EXACT_TOL` for the exact solver, :data:`SPARSE_TOL` for the sparse one,
+            whose bound is itself an approximation: on the benchmark of DESIGN.md §10 at
+            N = 1000 its forecasts at 1e-5 and 1e-6 differ by less than 1 %, in a third of
+            the iterations.
         init : ndarray, optional
             Initial latent parameters (N, param_dim); default :meth:`initial_params`.
         callback : callable, optional
@@ -339,7 +359,9 @@ class GPDM(GPDMPredictions):
         try:
             bounds = obj.bounds(self.noise_floor)
             x0 = np.array([x if lo is None else max(x, lo) for x, (lo, _) in zip(x0, bounds, strict=True)])
-            options = {"maxiter": max_iter, "ftol": tol}
+            if tol is None:
+                tol = SPARSE_TOL if obj.sparse else EXACT_TOL
+            options = {"maxiter": max_iter, "ftol": float(tol)}
             with blas_threads_for(Y.shape[0], obj.parallel):
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)
             message, nit, nfev, success = str(res.message), int(res.nit), int(res.nfev), bool(res.success)
@@ -368,7 +390,7 @@ class GPDM(GPDMPredictions):
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
             mean_last_step=self.mean_last_step, inducing=self.inducing_for(Y.shape[0]),
         )  # fmt: skip
-        obj.parallel = available_cores() >= 2
+        obj.parallel = Y.shape[0] >= PARALLEL_TERMS_FROM and available_cores() >= 2
         return mean, std, Yn, starts, obj
 
     def fit_objective(self, Y: npt.ArrayLike, sequence_starts=(0,)) -> tuple[GPDMObjective, Array]:
