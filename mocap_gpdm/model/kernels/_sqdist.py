@@ -8,12 +8,13 @@ __all__ = [
     "sq_dist",
     "sq_dist_contraction",
     "sq_dist_contraction_per_dim",
-    "sq_dist_input_gradient",
     "sq_dist_cross_contraction",
     "sq_dist_cross_contraction_per_dim",
     "sq_dist_cross_input_gradients",
     "bilinear_cross",
     "bilinear_cross_vjp",
+    "bilinear_sym",
+    "bilinear_sym_vjp",
 ]
 
 
@@ -46,11 +47,6 @@ def sq_dist_contraction_per_dim(M: np.ndarray, X: np.ndarray) -> np.ndarray:
     """``[Σ_ij M_ij (x_id - x_jd)²]_d`` for symmetric M, shape (dim,)."""
     r = M.sum(axis=1)
     return 2.0 * (r @ (X * X)) - 2.0 * np.sum(X * (M @ X), axis=0)
-
-
-def sq_dist_input_gradient(C: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """``∂/∂X Σ_ij C_ij |x_i - x_j|²`` for symmetric C: ``4 (r_k x_k - (C X)_k)``, shape (n, dim)."""
-    return 4.0 * (C.sum(axis=1)[:, None] * X - C @ X)
 
 
 # Cross-set versions, D_ij = |x_i - z_j|² for X (n, dim), Z (m, dim) and any M, C (n, m);
@@ -141,3 +137,78 @@ def bilinear_cross_vjp(
         np.matmul(block, PB, out=gA[s : s + rows])
         gB += PA[:, s : s + rows] @ block
     return gA[:, :k], gA[:, k], gB[:k].T, gB[k]
+
+
+# The symmetric versions, E_ij = a_i · b_j + u_i + v_j on one point set with E symmetric
+# (a = b up to column scales, u - v constant): the Gaussian kernels' Gram matrices (n, n).
+
+
+def _sym_rows(n: int) -> int:
+    return max(1, min(n, max(64, _BLOCK // max(n, 1))))  # never more rows than the matrix has
+
+
+def bilinear_sym(
+    A: np.ndarray, B: np.ndarray, u: np.ndarray, v: np.ndarray, *, exp: bool = False, diag: float | None = None
+) -> np.ndarray:
+    """:func:`bilinear_cross` of one point set whose ``E`` is symmetric, made exactly symmetric.
+
+    The lower triangle is computed by blocks of rows (one product each, exponentiated in
+    place while in cache with ``exp``) and mirrored onto the upper one, so the result is
+    symmetric to the bit whatever the product's rounding; ``diag`` overwrites the diagonal.
+
+    Parameters
+    ----------
+    A, B : ndarray, shape (n, k)
+    u, v : ndarray, shape (n,)
+    exp : bool
+        Return ``exp(E)`` instead of ``E``.
+    diag : float, optional
+        Value of the diagonal (set after the exponential).
+    """
+    n, k = A.shape
+    PA = np.empty((n, k + 2))
+    PA[:, :k], PA[:, k], PA[:, k + 1] = A, u, 1.0
+    PB = np.empty((n, k + 2))
+    PB[:, :k], PB[:, k], PB[:, k + 1] = B, 1.0, v
+    E = np.empty((n, n))
+    rows = _sym_rows(n)
+    for s in range(0, n, rows):
+        e = min(n, s + rows)
+        block = E[s:e, :e]
+        np.matmul(PA[s:e], PB[:e].T, out=block)
+        if exp:
+            np.exp(block, out=block)
+    upper = np.triu(np.ones((rows, rows), dtype=bool), 1)
+    for s in range(0, n, rows):
+        e = min(n, s + rows)
+        E[:s, s:e] = E[s:e, :s].T
+        square = E[s:e, s:e]
+        np.copyto(square, square.T, where=upper[: e - s, : e - s])
+    if diag is not None:
+        E.flat[:: n + 1] = diag
+    return E
+
+
+def bilinear_sym_vjp(C: np.ndarray, B: np.ndarray, factor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``C B`` and ``r = C 1`` for symmetric C (n, n), by blocks of rows; ``factor``: of ``C ⊙ factor``.
+
+    For :func:`bilinear_sym`'s ``E`` (``a = b ⊙ s``), ``Σ_ij C_ij E_ij`` has the gradients
+    ``2 (C B) ⊙ s`` by B and ``2 r`` by u: one product, against the two of :func:`bilinear_cross_vjp`.
+
+    Returns
+    -------
+    CB : ndarray, shape (n, k)
+    r : ndarray, shape (n,)
+    """
+    n, k = B.shape
+    PB = np.empty((n, k + 1))
+    PB[:, :k], PB[:, k] = B, 1.0
+    out = np.empty((n, k + 1))
+    rows = max(1, _BLOCK // max(n, 1))
+    buf = None if factor is None else np.empty((min(rows, n), n))
+    for s in range(0, n, rows):
+        block = C[s : s + rows]
+        if factor is not None:
+            block = np.multiply(block, factor[s : s + rows], out=buf[: block.shape[0]])
+        np.matmul(block, PB, out=out[s : s + rows])
+    return out[:, :k], out[:, k]

@@ -18,6 +18,13 @@ Hyperparameters live in log space (``theta``), with bounds. A kernel evaluates
   ``theta_gradient(w)`` and ``input_gradient(w)`` = ``∂/∂X Σ_i w_i k_i``, shape (n, dim).
 
 Sums and products compose these rules (``∂(K₁⊙K₂) = ∂K₁⊙K₂ + K₁⊙∂K₂``).
+
+Gaussian-type kernels (RBF, the chordal pose kernels, constants) are ``exp(E)`` with an
+exponent bilinear in per-point features (:class:`ExpTerm`). Their grams, and those of
+products of them (e.g. the second-order dynamics kernel), are one matrix product of the
+stacked features exponentiated in place (:class:`_ExpGram`, :class:`_ExpCrossGram`): the
+gram is the only n×n (n×m) array, and every derivative is a contraction of ``W ⊙ K``
+(formed by blocks) with the features, since ``∂K = K ⊙ ∂E`` for each factor.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy.typing as npt
 from ...errors import InputError
 from ..linalg import definiteness_report
 from ..spaces import Euclidean, Space, space_to_dict
+from ._sqdist import bilinear_cross, bilinear_cross_vjp, bilinear_sym, bilinear_sym_vjp
 
 _REAL_LINE = Euclidean(1)
 
@@ -115,6 +123,131 @@ class DiagGram:
     def input_gradient(self, w: np.ndarray) -> np.ndarray:
         """``∂/∂X Σ_i w_i k_i`` for ``w`` (n,); shape (n, dim)."""
         raise NotImplementedError
+
+
+class ExpTerm:
+    """The exponent ``E(x, z) = a(x) · b(z) + u(x) + v(z)`` of one Gaussian-type kernel ``exp(E)``.
+
+    Built on inputs X (n) and Z (m), or on X alone for a Gram (then ``E`` is symmetric:
+    ``a = b ⊙ s`` for column scales s and ``u - v`` constant); the log variance is part of u.
+
+    Attributes
+    ----------
+    FX, FZ : ndarray, shapes (n, f), (m, f)
+        ``a(x_i)`` and ``b(z_j)`` (f may be 0).
+    u, v : ndarray, shapes (n,), (m,)
+    variance : float
+        ``exp(E(x, x))``, the kernel's value on its diagonal.
+    """
+
+    FX: np.ndarray
+    FZ: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    variance: float
+
+    def left_gradient(self, gF: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """``∂/∂X Σ_ij B_ij E_ij`` from ``gF = B FZ`` (n, f) and ``r = B 1`` (n,); shape (n, dim)."""
+        raise NotImplementedError
+
+    def right_gradient(self, gF: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """``∂/∂Z Σ_ij B_ij E_ij`` from ``gF = Bᵀ FX`` (m, f) and ``c = Bᵀ 1`` (m,); shape (m, dim)."""
+        raise NotImplementedError
+
+    def theta_gradient(self, WK: np.ndarray) -> np.ndarray:
+        """``[Σ_ij WK_ij ∂E_ij/∂θ_p]_p`` over the kernel's ``theta``; for ``WK = W ⊙ K`` this is the
+        contracted derivative of the gram ``K`` (of this kernel or of a product it is a factor of)."""
+        raise NotImplementedError
+
+    def exponent_gradient(self) -> np.ndarray:
+        """``∂E/∂θ`` (n, n, n_theta) of a Gram's term, for :meth:`Gram.full_gradient`."""
+        raise NotImplementedError
+
+
+#: Terms of a (product) kernel, each with the columns [start, stop) of the inputs it reads.
+ExpTerms = list[tuple[ExpTerm, int, int]]
+
+
+def _stacked(terms: ExpTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``E = Σ_t E_t`` as one bilinear form: the terms' features side by side, offsets summed."""
+    if len(terms) == 1:
+        t = terms[0][0]
+        return t.FX, t.FZ, t.u, t.v
+    ts = [t for t, _, _ in terms]
+    return (
+        np.concatenate([t.FX for t in ts], axis=1),
+        np.concatenate([t.FZ for t in ts], axis=1),
+        np.sum([t.u for t in ts], axis=0),
+        np.sum([t.v for t in ts], axis=0),
+    )
+
+
+def _split_gradients(terms: ExpTerms, gF: np.ndarray, g: np.ndarray, n: int, dim: int, side: str) -> np.ndarray:
+    """Input gradient (n, dim) from the stacked features' gradient ``gF`` and sums ``g``, term by term."""
+    out, f = np.zeros((n, dim)), 0
+    for t, a, b in terms:
+        k = t.FZ.shape[1]
+        piece = gF[:, f : f + k]
+        out[:, a:b] += t.left_gradient(piece, g) if side == "left" else t.right_gradient(piece, g)
+        f += k
+    return out
+
+
+class _ExpGram(Gram):
+    """``K = exp(Σ_t E_t)`` of Gaussian-type terms on one point set (a kernel or a product of them).
+
+    One product of the stacked features, computed by blocks of the lower triangle,
+    exponentiated in place and mirrored (exactly symmetric), its diagonal set to the
+    product of the terms' variances (as ``k(x, x)`` is, exactly). For symmetric A,
+    ``∂/∂X Σ A_ij K_ij`` is twice the gradient through the left argument: one product of
+    ``A ⊙ K`` (formed by blocks) with ``[b, 1]``.
+    """
+
+    def __init__(self, terms: ExpTerms, dim: int) -> None:
+        self.terms, self.dim = terms, dim
+        FX, self.FZ, u, v = _stacked(terms)
+        diag = 1.0
+        for t, _, _ in terms:
+            diag *= t.variance
+        super().__init__(bilinear_sym(FX, self.FZ, u, v, exp=True, diag=diag))
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        WK = W * self.K
+        return np.concatenate([t.theta_gradient(WK) for t, _, _ in self.terms])
+
+    def input_gradient(self, A: np.ndarray) -> np.ndarray:
+        gF, r = bilinear_sym_vjp(A, self.FZ, factor=self.K)
+        gF *= 2.0
+        r *= 2.0
+        return _split_gradients(self.terms, gF, r, self.K.shape[0], self.dim, "left")
+
+    def full_gradient(self) -> np.ndarray:
+        dE = np.concatenate([t.exponent_gradient() for t, _, _ in self.terms], axis=-1)
+        return self.K[..., None] * dE
+
+
+class _ExpCrossGram(CrossGram):
+    """``K(X, Z) = exp(Σ_t E_t)`` (n, m): one product of the stacked features (:func:`bilinear_cross`),
+    exponentiated in place; the input gradients are two products of ``W ⊙ K`` formed by blocks."""
+
+    def __init__(self, terms: ExpTerms, dim: int) -> None:
+        self.terms, self.dim = terms, dim
+        self.FX, self.FZ, u, v = _stacked(terms)
+        E = bilinear_cross(self.FX, self.FZ, u, v)
+        np.exp(E, out=E)
+        super().__init__(E)
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        WK = W * self.K
+        return np.concatenate([t.theta_gradient(WK) for t, _, _ in self.terms])
+
+    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gFX, r, gFZ, c = bilinear_cross_vjp(W, self.FX, self.FZ, factor=self.K)
+        n, m = self.K.shape
+        return (
+            _split_gradients(self.terms, gFX, r, n, self.dim, "left"),
+            _split_gradients(self.terms, gFZ, c, m, self.dim, "right"),
+        )
 
 
 class Kernel:
@@ -297,6 +430,16 @@ class Kernel:
     def _diag_gram(self, X: np.ndarray) -> DiagGram:
         raise NotImplementedError(self._no_cross_message())
 
+    @property
+    def _fusable(self) -> bool:
+        """Whether the kernel is ``exp`` of a bilinear exponent (:meth:`_exp_terms`), so that its
+        products with other such kernels are one exponent."""
+        return False
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        """The exponent's terms on X against Z (X alone: a Gram); only when :attr:`_fusable`."""
+        raise NotImplementedError
+
     def _no_cross_message(self) -> str:
         return (
             f"{type(self).__name__} does not implement cross_gram/diag_gram: the inducing-point solver "
@@ -431,7 +574,16 @@ class _Pair(Kernel):
         out.update({f"k2__{n}": v for n, v in self.k2.get_params().items()})
         return out
 
+    @property
+    def _fusable(self) -> bool:
+        return self._product and self.k1._fusable and self.k2._fusable
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        return self.k1._exp_terms(X, Z) + self.k2._exp_terms(X, Z)
+
     def _gram(self, X: np.ndarray) -> Gram:
+        if self._fusable:  # exp(E₁) ⊙ exp(E₂) = exp(E₁ + E₂): one exponent, no factor grams
+            return _ExpGram(self._exp_terms(X), X.shape[1])
         g1, g2 = self.k1._gram(X), self.k2._gram(X)
         K = g1.K * g2.K if self._product else g1.K + g2.K
         return _PairGram(K, g1, g2, self._product)
@@ -445,6 +597,8 @@ class _Pair(Kernel):
         return a * b if self._product else a + b
 
     def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        if self._fusable:
+            return _ExpCrossGram(self._exp_terms(X, Z), X.shape[1])
         return _PairCrossGram(self.k1._cross_gram(X, Z), self.k2._cross_gram(X, Z), self._product)
 
     def _diag_gram(self, X: np.ndarray) -> DiagGram:
@@ -518,6 +672,28 @@ class _ScaledDiagGram(DiagGram):
         return np.zeros((self.k.shape[0], self.dim))
 
 
+class _ConstantTerm(ExpTerm):
+    """``E = log c``: no features, no input gradient."""
+
+    def __init__(self, kernel: Constant, X: np.ndarray, Z: np.ndarray | None) -> None:
+        self.kernel, self.n, self.dim = kernel, X.shape[0], X.shape[1]
+        m = self.n if Z is None else Z.shape[0]
+        self.variance = float(kernel._params["value"][0])
+        self.FX, self.FZ = np.zeros((self.n, 0)), np.zeros((m, 0))
+        self.u, self.v = np.full(self.n, np.log(self.variance)), np.zeros(m)
+
+    def left_gradient(self, gF: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return np.zeros((r.shape[0], self.dim))
+
+    right_gradient = left_gradient
+
+    def theta_gradient(self, WK: np.ndarray) -> np.ndarray:
+        return np.array([WK.sum()]) if self.kernel.n_theta else np.zeros(0)
+
+    def exponent_gradient(self) -> np.ndarray:
+        return np.ones((self.n, self.n, self.kernel.n_theta))
+
+
 class Constant(Kernel):
     """``k(x, x') = c``.
 
@@ -538,6 +714,11 @@ class Constant(Kernel):
 
     def _init_args(self) -> dict:
         return {"space": space_to_dict(self.space)}
+
+    _fusable = True
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        return [(_ConstantTerm(self, X, Z), 0, X.shape[1])]
 
     def _gram(self, X: np.ndarray) -> Gram:
         n = X.shape[0]

@@ -8,16 +8,13 @@ import numpy.typing as npt
 from ...errors import InputError
 from ..spaces import Euclidean
 from ._sqdist import (
-    bilinear_cross,
-    bilinear_cross_vjp,
     sq_dist,
     sq_dist_contraction,
     sq_dist_contraction_per_dim,
     sq_dist_cross_contraction,
     sq_dist_cross_contraction_per_dim,
-    sq_dist_input_gradient,
 )
-from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
+from .base import CrossGram, DiagGram, ExpTerm, ExpTerms, Gram, Kernel, _ExpCrossGram, _ExpGram, _ScaledDiagGram
 
 __all__ = ["RBF", "Linear"]
 
@@ -36,62 +33,46 @@ def _rbf_theta_gradient(kernel: RBF, WK: np.ndarray, length_sums) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0)
 
 
-class _RBFGram(Gram):
-    def __init__(self, kernel: RBF, X: np.ndarray) -> None:
-        self.k = kernel
-        self.Xs = X / kernel.length_scale
-        self.D = sq_dist(self.Xs)
-        super().__init__(kernel.variance * np.exp(-0.5 * self.D))
+class _RBFTerm(ExpTerm):
+    """``E = x̃·z̃ - ½|x̃|² - ½|z̃|² + log σ²`` with ``x̃ = x/ℓ`` (:class:`ExpTerm`); Z None: a Gram's."""
+
+    def __init__(self, kernel: RBF, X: np.ndarray, Z: np.ndarray | None = None) -> None:
+        self.k, self.variance, ls = kernel, kernel.variance, kernel.length_scale
+        self.symmetric = Z is None
+        self.Xs = X / ls
+        self.Zs = self.Xs if Z is None else Z / ls
+        self.FX, self.FZ = self.Xs, self.Zs
+        self.u = np.log(kernel.variance) - 0.5 * np.einsum("ij,ij->i", self.Xs, self.Xs)
+        self.v = -0.5 * np.einsum("ij,ij->i", self.Zs, self.Zs)
+
+    def left_gradient(self, gF: np.ndarray, r: np.ndarray) -> np.ndarray:
+        # ∂E/∂x̃_i = z̃_j - x̃_i
+        return (gF - r[:, None] * self.Xs) / self.k.length_scale
+
+    def right_gradient(self, gF: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return (gF - c[:, None] * self.Zs) / self.k.length_scale
 
     def _length_sums(self, WK: np.ndarray):
-        return sq_dist_contraction_per_dim(WK, self.Xs) if self.k.ard else [sq_dist_contraction(WK, self.Xs)]
-
-    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        return _rbf_theta_gradient(self.k, W * self.K, self._length_sums)
-
-    def input_gradient(self, A: np.ndarray) -> np.ndarray:
-        return sq_dist_input_gradient(-0.5 * A * self.K, self.Xs) / self.k.length_scale
-
-    def full_gradient(self) -> np.ndarray:
-        k, out = self.k, []
-        if not k._specs["variance"].fixed:
-            out.append(self.K[..., None])
-        if not k._specs["length_scale"].fixed:
-            if k.ard:
-                diff2 = (self.Xs[:, None, :] - self.Xs[None, :, :]) ** 2
-                out.append(self.K[..., None] * diff2)
-            else:
-                out.append((self.K * self.D)[..., None])
-        n = self.K.shape[0]
-        return np.concatenate(out, axis=-1) if out else np.zeros((n, n, 0))
-
-
-class _RBFCrossGram(CrossGram):
-    """``K = exp(E)`` with ``E = x̃·z̃ - ½|x̃|² - ½|z̃|² + log σ²`` (x̃ = x/ℓ) one matrix product
-    (:func:`bilinear_cross`), exponentiated in place: K is the only (n, m) array. The
-    input gradients form ``W ⊙ K`` by blocks inside their two products."""
-
-    def __init__(self, kernel: RBF, X: np.ndarray, Z: np.ndarray) -> None:
-        self.k = kernel
-        self.Xs, self.Zs = X / kernel.length_scale, Z / kernel.length_scale
-        u = np.log(kernel.variance) - 0.5 * np.einsum("ij,ij->i", self.Xs, self.Xs)
-        E = bilinear_cross(self.Xs, self.Zs, u, -0.5 * np.einsum("ij,ij->i", self.Zs, self.Zs))
-        np.exp(E, out=E)
-        super().__init__(E)
-
-    def _length_sums(self, WK: np.ndarray):
+        if self.symmetric:
+            return sq_dist_contraction_per_dim(WK, self.Xs) if self.k.ard else [sq_dist_contraction(WK, self.Xs)]
         if self.k.ard:
             return sq_dist_cross_contraction_per_dim(WK, self.Xs, self.Zs)
         return [sq_dist_cross_contraction(WK, self.Xs, self.Zs)]
 
-    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        return _rbf_theta_gradient(self.k, W * self.K, self._length_sums)
+    def theta_gradient(self, WK: np.ndarray) -> np.ndarray:
+        return _rbf_theta_gradient(self.k, WK, self._length_sums)
 
-    def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # ∂E/∂x̃_i = z̃_j - x̃_i, ∂E/∂z̃_j = x̃_i - z̃_j; B = W ⊙ K by blocks, r, c its row and column sums
-        BZ, r, BtX, c = bilinear_cross_vjp(W, self.Xs, self.Zs, factor=self.K)
-        ls = self.k.length_scale
-        return (BZ - r[:, None] * self.Xs) / ls, (BtX - c[:, None] * self.Zs) / ls
+    def exponent_gradient(self) -> np.ndarray:
+        k, out = self.k, []
+        n = self.Xs.shape[0]
+        if not k._specs["variance"].fixed:
+            out.append(np.ones((n, n, 1)))
+        if not k._specs["length_scale"].fixed:
+            if k.ard:
+                out.append((self.Xs[:, None, :] - self.Xs[None, :, :]) ** 2)
+            else:
+                out.append(sq_dist(self.Xs)[..., None])
+        return np.concatenate(out, axis=-1) if out else np.zeros((n, n, 0))
 
 
 class RBF(Kernel):
@@ -140,8 +121,13 @@ class RBF(Kernel):
         ls = self._params["length_scale"]
         return ls if self.ard else ls[0]
 
+    _fusable = True
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        return [(_RBFTerm(self, X, Z), 0, X.shape[1])]
+
     def _gram(self, X: np.ndarray) -> Gram:
-        return _RBFGram(self, X)
+        return _ExpGram(self._exp_terms(X), X.shape[1])
 
     def _cross(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
         ls = self.length_scale
@@ -151,7 +137,7 @@ class RBF(Kernel):
         return np.full(X.shape[0], self.variance)
 
     def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
-        return _RBFCrossGram(self, X, Z)
+        return _ExpCrossGram(self._exp_terms(X, Z), X.shape[1])
 
     def _diag_gram(self, X: np.ndarray) -> DiagGram:
         return _ScaledDiagGram(self._diag(X), self._theta_mask(("variance",)), self.space.dim)

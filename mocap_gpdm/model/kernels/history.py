@@ -15,7 +15,18 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import StateHistory
-from .base import CrossGram, DiagGram, Gram, Kernel, _Pair, _PairCrossGram, _PairDiagGram
+from .base import (
+    CrossGram,
+    DiagGram,
+    ExpTerms,
+    Gram,
+    Kernel,
+    _ExpCrossGram,
+    _ExpGram,
+    _Pair,
+    _PairCrossGram,
+    _PairDiagGram,
+)
 
 __all__ = ["StateHistoryKernel"]
 
@@ -67,7 +78,18 @@ class StateHistoryKernel(_Pair):
         d = self.space.state.dim
         return X[:, :d], X[:, d:]
 
+    @property
+    def _fusable(self) -> bool:
+        return self.k1._fusable and self.k2._fusable
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        (x, h), d = self._split(X), self.space.state.dim
+        z, g = (None, None) if Z is None else self._split(Z)
+        return self.k1._exp_terms(x, z) + [(t, a + d, b + d) for t, a, b in self.k2._exp_terms(h, g)]
+
     def _gram(self, X: np.ndarray) -> Gram:
+        if self._fusable:  # exp(E_state) ⊙ exp(E_history) = exp(E_state + E_history): one exponent
+            return _ExpGram(self._exp_terms(X), X.shape[1])
         x, h = self._split(X)
         return _StateHistoryGram(self.k1._gram(x), self.k2._gram(h))
 
@@ -80,6 +102,8 @@ class StateHistoryKernel(_Pair):
         return self.k1._diag(x) * self.k2._diag(h)
 
     def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
+        if self._fusable:
+            return _ExpCrossGram(self._exp_terms(X, Z), X.shape[1])
         (x, h), (z, g) = self._split(X), self._split(Z)
         return _PairCrossGram(self.k1._cross_gram(x, z), self.k2._cross_gram(h, g), product=True, split=True)
 

@@ -31,12 +31,13 @@ from ..spaces import UnitDualQuaternions, UnitQuaternions
 from ._sqdist import (
     bilinear_cross,
     bilinear_cross_vjp,
+    bilinear_sym,
+    bilinear_sym_vjp,
     sq_dist,
     sq_dist_contraction,
     sq_dist_cross_contraction,
-    sq_dist_input_gradient,
 )
-from .base import CrossGram, DiagGram, Gram, Kernel, _ScaledDiagGram
+from .base import CrossGram, DiagGram, ExpTerm, ExpTerms, Gram, Kernel, _ExpCrossGram, _ExpGram, _ScaledDiagGram
 
 __all__ = ["ArcKernel", "ChordalKernel", "MagKernel", "SE3Kernel", "ROTATION_DISTANCES"]
 
@@ -48,14 +49,6 @@ def _rotation_term(G: np.ndarray, distance: str) -> np.ndarray:
     if distance == "chordal":
         return 8.0 * (1.0 - G * G)
     return np.arccos(np.minimum(np.abs(G), 1.0)) ** 2
-
-
-def _rotation_term_derivative(G: np.ndarray, distance: str) -> np.ndarray:
-    """``∂D_rot/∂G``."""
-    if distance == "chordal":
-        return -16.0 * G
-    # d = arccos|G|: ∂d²/∂G = -2 sign(G) d / sin d
-    return -2.0 * np.sign(G) * _arc_ratio(np.arccos(np.minimum(np.abs(G), 1.0)))
 
 
 def _arc_ratio(d: np.ndarray) -> np.ndarray:
@@ -147,49 +140,101 @@ def _ambient_gradient(
     return out
 
 
-class _PoseGram(Gram):
-    def __init__(self, kernel: _PoseKernel, X: np.ndarray) -> None:
-        self.k, self.X = kernel, X
-        self.Q, self.norm = _rotations(X)
-        self.G = _unit_gram(self.Q)
-        self.D_rot = _rotation_term(self.G, kernel.rotation_distance)
-        expo = self.D_rot / kernel.rotation_length_scale**2
-        if kernel.has_translation:
-            self.T = _translations(X, self.norm)
-            self.D_tra = sq_dist(self.T)
-            expo = expo + self.D_tra / kernel.translation_length_scale**2
-        super().__init__(kernel.variance * np.exp(-0.5 * expo))
+class _PoseTerm(ExpTerm):
+    """The bilinear part of a pose kernel's exponent (:class:`ExpTerm`); Z None: a Gram's.
 
-    def _length_scale_sums(self, WK: np.ndarray) -> list[float]:
-        """``Σ WK ⊙ D_c / ℓ_c²`` for the rotation and (if any) translation term."""
+    ``E = -D_rot / 2ℓ_r² - |t - t'|² / 2ℓ_t² + log σ²``: the chordal term is
+    ``-4/ℓ_r² + (4/ℓ_r²) G²`` with ``G² = quad(q̂) · (w ⊙ quad(q̂'))`` (:func:`_quad`), the
+    translation term ``(t·t' - ½|t|² - ½|t'|²) / ℓ_t²``. The arc term ``arccos(|G|)²`` is not
+    bilinear: for the arc distance the features are the translations' only, and the arc grams
+    add the term (and its gradient, ``gq``) themselves.
+    """
+
+    def __init__(self, kernel: _PoseKernel, X: np.ndarray, Z: np.ndarray | None = None) -> None:
+        self.k, self.variance, self.symmetric = kernel, kernel.variance, Z is None
+        self.X, self.Z = X, (X if Z is None else Z)
+        self.QX, self.nX = _rotations(X)
+        self.QZ, self.nZ = (self.QX, self.nX) if Z is None else _rotations(Z)
+        self.chordal = kernel.rotation_distance == "chordal"
+        inv_r2 = 1.0 / kernel.rotation_length_scale**2
+        # E = FX FZᵀ + u + v: features FX (n, f) with their scales folded in (self.scale), FZ (m, f)
+        fx, fz, scale = [], [], []
+        self.u, self.v = np.full(X.shape[0], np.log(kernel.variance)), np.zeros(self.Z.shape[0])
+        self.TX = self.TZ = None
+        if self.chordal:  # -½ · 8 (1 - G²) / ℓ_r²
+            c = (4.0 * inv_r2) * _QUAD_WEIGHTS
+            qx = _quad(self.QX)
+            fx.append(qx * c)
+            fz.append(qx if Z is None else _quad(self.QZ))
+            scale.append(c)
+            self.u -= 4.0 * inv_r2
+        if kernel.has_translation:  # -½ |t - t'|² / ℓ_t²
+            self.inv_t2 = inv_t2 = 1.0 / kernel.translation_length_scale**2
+            self.TX = _translations(X, self.nX)
+            self.TZ = self.TX if Z is None else _translations(Z, self.nZ)
+            fx.append(self.TX * inv_t2)
+            fz.append(self.TZ)
+            scale.append(np.full(3, inv_t2))
+            self.u -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TX, self.TX)
+            self.v -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TZ, self.TZ)
+        self.FX = np.concatenate(fx, axis=1) if fx else np.zeros((X.shape[0], 0))
+        self.FZ = np.concatenate(fz, axis=1) if fz else np.zeros((self.Z.shape[0], 0))
+        self.scale = np.concatenate(scale) if scale else np.zeros(0)
+
+    def _gradient(self, X, Q, norm, T, gF, r, gq) -> np.ndarray:
+        """Ambient gradient from ``gF`` by the unscaled features, the sums ``r`` and ``gq`` by q̂."""
+        if self.chordal:
+            g = _quad_vjp(Q, gF[:, :10])
+            gq = g if gq is None else g + gq
+        elif gq is None:
+            gq = np.zeros_like(Q)
+        if not self.k.has_translation:
+            return _ambient_gradient(X, Q, norm, gq)
+        # E ∋ t·t'/ℓ_t² - ½(|t|² + |t'|²)/ℓ_t²: the offsets' parts come with the row and column sums
+        gt = gF[:, -3:] - (self.inv_t2 * r)[:, None] * T
+        return _ambient_gradient(X, Q, norm, gq, T, gt)
+
+    def left_gradient(self, gF: np.ndarray, r: np.ndarray, gq: np.ndarray | None = None) -> np.ndarray:
+        # by the unscaled X features (FX has the scales folded in)
+        return self._gradient(self.X, self.QX, self.nX, self.TX, gF * self.scale, r, gq)
+
+    def right_gradient(self, gF: np.ndarray, c: np.ndarray, gq: np.ndarray | None = None) -> np.ndarray:
+        return self._gradient(self.Z, self.QZ, self.nZ, self.TZ, gF, c, gq)
+
+    def _length_terms(self) -> list[bool]:
+        """Whether the rotation and (if any) translation term's length scale is free."""
         k = self.k
-        sums = [float(np.sum(WK * self.D_rot)) / k.rotation_length_scale**2]
+        free = [not k._specs[k._length_names[0]].fixed]
         if k.has_translation:
-            sums.append(sq_dist_contraction(WK, self.T) / k.translation_length_scale**2)
-        return sums
+            free.append(not k._specs[k._length_names[-1]].fixed)
+        return free
 
-    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        WK = W * self.K
-        return self.k._theta_gradient(WK.sum(), self._length_scale_sums(WK))
+    def _rotation_distance(self) -> np.ndarray:
+        """``D_rot`` (n, m), recomputed (its Gram's diagonal exactly 0)."""
+        G = _unit_gram(self.QX) if self.symmetric else self.QX @ self.QZ.T
+        return _rotation_term(G, self.k.rotation_distance)
 
-    def input_gradient(self, A: np.ndarray) -> np.ndarray:
-        k = self.k
-        B = A * self.K
-        # ∂K/∂D_rot = -K / (2 ℓ_r²);  ∂G_ij/∂q_k: Σ_ij C_ij ∂G_ij/∂q_k = 2 (C q)_k for symmetric C
-        C_rot = (-0.5 / k.rotation_length_scale**2) * B * _rotation_term_derivative(self.G, k.rotation_distance)
-        grad_qhat = 2.0 * (C_rot @ self.Q)
-        if not k.has_translation:
-            return _ambient_gradient(self.X, self.Q, self.norm, grad_qhat)
-        g = sq_dist_input_gradient((-0.5 / k.translation_length_scale**2) * B, self.T)
-        return _ambient_gradient(self.X, self.Q, self.norm, grad_qhat, self.T, g)
+    def theta_gradient(self, WK: np.ndarray) -> np.ndarray:
+        # the distances only for a free length scale (they are usually fixed)
+        k, free = self.k, self._length_terms()
+        sums = [float(np.sum(WK * self._rotation_distance())) / k.rotation_length_scale**2 if free[0] else 0.0]
+        if k.has_translation:
+            if not free[1]:
+                sums.append(0.0)
+            elif self.symmetric:
+                sums.append(sq_dist_contraction(WK, self.TX) / k.translation_length_scale**2)
+            else:
+                sums.append(sq_dist_cross_contraction(WK, self.TX, self.TZ) / k.translation_length_scale**2)
+        return k._theta_gradient(WK.sum() if not k._specs["variance"].fixed else 0.0, sums)
 
-    def full_gradient(self) -> np.ndarray:
+    def exponent_gradient(self) -> np.ndarray:
         k, out = self.k, []
+        n = self.X.shape[0]
         if not k._specs["variance"].fixed:
-            out.append(self.K)
-        terms = [self.K * self.D_rot / k.rotation_length_scale**2]
+            out.append(np.ones((n, n)))
+        terms = [self._rotation_distance() / k.rotation_length_scale**2]
         if k.has_translation:
-            terms.append(self.K * self.D_tra / k.translation_length_scale**2)
+            terms.append(sq_dist(self.TX) / k.translation_length_scale**2)
         if k.tied:
             if not k._specs["length_scale"].fixed:
                 out.append(sum(terms))
@@ -197,96 +242,80 @@ class _PoseGram(Gram):
             for name, term in zip(k._length_names, terms, strict=True):
                 if not k._specs[name].fixed:
                     out.append(term)
-        n = self.K.shape[0]
         return np.stack(out, axis=-1) if out else np.zeros((n, n, 0))
 
 
-class _PoseCrossGram(CrossGram):
-    """``K = exp(E)`` with the exponent ``E`` (n, m) one matrix product (:func:`bilinear_cross`).
+def _arc_distance(G: np.ndarray) -> np.ndarray:
+    """``d = arccos(min(1, |G|))``, in place of one copy of G."""
+    d = np.abs(G)
+    np.minimum(d, 1.0, out=d)
+    np.arccos(d, out=d)
+    return d
 
-    ``E = -D_rot / 2ℓ_r² - |t - t'|² / 2ℓ_t² + log σ²`` is bilinear in features of the two
-    sides: the chordal term is ``-4/ℓ_r² + (4/ℓ_r²) G²`` with ``G² = quad(q̂) · (w ⊙ quad(q̂'))``
-    (:func:`_quad`), the translation term ``(t·t' - ½|t|² - ½|t'|²) / ℓ_t²``. So K is the one
-    (n, m) array, written by the product and exponentiated in place, and the input gradients
-    are two products of ``W ⊙ K`` (formed by blocks, :func:`bilinear_cross_vjp`) with the
-    features. The arc term ``arccos(|G|)²`` is not bilinear: that path keeps ``G`` and the
-    arc distance and adds the term to the exponent. Distances are not stored otherwise;
-    :meth:`theta_gradient` (rare: the hyperparameters are usually fixed) recomputes them.
-    """
+
+def _arc_weights(B: np.ndarray, G: np.ndarray, d: np.ndarray, inv_r2: float) -> np.ndarray:
+    """``B ⊙ ∂E/∂G`` in place of B: ``∂E/∂G = -(∂d²/∂G) / 2ℓ_r² = sign(G) (d / sin d) / ℓ_r²``."""
+    B *= _arc_ratio(d)
+    B *= np.sign(G)
+    B *= inv_r2
+    return B
+
+
+class _PoseArcGram(Gram):
+    """The arc-distance pose kernels' Gram: the translations' exponent bilinear (:class:`_PoseTerm`),
+    ``G`` and the arc distance kept for the arc term and its gradient."""
+
+    def __init__(self, kernel: _PoseKernel, X: np.ndarray) -> None:
+        self.k, self.term = kernel, _PoseTerm(kernel, X)
+        t = self.term
+        E = bilinear_sym(t.FX, t.FZ, t.u, t.v)
+        self.G = _unit_gram(t.QX)
+        self.d = _arc_distance(self.G)
+        term = self.d * self.d
+        term *= 0.5 / kernel.rotation_length_scale**2
+        E -= term
+        np.exp(E, out=E)
+        E.flat[:: E.shape[0] + 1] = kernel.variance
+        super().__init__(E)
+
+    def theta_gradient(self, W: np.ndarray) -> np.ndarray:
+        return self.term.theta_gradient(W * self.K)
+
+    def input_gradient(self, A: np.ndarray) -> np.ndarray:
+        t, B = self.term, A * self.K
+        gF, r = bilinear_sym_vjp(B, t.FZ)
+        # Σ_ij C_ij ∂G_ij/∂q_k = 2 (C q̂)_k for symmetric C; twice the left argument's gradient in all
+        C = _arc_weights(B, self.G, self.d, 1.0 / self.k.rotation_length_scale**2)
+        return t.left_gradient(2.0 * gF, 2.0 * r, 2.0 * (C @ t.QX))
+
+    def full_gradient(self) -> np.ndarray:
+        return self.K[..., None] * self.term.exponent_gradient()
+
+
+class _PoseArcCrossGram(CrossGram):
+    """The arc-distance pose kernels' cross gram (see :class:`_PoseArcGram`)."""
 
     def __init__(self, kernel: _PoseKernel, X: np.ndarray, Z: np.ndarray) -> None:
-        self.k, self.X, self.Z = kernel, X, Z
-        (self.QX, self.nX), (self.QZ, self.nZ) = _rotations(X), _rotations(Z)
-        self.chordal = kernel.rotation_distance == "chordal"
-        inv_r2 = 1.0 / kernel.rotation_length_scale**2
-        # E = FX FZᵀ + u + v: features FX (n, f) with their scales folded in (self.scale), FZ (m, f)
-        fx, fz, scale = [], [], []
-        u, v = np.full(X.shape[0], np.log(kernel.variance)), np.zeros(Z.shape[0])
-        if self.chordal:  # -½ · 8 (1 - G²) / ℓ_r²
-            c = (4.0 * inv_r2) * _QUAD_WEIGHTS
-            fx.append(_quad(self.QX) * c)
-            fz.append(_quad(self.QZ))
-            scale.append(c)
-            u -= 4.0 * inv_r2
-        if kernel.has_translation:  # -½ |t - t'|² / ℓ_t²
-            inv_t2 = 1.0 / kernel.translation_length_scale**2
-            self.TX, self.TZ = _translations(X, self.nX), _translations(Z, self.nZ)
-            fx.append(self.TX * inv_t2)
-            fz.append(self.TZ)
-            scale.append(np.full(3, inv_t2))
-            u -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TX, self.TX)
-            v -= (0.5 * inv_t2) * np.einsum("ij,ij->i", self.TZ, self.TZ)
-        self.FX = np.concatenate(fx, axis=1) if fx else np.zeros((X.shape[0], 0))
-        self.FZ = np.concatenate(fz, axis=1) if fz else np.zeros((Z.shape[0], 0))
-        self.scale = np.concatenate(scale) if scale else np.zeros(0)
-        E = bilinear_cross(self.FX, self.FZ, u, v)
-        if not self.chordal:  # E -= d² / 2ℓ_r², d = arccos(min(1, |G|))
-            self.G = self.QX @ self.QZ.T  # no diagonal set to 1: X and Z are different sets
-            self.d = np.abs(self.G)
-            np.minimum(self.d, 1.0, out=self.d)
-            np.arccos(self.d, out=self.d)
-            term = self.d * self.d
-            term *= 0.5 * inv_r2
-            E -= term
+        self.k, self.term = kernel, _PoseTerm(kernel, X, Z)
+        t = self.term
+        E = bilinear_cross(t.FX, t.FZ, t.u, t.v)
+        self.G = t.QX @ t.QZ.T  # no diagonal set to 1: X and Z are different sets
+        self.d = _arc_distance(self.G)
+        term = self.d * self.d
+        term *= 0.5 / kernel.rotation_length_scale**2
+        E -= term
         np.exp(E, out=E)
         super().__init__(E)
 
     def theta_gradient(self, W: np.ndarray) -> np.ndarray:
-        k, WK = self.k, W * self.K
-        D_rot = _rotation_term(self.QX @ self.QZ.T, "chordal") if self.chordal else self.d * self.d
-        sums = [float(np.sum(WK * D_rot)) / k.rotation_length_scale**2]
-        if k.has_translation:
-            sums.append(sq_dist_cross_contraction(WK, self.TX, self.TZ) / k.translation_length_scale**2)
-        return k._theta_gradient(WK.sum(), sums)
+        return self.term.theta_gradient(W * self.K)
 
     def input_gradients(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k = self.k
-        # ∂(Σ W ⊙ K)/∂E = B = W ⊙ K; by blocks inside the products unless the arc term needs it whole
-        B = None if self.chordal else W * self.K
-        if self.FX.shape[1]:
-            if B is None:
-                gFX, r, gFZ, c = bilinear_cross_vjp(W, self.FX, self.FZ, factor=self.K)
-            else:
-                gFX, r, gFZ, c = bilinear_cross_vjp(B, self.FX, self.FZ)
-            gFX = gFX * self.scale  # by the unscaled X features (FX has the scales folded in)
-        if self.chordal:
-            gqX, gqZ = _quad_vjp(self.QX, gFX[:, :10]), _quad_vjp(self.QZ, gFZ[:, :10])
-        else:
-            # ∂E/∂G = -(∂d²/∂G) / 2ℓ_r² = sign(G) (d / sin d) / ℓ_r²;  Σ_ij C_ij ∂G_ij/∂q̂_X = C Q̂_Z, ∂/∂q̂_Z = Cᵀ Q̂_X
-            B *= _arc_ratio(self.d)
-            B *= np.sign(self.G)
-            B *= 1.0 / k.rotation_length_scale**2
-            gqX, gqZ = B @ self.QZ, B.T @ self.QX
-        if not k.has_translation:
-            return _ambient_gradient(self.X, self.QX, self.nX, gqX), _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ)
-        # E ∋ t·t'/ℓ_t² - ½(|t|² + |t'|²)/ℓ_t²: the offsets' parts come with the row and column sums
-        inv_t2 = 1.0 / k.translation_length_scale**2
-        gtX = gFX[:, -3:] - (inv_t2 * r)[:, None] * self.TX
-        gtZ = gFZ[:, -3:] - (inv_t2 * c)[:, None] * self.TZ
-        return (
-            _ambient_gradient(self.X, self.QX, self.nX, gqX, self.TX, gtX),
-            _ambient_gradient(self.Z, self.QZ, self.nZ, gqZ, self.TZ, gtZ),
-        )
+        t, B = self.term, W * self.K
+        gFX, r, gFZ, c = bilinear_cross_vjp(B, t.FX, t.FZ)
+        # Σ_ij C_ij ∂G_ij/∂q̂_X = C Q̂_Z, ∂/∂q̂_Z = Cᵀ Q̂_X
+        C = _arc_weights(B, self.G, self.d, 1.0 / self.k.rotation_length_scale**2)
+        return t.left_gradient(gFX, r, C @ t.QZ), t.right_gradient(gFZ, c, C.T @ t.QX)
 
 
 class _PoseKernel(Kernel):
@@ -323,8 +352,15 @@ class _PoseKernel(Kernel):
         """True when the kernel is positive definite for every input set (chordal rotations)."""
         return self.rotation_distance == "chordal"
 
+    @property
+    def _fusable(self) -> bool:
+        return self.rotation_distance == "chordal"  # the arc term is not bilinear
+
+    def _exp_terms(self, X: np.ndarray, Z: np.ndarray | None = None) -> ExpTerms:
+        return [(_PoseTerm(self, X, Z), 0, X.shape[1])]
+
     def _gram(self, X: np.ndarray) -> Gram:
-        return _PoseGram(self, X)
+        return _ExpGram(self._exp_terms(X), X.shape[1]) if self._fusable else _PoseArcGram(self, X)
 
     def _cross(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
         (QX, nX), (QY, nY) = _rotations(X), _rotations(Y)
@@ -337,7 +373,9 @@ class _PoseKernel(Kernel):
         return np.full(X.shape[0], self.variance)
 
     def _cross_gram(self, X: np.ndarray, Z: np.ndarray) -> CrossGram:
-        return _PoseCrossGram(self, X, Z)
+        if self._fusable:
+            return _ExpCrossGram(self._exp_terms(X, Z), X.shape[1])
+        return _PoseArcCrossGram(self, X, Z)
 
     def _diag_gram(self, X: np.ndarray) -> DiagGram:
         # stationary: k(x, x) = σ² for every ambient x; only the variance moves it
