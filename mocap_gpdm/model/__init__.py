@@ -3,8 +3,11 @@
 - :mod:`~mocap_gpdm.model.spaces` — where kernel inputs live (R^d, unit quaternions, unit dual quaternions);
 - :mod:`~mocap_gpdm.model.kernels` — kernels with log-space hyperparameters and contracted gradients;
 - :mod:`~mocap_gpdm.model.linalg` — the jittered Cholesky that reports its jitter;
-- :mod:`~mocap_gpdm.model.conditioning` — :class:`ConditionedGP`, the one GP solver (factor, α,
+- :mod:`~mocap_gpdm.model.conditioning` — :class:`ConditionedGP`, the exact GP solver (factor, α,
   likelihood, gradient weights, predictive mean and variance) that everything below uses;
+  :mod:`~mocap_gpdm.model.inducing` — :class:`InducingGP`, the sparse one behind the same
+  interface (Titsias' collapsed bound through M inducing inputs); :mod:`~mocap_gpdm.model.gp_term`
+  evaluates either as one term of an objective;
 - :mod:`~mocap_gpdm.model.gp` — exact GP regression with type-II maximum likelihood;
 - :mod:`~mocap_gpdm.model.latent` — the GPDM's latent spaces (R^d, SO(3), SE(3)), each owning its
   parametrisation, initialisation, default kernels and display, found by name in a registry;
@@ -15,6 +18,7 @@
 from .conditioning import ConditionedGP
 from .gp import FitReport, GaussianProcess
 from .gpdm import GPDM, GPDMReport
+from .inducing import InducingGP
 from .kernels import (
     KERNEL_NAMES,
     KERNELS,
@@ -58,6 +62,7 @@ __all__ = [
     "load_gpdm",
     "ModelFileError",
     "ConditionedGP",
+    "InducingGP",
     "GaussianProcess",
     "FitReport",
     "Kernel",

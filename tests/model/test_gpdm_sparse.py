@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_gpdm.model.gpdm import DEFAULT_INDUCING, GPDM, SPARSE_ABOVE
+from mocap_gpdm.model.gpdm import DEFAULT_INDUCING, EXACT_TOL, GPDM, SPARSE_ABOVE, SPARSE_TOL
 from mocap_gpdm.model.inducing import InducingGP
 from mocap_gpdm.model.persistence import load_gpdm, save_gpdm
 
@@ -69,3 +69,21 @@ def test_resume_continues_a_sparse_fit(fits, trajectory):
     again = GPDM("se3", order=2, inducing=M).fit(trajectory[:80], resume=sparse, max_iter=5)
     assert again.report_.objective <= sparse.report_.objective + 1e-6 * abs(sparse.report_.objective)
     assert again.report_.iterations >= sparse.report_.iterations
+
+
+@pytest.mark.parametrize(("inducing", "tol"), [(0, EXACT_TOL), (M, SPARSE_TOL)])
+def test_default_tolerance_follows_the_solver(inducing, tol, trajectory, monkeypatch):
+    import mocap_gpdm.model.gpdm as gpdm_module
+
+    seen = {}
+    real = gpdm_module.minimize
+
+    def spy(*args, **kwargs):
+        seen.update(kwargs["options"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(gpdm_module, "minimize", spy)
+    GPDM("se3", inducing=inducing).fit(trajectory[:40], max_iter=3)
+    assert seen["ftol"] == tol
+    GPDM("se3", inducing=inducing).fit(trajectory[:40], max_iter=3, tol=1e-3)
+    assert seen["ftol"] == 1e-3
