@@ -7,6 +7,8 @@ from mocap_gpdm.model.conditioning import ConditionedGP
 from mocap_gpdm.model.inducing import InducingGP
 from mocap_gpdm.model.kernels import RBF
 
+from .test_latent import numeric_gradient
+
 N, M, C = 40, 9, 3
 
 
@@ -71,16 +73,6 @@ def test_predictions_match_titsias_dense_posterior(problem):
     np.testing.assert_allclose(gp.variance_matrix(), np.linalg.inv(K_uu) - Sigma, rtol=1e-6, atol=1e-8)
 
 
-def _fd(f, a, h=1e-6):
-    g = np.zeros_like(a)
-    for idx in np.ndindex(a.shape):
-        ap, am = a.copy(), a.copy()
-        ap[idx] += h
-        am[idx] -= h
-        g[idx] = (f(ap) - f(am)) / (2 * h)
-    return g
-
-
 def test_gradients_against_finite_differences(problem):
     k, X, Z, T, noise = problem
     K_uu, K_fu, kd = k(Z), k(X, Z), k.diag(X)
@@ -90,12 +82,12 @@ def test_gradients_against_finite_differences(problem):
         return InducingGP(K_uu, K_fu, kd, T, noise).data_term()
 
     # K_uu enters symmetrically: perturb both triangles and compare the symmetric derivative
-    fd_uu = _fd(lambda A: term(K_uu=0.5 * (A + A.T)), K_uu)
+    fd_uu = numeric_gradient(lambda A: term(K_uu=0.5 * (A + A.T)), K_uu)
     np.testing.assert_allclose(g.K_uu, 0.5 * (fd_uu + fd_uu.T), rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(g.K_fu, _fd(lambda A: term(K_fu=A), K_fu), rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(g.targets, _fd(lambda A: term(T=A), T), rtol=1e-5, atol=1e-5)
-    assert g.k_diag * N == pytest.approx(_fd(lambda a: term(kd=kd + a[0]), np.zeros(1))[0], rel=1e-6)
-    assert g.noise == pytest.approx(_fd(lambda a: term(noise=a[0]), np.array([noise]))[0], rel=1e-5)
+    np.testing.assert_allclose(g.K_fu, numeric_gradient(lambda A: term(K_fu=A), K_fu), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(g.targets, numeric_gradient(lambda A: term(T=A), T), rtol=1e-5, atol=1e-5)
+    assert g.k_diag * N == pytest.approx(numeric_gradient(lambda a: term(kd=kd + a[0]), np.zeros(1))[0], rel=1e-6)
+    assert g.noise == pytest.approx(numeric_gradient(lambda a: term(noise=a[0]), np.array([noise]))[0], rel=1e-5)
 
 
 def test_bad_input_is_refused(problem):
