@@ -329,7 +329,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
         if expected > 60.0:
             print(
                 f"note: this fit may take about {_duration(expected)} ({1000 * per_eval:.0f} ms per evaluation "
-                f"measured on this machine, ~1200 evaluations to convergence); {checkpoint} is updated every "
+                f"measured on this machine, ~{expected / per_eval:.0f} evaluations); {checkpoint} is updated every "
                 "10 iterations, Ctrl-C stops and keeps the best state, --resume continues. Fewer frames "
                 "(--every) train faster.", file=sys.stderr, flush=True,
             )  # fmt: skip

@@ -196,10 +196,19 @@ def fit_gpdm(
 def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int) -> tuple[float, float]:
     """Expected seconds of a fit: ``(per_evaluation, whole_fit)``.
 
-    One objective evaluation is timed on the data (:meth:`GPDM.evaluation_seconds`); a
-    fit to convergence took 700-1500 evaluations on CMU walks of 100-1000 frames (more
-    for longer clips), so the whole fit is estimated as 1200 evaluations, or the
-    iteration cap (1.1 evaluations per iteration) if that is lower.
+    One objective evaluation is timed on the data (:meth:`GPDM.evaluation_seconds`, with the
+    solver the fit will use). A fit to convergence took 700-1500 evaluations with the exact
+    solver on CMU walks of 100-1000 frames and 520-690 with the sparse one (its looser
+    tolerance) on 1000-10,000 frames, so the whole fit is estimated as
+    :data:`EXACT_EVALUATIONS` or :data:`SPARSE_EVALUATIONS` evaluations, or the iteration cap
+    (1.1 evaluations per iteration) if that is lower.
     """
     per_eval = model.evaluation_seconds(data.obs.Y, data.obs.sequence_starts, repeat=2)
-    return per_eval, per_eval * min(1200.0, 1.1 * iters)
+    typical = SPARSE_EVALUATIONS if model.inducing_for(data.obs.Y.shape[0]) else EXACT_EVALUATIONS
+    return per_eval, per_eval * min(typical, 1.1 * iters)
+
+
+#: Evaluations of a typical exact fit to convergence (for :func:`estimate_fit_seconds`).
+EXACT_EVALUATIONS = 1200.0
+#: Evaluations of a typical sparse fit to convergence.
+SPARSE_EVALUATIONS = 700.0
