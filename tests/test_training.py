@@ -92,6 +92,12 @@ def test_more_frames_than_a_model_file_holds_are_refused_before_training(two_cli
     with pytest.raises(ValueError, match=r"480 training frames.*at most 100 .*--every 5\)"):
         prepare_training(two_clips, every=1)
     assert prepare_training(two_clips, every=5).obs.Y.shape[0] == 96
+    with pytest.raises(ValueError, match="--inducing M trains more"):
+        prepare_training(two_clips, every=1, inducing=0)
+    assert prepare_training(two_clips, every=1, inducing=8).obs.Y.shape[0] == 480  # the sparse solver's limit
+    monkeypatch.setattr(fit, "MAX_SPARSE_MODEL_FRAMES", 200)
+    with pytest.raises(ValueError, match=r"the sparse GPDM trains and loads at most 200"):
+        prepare_training(two_clips, every=1, inducing=8)
 
 
 def test_checkpoint_round_trip_and_refusals(two_clips, tmp_path):

@@ -186,6 +186,17 @@ def test_too_many_frames(model_file, monkeypatch):
         load_gpdm(model_file)
 
 
+def test_a_sparse_model_has_its_own_frame_limit(tmp_path, monkeypatch):
+    rng = np.random.default_rng(3)
+    Y = np.cumsum(rng.normal(size=(30, 4)), axis=0)
+    path = save_gpdm(GPDM("euclidean", inducing=6).fit(Y, max_iter=5), tmp_path / "sparse.npz")
+    monkeypatch.setattr(persistence, "MAX_MODEL_FRAMES", 10)  # an exact model of 30 frames would be refused
+    assert load_gpdm(path)[0].solver == "inducing"
+    monkeypatch.setattr(persistence, "MAX_SPARSE_MODEL_FRAMES", 10)
+    with pytest.raises(ModelFileError, match="at most 10 are loaded .a sparse GPDM"):
+        load_gpdm(path)
+
+
 def test_meta_must_be_a_model(model_file, tmp_path):
     parts = members(model_file)
     meta = json.loads(str(np.load(io.BytesIO(parts["meta.npy"]))))
