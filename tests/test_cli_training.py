@@ -221,6 +221,10 @@ def test_inducing_trains_the_sparse_solver_and_says_so(tmp_path, capsys):
     assert main(["predict", str(out / "model.npz"), "--frames", "5", "--samples", "3", "--npz", str(tmp_path / "p.npz"),
                  "--rrd", str(tmp_path / "p.rrd")]) == 0  # fmt: skip
     assert main(["view", str(out / "model.npz"), "--rrd", str(tmp_path / "v.rrd")]) == 0
+    from tests.viz.conftest import read_rrd
+
+    inducing = read_rrd(tmp_path / "v.rrd")["/latent/inducing"]["Points3D:positions"][0]
+    assert np.asarray(inducing).shape == (16, 3)  # the observation GP's inducing inputs in the latent view
     exact = tmp_path / "exact"
     assert main([*args[:-1], str(exact)]) == 0  # "auto": a short clip trains the exact GPs
     report = json.loads((exact / "report.json").read_text())

@@ -144,4 +144,5 @@ def latent_scene(
     return LatentScene(
         trajectories=strips, frames=np.arange(n, dtype=np.int64), n_learned=int(rows), positions=pos, rotations=q,
         axes=vectors, prediction=prediction, next_positions=nxt, band=band, rotation_tips=tips,
+        inducing=latent_frames(model, model.observation_support_)[0] if model.solver == "inducing" else None,
     )  # fmt: skip

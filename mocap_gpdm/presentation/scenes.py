@@ -192,6 +192,9 @@ class LatentScene(_Frozen):
         of the rotated x, y, z axes around ``next_positions`` (sample-major: x, y, z of the
         first sample, then of the second, ...); None for latents without a projected
         Gaussian (``projected``) or without samples.
+    inducing : ndarray, shape (M, 3), or None
+        Drawn positions of the observation GP's inducing inputs (a sparse model); None for an
+        exact one.
     """
 
     trajectories: tuple[Array, ...]
@@ -204,6 +207,7 @@ class LatentScene(_Frozen):
     next_positions: Array
     band: UncertaintyBand | None
     rotation_tips: Array | None
+    inducing: Array | None = None
 
 
 @dataclass(frozen=True)

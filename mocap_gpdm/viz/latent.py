@@ -5,6 +5,8 @@ kernel's length scale):
 
 * ``latent/trajectory``: static line strips of the learned states, one per sequence;
 * ``latent/prediction``: static line strip of the mean prediction after the training window;
+* ``latent/inducing``: static points, the observation GP's inducing inputs of a sparse model
+  (drawn where :meth:`~mocap_gpdm.model.latent.LatentSpace.display` puts a state);
 * ``latent/pose``: the frame of the state at every frame (learned, then predicted): three
   :class:`rerun.Arrows3D`, its rotated x (red), y (green) and z (blue) axes;
 * ``latent/uncertainty/translation``: :class:`rerun.Ellipsoids3D` per frame, the 2σ ball of
@@ -31,6 +33,7 @@ __all__ = ["log_latent"]
 
 _AXIS_COLORS = np.array([[230, 60, 60], [60, 200, 60], [60, 110, 240]], dtype=np.uint8)
 _PREDICTION = (255, 150, 40)
+_INDUCING = (70, 210, 220)
 
 
 def log_latent(rec, scene: LatentScene) -> None:
@@ -50,6 +53,9 @@ def log_latent(rec, scene: LatentScene) -> None:
     if scene.prediction is not None:
         strip = scene.prediction.astype(np.float32)
         rec.log("latent/prediction", rr.LineStrips3D([strip], radii=0.006, colors=_PREDICTION), static=True)
+    if scene.inducing is not None:
+        rec.log("latent/inducing", rr.Points3D(scene.inducing.astype(np.float32), colors=_INDUCING,
+                                               radii=rr.components.Radius.ui_points(4.0)), static=True)  # fmt: skip
     origins = np.repeat(scene.positions[:, None, :], 3, axis=1)  # one arrow per axis
     rec.log("latent/pose", rr.Arrows3D.from_fields(colors=_AXIS_COLORS, radii=0.004), static=True)
     rec.send_columns(
