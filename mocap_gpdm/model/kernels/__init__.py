@@ -20,8 +20,9 @@ import numpy as np
 
 from ...errors import InputError
 from ..spaces import space_from_dict
-from .base import Constant, CrossGram, DiagGram, Gram, Hyperparameter, Kernel, Product, Sum, White
+from .base import Constant, Hyperparameter, Kernel, Product, Sum, White
 from .euclidean import RBF, Linear
+from .grams import CrossGram, DiagGram, Gram
 from .history import StateHistoryKernel
 from .rotation import ArcKernel, ChordalKernel, MagKernel, SE3Kernel
 

@@ -14,7 +14,8 @@ from ._sqdist import (
     sq_dist_cross_contraction,
     sq_dist_cross_contraction_per_dim,
 )
-from .base import CrossGram, DiagGram, ExpTerm, ExpTerms, Gram, Kernel, _ExpCrossGram, _ExpGram, _ScaledDiagGram
+from .base import Kernel, _ScaledDiagGram
+from .grams import CrossGram, DiagGram, ExpTerm, ExpTerms, Gram, _ExpCrossGram, _ExpGram
 
 __all__ = ["RBF", "Linear"]
 

@@ -15,18 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..spaces import StateHistory
-from .base import (
-    CrossGram,
-    DiagGram,
-    ExpTerms,
-    Gram,
-    Kernel,
-    _ExpCrossGram,
-    _ExpGram,
-    _Pair,
-    _PairCrossGram,
-    _PairDiagGram,
-)
+from .base import Kernel, _Pair, _PairCrossGram, _PairDiagGram
+from .grams import CrossGram, DiagGram, ExpTerms, Gram, _ExpCrossGram, _ExpGram
 
 __all__ = ["StateHistoryKernel"]
 
