@@ -99,10 +99,7 @@ class ConditionedGP:
 
     def gradient_weights(self) -> Array:
         """``W = α αᵀ - m (K + σ²I)⁻¹`` (n, n): ``∂ log p / ∂θ = ½ Σ W ⊙ ∂K/∂θ`` (eq. 5.9)."""
-        W = self.factor.inverse()
-        W *= -self.m
-        W += self.alpha @ self.alpha.T
-        return W
+        return self.factor.weighted_inverse(-self.m, self.alpha)
 
     def mean(self, K_cross: npt.ArrayLike) -> Array:
         """Predictive mean ``K_* α`` (k, m) from the cross-covariances ``K_*`` (k, n) (Alg. 2.1 line 4)."""

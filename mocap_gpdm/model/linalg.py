@@ -106,13 +106,37 @@ class CholeskyFactor:
 
     def inverse(self) -> np.ndarray:
         """``(K + jitter I)⁻¹`` from the factor (LAPACK potri), symmetric, shape (n, n)."""
+        return self.weighted_inverse(1.0)
+
+    def weighted_inverse(self, scale: float, B: np.ndarray | None = None) -> np.ndarray:
+        """``B Bᵀ + scale · (K + jitter I)⁻¹``, symmetric, shape (n, n), from one LAPACK potri.
+
+        With ``B`` (n, c), e.g. ``α`` and ``scale = -c``, it is the GP gradient weight
+        ``W = α αᵀ - c K⁻¹``: the rank-c update goes into potri's lower triangle by one BLAS
+        syrk (half a matrix product), and the triangle is mirrored in place, so no second
+        n × n array is formed.
+        """
         inv, info = sla.lapack.dpotri(self.L, lower=1)
         if info != 0:  # pragma: no cover - L came from a successful potrf
             raise KernelMatrixError(f"potri failed with info={info}")
-        # potri fills the lower triangle; the upper one is L's, i.e. zero: mirror it
-        full = inv + inv.T
-        full[np.diag_indices_from(full)] = np.diag(inv)
-        return full
+        if B is not None:  # lower triangle of B Bᵀ + scale · inv, in place
+            inv = sla.blas.dsyrk(1.0, np.asarray(B, dtype=np.float64), beta=float(scale), c=inv, trans=0, lower=1,
+                                 overwrite_c=1)  # fmt: skip
+        elif scale != 1.0:
+            inv *= scale
+        return mirror_lower(inv)
+
+
+def mirror_lower(A: np.ndarray, block: int = 256) -> np.ndarray:
+    """Copy the lower triangle of the square ``A`` onto its upper one, in place, by blocks; returns ``A``."""
+    n = A.shape[0]
+    for s in range(0, n, block):
+        e = min(n, s + block)
+        A[s:e, e:] = A[e:, s:e].T  # the block row right of the diagonal block from the block column below it
+        square = A[s:e, s:e]
+        upper = np.triu_indices(e - s, 1)
+        square[upper] = square.T[upper]
+    return A
 
 
 def min_eigenvalue(K: npt.ArrayLike) -> float:

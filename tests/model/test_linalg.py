@@ -57,3 +57,18 @@ def test_rejects_bad_matrices():
         jittered_cholesky(np.zeros((2, 3)))
     with pytest.raises(KernelMatrixError, match="NaN"):
         jittered_cholesky(np.array([[np.nan]]))
+
+
+@pytest.mark.parametrize("n", [1, 7, 300, 600])
+def test_weighted_inverse_is_the_gradient_weight(n, rng):
+    """``B Bᵀ + s K⁻¹`` from one potri and a syrk, exactly symmetric (the mirror is in place, by blocks)."""
+    from mocap_gpdm.model.linalg import jittered_cholesky
+
+    A = rng.normal(size=(n, n))
+    K = A @ A.T + n * np.eye(n)
+    B = rng.normal(size=(n, 4))
+    factor = jittered_cholesky(K)
+    W = factor.weighted_inverse(-4.0, B)
+    np.testing.assert_allclose(W, B @ B.T - 4.0 * np.linalg.inv(K), rtol=1e-10, atol=1e-12)
+    assert np.array_equal(W, W.T)
+    np.testing.assert_allclose(factor.inverse(), np.linalg.inv(K), rtol=1e-10, atol=1e-14)
