@@ -44,7 +44,7 @@ def long_rows(data: Path, n_rows: int):
 
     clips = [load_clip(data / p) for p in LONG_CLIPS]
     copies = math.ceil(n_rows / sum(c.n_frames for c in clips))
-    obs = prepare_training(clips * copies, inducing=1).obs
+    obs = prepare_training(clips * copies).obs  # ≥ 2096 rows: the sparse solver's frame limit applies
     starts = [int(s) for s in obs.sequence_starts if s <= n_rows - 3]
     return obs.Y[:n_rows], starts
 

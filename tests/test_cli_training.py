@@ -233,3 +233,13 @@ def test_inducing_trains_the_sparse_solver_and_says_so(tmp_path, capsys):
         with pytest.raises(SystemExit):
             main([*args, "--inducing", bad])
         assert "--inducing" in capsys.readouterr().err
+
+
+def test_inducing_help_states_the_defaults():
+    """The parser's help names the solver defaults literally (it is built without importing the model)."""
+    from mocap_gpdm.cli import build_parser
+    from mocap_gpdm.model.gpdm import DEFAULT_INDUCING, SPARSE_ABOVE
+
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    (action,) = [a for a in train._actions if "--inducing" in a.option_strings]
+    assert f"exact below {SPARSE_ABOVE} training frames, {DEFAULT_INDUCING} inducing inputs" in action.help

@@ -61,6 +61,7 @@ __all__ = [
     "DEFAULT_INDUCING",
     "EXACT_TOL",
     "SPARSE_TOL",
+    "inducing_for",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -81,6 +82,13 @@ SPARSE_TOL = 1e-5
 #: From this many frames on (and with two cores or more) a fit evaluates its two GP terms on two
 #: threads; below, handing a term to a thread costs more than it saves.
 PARALLEL_TERMS_FROM = 1000
+
+
+def inducing_for(inducing: int | str, n_frames: int) -> int:
+    """Inducing inputs per GP of the setting ``inducing`` (``"auto"`` or M) for ``n_frames`` frames (0: exact)."""
+    if inducing != "auto":
+        return int(inducing)
+    return DEFAULT_INDUCING if n_frames >= SPARSE_ABOVE else 0
 
 
 def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
@@ -210,9 +218,7 @@ class GPDM(GPDMPredictions):
 
     def inducing_for(self, n_frames: int) -> int:
         """Inducing inputs per GP that a fit of ``n_frames`` training frames uses (0: the exact solver)."""
-        if self.inducing != "auto":
-            return int(self.inducing)
-        return DEFAULT_INDUCING if n_frames >= SPARSE_ABOVE else 0
+        return inducing_for(self.inducing, n_frames)
 
     @property
     def solver(self) -> str:

@@ -178,9 +178,10 @@ class GPDMObjective:
         coincide) do not give nearly equal inducing inputs and a singular ``K_uu``.
         """
         P = np.asarray(P, dtype=np.float64)
-        rows_Y = spread_rows(self.latent.points(P), self.n_inducing_Y)
+        X = self.latent.points(P)
+        rows_Y = spread_rows(X, self.n_inducing_Y)
         tr = self.transitions
-        X_in, _ = tr.inputs(self.latent, P, self.latent.points(P))
+        X_in, _ = tr.inputs(self.latent, P, X)
         rows_X = spread_rows(X_in, self.n_inducing_X)
         U_X = P[tr.this[rows_X]]
         if tr.history:

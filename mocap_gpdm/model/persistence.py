@@ -121,11 +121,8 @@ def load_gpdm(path: str | os.PathLike[str]) -> tuple[GPDM, dict[str, Any], dict[
     sparse = meta.get("solver") == "inducing"
     limit = MAX_SPARSE_MODEL_FRAMES if sparse else MAX_MODEL_FRAMES
     if n_frames > limit:
-        why = "N x M" if sparse else "an exact GPDM factorises an N x N matrix of them"
-        raise ModelFileError(
-            f"{path}: a model of {n_frames} latent frames; at most {limit} are loaded "
-            f"({'a sparse GPDM holds ' + why + ' cross-covariances' if sparse else why})"
-        )
+        why = "a sparse GPDM holds N x M cross-covariances" if sparse else "an exact GPDM factorises an N x N matrix"
+        raise ModelFileError(f"{path}: a model of {n_frames} latent frames; at most {limit} are loaded ({why})")
     try:
         model = GPDM.from_state(files, meta)
     except (KeyError, TypeError, ValueError) as exc:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
-from ..model.gpdm import GPDM, SPARSE_ABOVE, observation_kernel
+from ..model.gpdm import GPDM, inducing_for, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES, MAX_SPARSE_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
@@ -125,7 +125,7 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         train.append(c.subsample(1, 0, n_train))
         held.append(c.subsample(1, n_train) if n_train < c.n_frames else None)
     n_rows = sum(c.n_frames for c in train)
-    exact = inducing == 0 or (inducing == "auto" and n_rows < SPARSE_ABOVE)
+    exact = inducing_for(inducing, n_rows) == 0
     limit = MAX_MODEL_FRAMES if exact else MAX_SPARSE_MODEL_FRAMES
     if n_rows > limit:
         why = "its kernel matrices are frames × frames; --inducing M trains more" if exact else "frames × M"

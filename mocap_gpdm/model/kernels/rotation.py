@@ -229,20 +229,11 @@ class _PoseTerm(ExpTerm):
         return k._theta_gradient(WK.sum() if not k._specs["variance"].fixed else 0.0, sums)
 
     def exponent_gradient(self) -> np.ndarray:
-        k, out = self.k, []
-        n = self.X.shape[0]
-        if not k._specs["variance"].fixed:
-            out.append(np.ones((n, n)))
+        k, n = self.k, self.X.shape[0]
         terms = [self._rotation_distance() / k.rotation_length_scale**2]
         if k.has_translation:
             terms.append(sq_dist(self.TX) / k.translation_length_scale**2)
-        if k.tied:
-            if not k._specs["length_scale"].fixed:
-                out.append(sum(terms))
-        else:
-            for name, term in zip(k._length_names, terms, strict=True):
-                if not k._specs[name].fixed:
-                    out.append(term)
+        out = k._theta_ordered(np.ones((n, n)), terms)
         return np.stack(out, axis=-1) if out else np.zeros((n, n, 0))
 
 
@@ -384,17 +375,14 @@ class _PoseKernel(Kernel):
 
     def _theta_gradient(self, total: float, sums: list[float]) -> np.ndarray:
         """``theta``-ordered gradient from ``Σ W⊙K`` (variance) and ``Σ W⊙K⊙D_c/ℓ_c²`` per length scale."""
-        out = []
-        if not self._specs["variance"].fixed:
-            out.append(total)
+        return np.array(self._theta_ordered(total, sums), dtype=np.float64)
+
+    def _theta_ordered(self, variance, lengths: list) -> list:
+        """The free ones of ``variance`` and the per-length-scale ``lengths`` (summed when tied), in ``theta`` order."""
+        out = [] if self._specs["variance"].fixed else [variance]
         if self.tied:
-            if not self._specs["length_scale"].fixed:
-                out.append(sum(sums))
-        else:
-            for name, s in zip(self._length_names, sums, strict=True):
-                if not self._specs[name].fixed:
-                    out.append(s)
-        return np.array(out, dtype=np.float64)
+            return out + ([] if self._specs["length_scale"].fixed else [sum(lengths)])
+        return out + [x for name, x in zip(self._length_names, lengths, strict=True) if not self._specs[name].fixed]
 
 
 class ArcKernel(_PoseKernel):
