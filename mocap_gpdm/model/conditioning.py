@@ -64,9 +64,7 @@ class ConditionedGP:
     """
 
     def __init__(self, K: npt.ArrayLike, targets: npt.ArrayLike, noise: float = 0.0, *, warn: bool = True) -> None:
-        Ky = np.array(K, dtype=np.float64, copy=True)
-        Ky[np.diag_indices_from(Ky)] += noise
-        self.factor: CholeskyFactor = jittered_cholesky(Ky, warn=warn)  # R&W Alg. 2.1 line 2
+        self.factor: CholeskyFactor = jittered_cholesky(K, noise=noise, warn=warn)  # R&W Alg. 2.1 line 2
         self.targets = np.asarray(targets, dtype=np.float64)
         self.alpha = self.factor.solve(self.targets)  # line 3
 

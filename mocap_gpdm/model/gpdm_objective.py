@@ -291,7 +291,8 @@ class GPDMObjective:
         Z_Y, Z_X = inducing_points(self.latent, u["inducing_Y"], u["inducing_X"]) if self.sparse else (None, None)
 
         # The two GP terms are independent until their gradients meet on the latents: with
-        # `parallel`, the observation term runs on a second thread (numpy and LAPACK release the GIL).
+        # `parallel`, the observation term runs on a second thread (numpy's products and the LAPACK calls of
+        # model._lapack release the GIL, so the two factorisations run side by side).
         X = self.latent.points(P)
         Yw = self.Y * w
         tr = self.transitions

@@ -47,12 +47,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import solve_triangular
-from scipy.linalg.blas import dtrsm
 
 from ..errors import InputError
+from ._lapack import syrk_lower, trsm_lower
 from .conditioning import LOG_2PI, clip_variance
-from .linalg import CholeskyFactor, jittered_cholesky
+from .linalg import CholeskyFactor, jittered_cholesky, mirror_lower
 
 __all__ = ["InducingGP", "InducingGradients"]
 
@@ -138,15 +137,15 @@ class InducingGP:
         # Aᵀ = K_fu L_u⁻ᵀ / σ (n, M) by one BLAS trsm from the right. Forming A Aᵀ from K_uf K_fu
         # instead (GPy's VarDTC) saves this solve but squares the condition number: with repeated
         # clips the inducing inputs nearly coincide and B then comes out indefinite.
-        self._At = dtrsm(1.0 / sigma, self.factor.L, K_fu, side=1, lower=1, trans_a=1)
-        self._AAt = self._At.T @ self._At  # A Aᵀ (M, M)
+        self._At = trsm_lower(self.factor.L, np.array(K_fu, order="C"), right=True, transpose=True, alpha=1.0 / sigma)
+        self._AAt = mirror_lower(syrk_lower(1.0, self._At, 0.0, np.zeros((M, M)), transpose=True))  # A Aᵀ (M, M)
         B = self._AAt.copy()
         B[np.diag_indices(M)] += 1.0
         self._factor_B: CholeskyFactor = jittered_cholesky(B, warn=False)  # eigenvalues ≥ 1: never needs jitter
         self._AT = self._At.T @ self.targets  # A T (M, c)
         self._c = self._factor_B.solve(self._AT)  # B⁻¹ A T
         # α_u = σ⁻¹ L_u⁻ᵀ B⁻¹ A T
-        self.alpha = solve_triangular(self.factor.L, self._c, lower=True, trans="T", check_finite=False) / sigma
+        self.alpha = trsm_lower(self.factor.L, self._c.copy(), transpose=True, alpha=1.0 / sigma)
 
     @property
     def n(self) -> int:
@@ -201,8 +200,8 @@ class InducingGP:
         sigma, s2, c, M = np.sqrt(self.noise), self.noise, self.m, self.n_inducing
         L, eye, T, C = self.factor.L, np.eye(M), self.targets, self._c
         A_beta = (self._AT - self._AAt @ C) / s2  # A β (M, c), β = (Q + σ²I)⁻¹ T never formed here
-        E = sigma * solve_triangular(L, A_beta, lower=True, trans="T", check_finite=False)  # Vᵀ β
-        L_inv = solve_triangular(L, eye, lower=True, check_finite=False)
+        E = trsm_lower(L, A_beta, transpose=True, alpha=sigma)  # Vᵀ β
+        L_inv = trsm_lower(L, eye.copy())
         B_inv = self._factor_B.solve(eye)
         R = (c / sigma) * ((B_inv - eye) @ L_inv) + (C @ E.T) / s2
         d_fu = self._At @ R
@@ -224,8 +223,8 @@ class InducingGP:
     def variance_matrix(self) -> Array:
         """``C = K_uu⁻¹ - Σ`` (M, M): the predictive variance is ``k_** - k_*uᵀ C k_*u``."""
         M = self.n_inducing
-        L_inv = solve_triangular(self.factor.L, np.eye(M), lower=True, check_finite=False)
-        W = solve_triangular(self._factor_B.L, L_inv, lower=True, check_finite=False)  # L_B⁻¹ L_u⁻¹
+        L_inv = trsm_lower(self.factor.L, np.eye(M))
+        W = trsm_lower(self._factor_B.L, L_inv.copy())  # L_B⁻¹ L_u⁻¹
         return L_inv.T @ L_inv - W.T @ W
 
     def variance(self, K_cross: npt.ArrayLike, k_diag: npt.ArrayLike) -> Array:
@@ -238,7 +237,7 @@ class InducingGP:
         k_diag : array_like, shape (k,)
             Prior variances of the test points.
         """
-        v = solve_triangular(self.factor.L, np.asarray(K_cross).T, lower=True, check_finite=False)  # L_u⁻¹ k_*u
-        w = solve_triangular(self._factor_B.L, v, lower=True, check_finite=False)
+        v = trsm_lower(self.factor.L, np.array(np.asarray(K_cross, dtype=np.float64).T, order="C"))  # L_u⁻¹ k_*u
+        w = trsm_lower(self._factor_B.L, v.copy())
         var = np.asarray(k_diag, dtype=np.float64) - np.sum(v * v, axis=0) + np.sum(w * w, axis=0)
         return clip_variance(var, k_diag)

@@ -20,6 +20,7 @@ import numpy.typing as npt
 from scipy import linalg as sla
 
 from ..errors import InputError
+from ._lapack import potrf_lower, potri_lower, syrk_lower, trsm_lower
 
 __all__ = [
     "DEFAULT_JITTER",
@@ -97,8 +98,12 @@ class CholeskyFactor:
         return int(self.L.shape[0])
 
     def solve(self, B: npt.ArrayLike) -> np.ndarray:
-        """``(K + jitter I)⁻¹ B`` by two triangular solves (R&W Alg. 2.1 line 3)."""
-        return sla.cho_solve((self.L, True), B, check_finite=False)
+        """``(K + jitter I)⁻¹ B`` by two triangular solves (R&W Alg. 2.1 line 3); ``B`` (n,) or (n, c)."""
+        B = np.asarray(B, dtype=np.float64)
+        X = np.array(B.reshape(B.shape[0], -1), dtype=np.float64, order="C", copy=True)
+        trsm_lower(self.L, X)
+        trsm_lower(self.L, X, transpose=True)
+        return X.reshape(B.shape)
 
     def logdet(self) -> float:
         """``log |K + jitter I| = 2 Σ log L_ii`` (R&W Alg. 2.1 line 7)."""
@@ -116,26 +121,40 @@ class CholeskyFactor:
         syrk (half a matrix product), and the triangle is mirrored in place, so no second
         n × n array is formed.
         """
-        inv, info = sla.lapack.dpotri(self.L, lower=1)
+        inv = self.L.copy()
+        info = potri_lower(inv)
         if info != 0:  # pragma: no cover - L came from a successful potrf
             raise KernelMatrixError(f"potri failed with info={info}")
         if B is not None:  # lower triangle of B Bᵀ + scale · inv, in place
-            inv = sla.blas.dsyrk(1.0, np.asarray(B, dtype=np.float64), beta=float(scale), c=inv, trans=0, lower=1,
-                                 overwrite_c=1)  # fmt: skip
+            syrk_lower(1.0, np.ascontiguousarray(B, dtype=np.float64), float(scale), inv)
         elif scale != 1.0:
             inv *= scale
         return mirror_lower(inv)
 
 
-def mirror_lower(A: np.ndarray, block: int = 256) -> np.ndarray:
+_MIRROR_BLOCK = 256
+_STRICT_UPPER = np.triu(np.ones((_MIRROR_BLOCK, _MIRROR_BLOCK), dtype=bool), 1)
+
+
+def mirror_lower(A: np.ndarray) -> np.ndarray:
     """Copy the lower triangle of the square ``A`` onto its upper one, in place, by blocks; returns ``A``."""
-    n = A.shape[0]
+    return _fill_upper(A, None)
+
+
+def zero_upper(A: np.ndarray) -> np.ndarray:
+    """Set the strict upper triangle of the square ``A`` to zero, in place; returns ``A``."""
+    return _fill_upper(A, 0.0)
+
+
+def _fill_upper(A: np.ndarray, value: float | None) -> np.ndarray:
+    """The strict upper triangle of ``A`` from its lower one (``value`` None) or set to ``value``."""
+    n, block = A.shape[0], _MIRROR_BLOCK
     for s in range(0, n, block):
         e = min(n, s + block)
-        A[s:e, e:] = A[e:, s:e].T  # the block row right of the diagonal block from the block column below it
+        # the block row right of the diagonal block, from the block column below it
+        A[s:e, e:] = A[e:, s:e].T if value is None else value
         square = A[s:e, s:e]
-        upper = np.triu_indices(e - s, 1)
-        square[upper] = square.T[upper]
+        np.copyto(square, square.T if value is None else value, where=_STRICT_UPPER[: e - s, : e - s])
     return A
 
 
@@ -180,14 +199,17 @@ def definiteness_report(K: npt.ArrayLike) -> dict:
 def jittered_cholesky(
     K: npt.ArrayLike,
     *,
+    noise: float = 0.0,
     jitter: float = DEFAULT_JITTER,
     max_jitter: float = 1e-2,
     warn: bool = True,
 ) -> CholeskyFactor:
-    """Cholesky factor of ``K``, adding diagonal jitter only when needed.
+    """Cholesky factor of ``K + noise·I``, adding diagonal jitter only when needed.
 
-    Tries ``K`` as it is, then ``K + s·mean(diag K)·I`` for ``s = jitter, 10·jitter,
-    ...`` up to ``max_jitter``. Needing jitter beyond ``100·jitter`` means the
+    Tries ``K + noise·I`` as it is, then with ``s·mean(diag K + noise)·I`` added for
+    ``s = jitter, 10·jitter, ...`` up to ``max_jitter``. ``K`` is not modified; the
+    factorisation works in place on one copy of it, through LAPACK that releases the GIL
+    (:mod:`~mocap_gpdm.model._lapack`). Needing jitter beyond ``100·jitter`` means the
     matrix is indefinite beyond round-off: an :class:`IndefiniteKernelWarning`
     reports the jitter and the smallest eigenvalue (``warn=False`` leaves the
     reporting to the caller through the returned fields).
@@ -196,6 +218,8 @@ def jittered_cholesky(
     ----------
     K : array_like, shape (n, n)
         Symmetric matrix.
+    noise : float
+        Added to the diagonal before factorising (a GP's noise variance σ²).
     jitter : float
         First relative jitter tried after a failure.
     max_jitter : float
@@ -219,33 +243,33 @@ def jittered_cholesky(
     if not np.all(np.isfinite(K)):
         raise KernelMatrixError("K: the kernel matrix has NaN or infinite entries; check inputs and hyperparameters")
     n = K.shape[0]
-    try:
-        return CholeskyFactor(sla.cholesky(K, lower=True, check_finite=False, overwrite_a=False), 0.0)
-    except np.linalg.LinAlgError:
-        pass
-    scale = float(np.mean(np.diag(K))) if n else 1.0
+    diag = np.diag_indices(n)
+    work = np.array(K, order="C", copy=True)  # the one working copy, factorised in place
+    work[diag] += noise
+    if potrf_lower(work) == 0:
+        return CholeskyFactor(zero_upper(work), 0.0)
+    scale = float(np.mean(np.diag(K))) + noise if n else 1.0
     scale = scale if scale > 0 else 1.0
     rel = jitter
-    work = np.empty_like(K)
     while rel <= max_jitter * (1 + 1e-12):
         np.copyto(work, K)
-        work[np.diag_indices(n)] += rel * scale
-        try:
-            L = sla.cholesky(work, lower=True, check_finite=False, overwrite_a=True)
-        except np.linalg.LinAlgError:
+        work[diag] += noise
+        work[diag] += rel * scale
+        if potrf_lower(work) != 0:
             rel *= 10.0
             continue
+        L = zero_upper(work)
         lo = None
         if warn and rel > 100 * jitter:
-            lo = min_eigenvalue(K)
+            lo = min_eigenvalue(K) + noise
             warnings.warn(
                 f"kernel matrix ({n}×{n}) is indefinite: smallest eigenvalue {lo:.3g} "
-                f"(largest diagonal {np.max(np.diag(K)):.3g}); factorised with jitter {rel * scale:.3g}",
+                f"(largest diagonal {np.max(np.diag(K)) + noise:.3g}); factorised with jitter {rel * scale:.3g}",
                 IndefiniteKernelWarning,
                 stacklevel=2,
             )
         return CholeskyFactor(L, rel * scale, lo)
-    lo = min_eigenvalue(K)
+    lo = min_eigenvalue(K) + noise
     raise KernelMatrixError(
         f"cannot factorise the {n}×{n} kernel matrix even with jitter {max_jitter * scale:.3g}: smallest "
         f"eigenvalue {lo:.3g}. The kernel is not positive definite on these inputs (the paper's k_arc/k_mag "
