@@ -80,8 +80,9 @@ EXACT_TOL = 1e-6
 #: Default convergence tolerance of a sparse fit (see :meth:`GPDM.fit`).
 SPARSE_TOL = 1e-5
 #: From this many frames on (and with two cores or more) a fit evaluates its two GP terms on two
-#: threads; below, handing a term to a thread costs more than it saves.
-PARALLEL_TERMS_FROM = 1000
+#: threads; below, handing a term to a thread costs more than it saves (se3 objective, two cores:
+#: 3.0 against 2.9 ms at 130 frames, 22 against 25 ms at 500, 45 against 64 ms at 750).
+PARALLEL_TERMS_FROM = 500
 
 
 def inducing_for(inducing: int | str, n_frames: int) -> int:
