@@ -50,6 +50,7 @@ from .inducing import InducingGP
 from .kernels import RBF, Kernel, StateHistoryKernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import available_cores, blas_threads_for
+from .missing import interpolate_missing, nan_standardise, observed_mask
 from .prediction import GPDMPredictions
 
 __all__ = [
@@ -216,6 +217,8 @@ class GPDM(GPDMPredictions):
         self.params_: Array | None = None
         self.n_inducing_ = 0
         self.inducing_params_: tuple[Array, Array] | None = None
+        #: Which entries of the training observations were observed (N, D); None when all were.
+        self.observed_: np.ndarray | None = None
 
     def inducing_for(self, n_frames: int) -> int:
         """Inducing inputs per GP that a fit of ``n_frames`` training frames uses (0: the exact solver)."""
@@ -247,9 +250,16 @@ class GPDM(GPDMPredictions):
         return k_Y, self.dynamics_kernel if self.dynamics_kernel is not None else kx
 
     # ------------------------------------------------------------------ initialisation
-    def initial_params(self, Y: Array) -> Array:
-        """PCA of the (centred) observations mapped into the latent space (:meth:`LatentSpace.initial_params`)."""
-        return self.latent.initial_params(np.asarray(Y, dtype=np.float64))
+    def initial_params(self, Y: Array, sequence_starts=(0,)) -> Array:
+        """PCA of the (centred) observations mapped into the latent space (:meth:`LatentSpace.initial_params`).
+
+        Missing (NaN) entries are interpolated in time within their sequence for this start only
+        (:func:`~mocap_gpdm.model.missing.interpolate_missing`).
+        """
+        Y = np.asarray(Y, dtype=np.float64)
+        if np.isnan(Y).any():
+            Y = interpolate_missing(Y, sequence_starts)
+        return self.latent.initial_params(Y)
 
     # ------------------------------------------------------------------ fitting
     def fit(
@@ -271,7 +281,11 @@ class GPDM(GPDMPredictions):
         Parameters
         ----------
         Y : array_like, shape (N, D)
-            Observations (sequences stacked); centred and standardised internally.
+            Observations (sequences stacked); centred and standardised internally. NaN marks
+            a missing entry (DESIGN.md §12): the observation term then uses every column's
+            observed rows (:mod:`~mocap_gpdm.model.missing`), the latent states of frames
+            without observations are placed by the dynamics, and the fitted model predicts
+            the missing entries (:meth:`missing_predictions`).
         sequence_starts : sequence of int
             First row of every sequence.
         max_iter : int
@@ -307,9 +321,7 @@ class GPDM(GPDMPredictions):
         Ctrl-C (``KeyboardInterrupt``) stops the optimisation and keeps the best state seen:
         the model is fitted to it and ``report_.message`` says it was interrupted.
         """
-        Y = np.asarray(Y, dtype=np.float64)
-        if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
-            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+        Y = _check_observations(Y)
         start_params = start_inducing = None
         previous_history: list[float] = []
         start = (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
@@ -332,7 +344,7 @@ class GPDM(GPDMPredictions):
             obj.scales = start_scales.copy()
             P0 = start_params
         else:
-            P0 = self.initial_params(Y) if init is None else np.asarray(init, dtype=np.float64)
+            P0 = self.initial_params(Y, self.sequence_starts_) if init is None else np.asarray(init, dtype=np.float64)
         if start_inducing is not None and (start_inducing[0].shape[0], start_inducing[1].shape[0]) != (
                 obj.n_inducing_Y, obj.n_inducing_X):  # fmt: skip
             start_inducing = None  # another number of inducing inputs: start them from the resumed latents
@@ -387,15 +399,12 @@ class GPDM(GPDMPredictions):
         and the constructor's noises).
         """
         k_Y, k_X, noise_Y, noise_X = start or (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
-        mean = Y.mean(axis=0)
-        std = Y.std(axis=0)
-        std = np.where(std > 0, std, 1.0)
-        Yn = (Y - mean) / std
+        mean, std, Yn = nan_standardise(Y)
         starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
         obj = GPDMObjective(
             self.latent, Yn, starts, k_Y, k_X, observation_noise=noise_Y, dynamics_noise=noise_X,
             learn_dynamics_noise=self.learn_dynamics, balanced=self.balanced, order=self.order,
-            mean_last_step=self.mean_last_step, inducing=self.inducing_for(Y.shape[0]),
+            mean_last_step=self.mean_last_step, inducing=self.inducing_for(Y.shape[0]), observed=observed_mask(Y),
         )  # fmt: skip
         obj.parallel = Y.shape[0] >= PARALLEL_TERMS_FROM and available_cores() >= 2
         return mean, std, Yn, starts, obj
@@ -407,11 +416,9 @@ class GPDM(GPDMPredictions):
         (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); benchmarks time it so. Does not
         change the model.
         """
-        Y = np.asarray(Y, dtype=np.float64)
-        if Y.ndim != 2 or Y.shape[0] < 3 or not np.all(np.isfinite(Y)):
-            raise InputError(f"Y: expected a finite (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
-        *_, obj = self._objective_for(Y, sequence_starts)
-        return obj, obj.pack(self.initial_params(Y))
+        Y = _check_observations(Y)
+        *_, starts, obj = self._objective_for(Y, sequence_starts)
+        return obj, obj.pack(self.initial_params(Y, starts))
 
     def evaluation_seconds(self, Y: npt.ArrayLike, sequence_starts=(0,), *, repeat: int = 3) -> float:
         """Wall time (s) of one objective-and-gradient evaluation on ``Y``, as a fit would run it.
@@ -442,7 +449,7 @@ class GPDM(GPDMPredictions):
         """Take the state ``x`` (latents, hyperparameters, report) without factorising the GPs."""
         obj.apply(x)
         self.objective_ = obj
-        self._Yn = Yn
+        self._Yn, self.observed_ = Yn, None  # NaN where missing, until _condition completes it
         u = obj.unpack(x)
         self.params_ = u["latent"].copy()
         self.n_inducing_ = obj.n_inducing_Y
@@ -456,9 +463,19 @@ class GPDM(GPDMPredictions):
         )  # fmt: skip
 
     def _condition(self, Yn: Array) -> None:
-        """Condition both GPs on the learned state, for predictions (after fit or load)."""
-        self._Yn = Yn
+        """Condition both GPs on the learned state, for predictions (after fit or load).
+
+        With missing (NaN) entries in ``Yn`` the observation GP is conditioned on ``Yn``
+        completed by :func:`~mocap_gpdm.model.missing.group_predictions` (each missing entry
+        its posterior mean given its column's observed rows), so that every prediction of
+        the model works as without gaps; :attr:`observed_` remembers which entries were data.
+        """
         X = self.latent_points
+        self.observed_ = observed_mask(Yn)
+        if self.observed_ is not None:
+            mean, _ = self.missing_predictions(standardised=True, Yn=Yn)
+            Yn = np.where(self.observed_, Yn, mean)
+        self._Yn = Yn
         self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order, self.mean_last_step)
         X_in, V = self.transitions_.inputs(self.latent, self.params_, X)
         if self.inducing_params_ is None:
@@ -488,7 +505,7 @@ class GPDM(GPDMPredictions):
             raise InputError("model: only a fitted GPDM has a state to save")
         r = self.report_
         arrays = {
-            "params": self.params_, "Yn": self._Yn, "y_mean": self.y_mean_, "y_std": self.y_std_,
+            "params": self.params_, "Yn": self.observed_observations, "y_mean": self.y_mean_, "y_std": self.y_std_,
             "scales": self.scales_, "sequence_starts": self.sequence_starts_,
             "history": np.asarray(r.history, dtype=np.float64),
         }  # fmt: skip
@@ -558,6 +575,15 @@ class GPDM(GPDMPredictions):
         )
         model._condition(Yn)
         return model
+
+
+def _check_observations(Y: npt.ArrayLike) -> Array:
+    """``Y`` as a float (frames, D) matrix of at least 3 frames, NaN (missing) allowed, never ±inf."""
+    Y = np.asarray(Y, dtype=np.float64)
+    if Y.ndim != 2 or Y.shape[0] < 3:
+        raise InputError(f"Y: expected a (frames, D) matrix with at least 3 frames, got shape {Y.shape}")
+    observed_mask(Y)  # infinite entries, columns without any observation
+    return Y
 
 
 def _inducing_gp(kernel: Kernel, X: Array, Z: Array, T: Array, noise: float) -> InducingGP:

@@ -35,9 +35,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from .gp_term import gp_term
+from .gp_term import GPTerm, gp_term
 from .kernels import Kernel
 from .latent import LatentSpace
+from .missing import ColumnGroup, column_groups
 from .spaces import Space, StateHistory
 
 __all__ = [
@@ -106,6 +107,11 @@ class GPDMObjective:
         observation GP's inducing parameters (M_Y × param_dim, in the latents'
         parametrisation) and the dynamics GP's (M_X × (param_dim + h), h = dof for the
         history part of second-order inputs, else 0).
+    observed : array_like of bool, shape (N, D), optional
+        Which entries of ``Y`` are observed (default: all). The observation term is then
+        the log likelihood of every column's observed rows, one GP term per group of
+        columns observed in the same rows (:func:`~mocap_gpdm.model.missing.column_groups`;
+        frames missing whole add no group). Unobserved entries of ``Y`` are never read.
     """
 
     def __init__(
@@ -125,12 +131,29 @@ class GPDMObjective:
         order: int = 1,
         mean_last_step: bool = False,
         inducing: int = 0,
+        observed: npt.ArrayLike | None = None,
     ) -> None:
         self.latent = latent
-        self.Y = np.asarray(Y, dtype=np.float64)
-        if self.Y.ndim != 2 or not np.all(np.isfinite(self.Y)):
-            raise InputError(f"Y: expected a finite (N, D) matrix, got shape {self.Y.shape}")
-        self.N, self.D = self.Y.shape
+        Y = np.asarray(Y, dtype=np.float64)
+        if Y.ndim != 2:
+            raise InputError(f"Y: expected an (N, D) matrix, got shape {Y.shape}")
+        self.N, self.D = Y.shape
+        #: Groups of columns observed in the same rows (None: every entry is observed).
+        self.groups: list[ColumnGroup] | None = None
+        self.n_observed = np.full(self.D, float(self.N))  # observed rows per column
+        if observed is not None:
+            observed = np.asarray(observed, dtype=bool)
+            if observed.shape != Y.shape:
+                raise InputError(f"observed: expected a mask of Y's shape {Y.shape}, got {observed.shape}")
+            if not observed.any(axis=0).all():
+                raise InputError(f"observed: column {int(np.argmin(observed.any(axis=0)))} has no observed entry")
+            if not observed.all():
+                self.groups = column_groups(observed)
+                self.n_observed = observed.sum(axis=0).astype(np.float64)
+                Y = np.where(observed, Y, 0.0)  # never read; keeps the products finite
+        if not np.all(np.isfinite(Y)):
+            raise InputError("Y: expected finite observations (mark missing entries with the observed mask)")
+        self.Y = Y
         starts = np.asarray(sorted(set(int(s) for s in sequence_starts)), dtype=np.intp)
         if starts.size == 0 or starts[0] != 0 or starts[-1] >= self.N:
             raise InputError(
@@ -298,20 +321,21 @@ class GPDMObjective:
         tr = self.transitions
         X_in, V = tr.inputs(self.latent, P, X)
         if self.parallel:
-            pending = _worker().submit(gp_term, k_Y, X, Yw, noise_Y, Z_Y, targets=False)
+            pending = _worker().submit(self._observation_term, k_Y, X, Yw, noise_Y, Z_Y)
             dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
             obs = pending.result()
         else:
-            obs = gp_term(k_Y, X, Yw, noise_Y, Z_Y, targets=False)
+            obs = self._observation_term(k_Y, X, Yw, noise_Y, Z_Y)
             dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
 
-        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound)
-        L_obs = obs.value - self.N * float(np.sum(np.log(w)))
+        # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound);
+        # with missing entries a sum over the column groups, and each w_d counted once per observed row
+        L_obs = obs.value - float(np.sum(self.n_observed * np.log(w)))
         grads["theta_Y"] = obs.theta
         if self.learn_noise_Y:
             grads["log_noise_Y"] = np.array([obs.log_noise])
         if self.learn_scales:
-            grads["log_scales"] = obs.target_products - self.N
+            grads["log_scales"] = obs.target_products - self.n_observed
         gX += obs.inputs
 
         # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ)) (or its inducing-point bound)
@@ -341,6 +365,28 @@ class GPDMObjective:
         parts = ObjectiveParts(L_obs, lam * L_dyn, L_first, L_hyper, obs.jitter, dyn.jitter)
         grad = np.concatenate([grads[name].reshape(-1) for name, _ in self.sizes()])
         return parts.total, grad, parts
+
+
+    def _observation_term(self, k_Y: Kernel, X: Array, Yw: Array, noise: float, Z: Array | None) -> GPTerm:
+        """The observation GP term; with missing entries, the sum of one term per column group."""
+        if self.groups is None:
+            return gp_term(k_Y, X, Yw, noise, Z, targets=False)
+        value, log_noise, jitter = 0.0, 0.0, 0.0
+        inputs = np.zeros_like(X)
+        inducing = None if Z is None else np.zeros_like(Z)
+        theta = np.zeros(k_Y.n_theta)
+        products = np.zeros(self.D)
+        for g in self.groups:
+            term = gp_term(k_Y, X[g.rows], Yw[np.ix_(g.rows, g.columns)], noise, Z, targets=False)
+            value += term.value
+            inputs[g.rows] += term.inputs
+            if inducing is not None:
+                inducing += term.inducing
+            theta += term.theta
+            log_noise += term.log_noise
+            products[g.columns] = term.target_products
+            jitter = max(jitter, term.jitter)
+        return GPTerm(value, inputs, inducing, theta, log_noise, None, products, jitter)
 
 
 @functools.cache

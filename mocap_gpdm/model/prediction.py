@@ -20,8 +20,9 @@ import numpy.typing as npt
 
 from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
-from .gpdm_objective import Transitions
+from .gpdm_objective import Transitions, inducing_points
 from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
+from .missing import group_predictions
 from .sampling import SampledTrajectories, sample_trajectories
 
 __all__ = ["GPDMPredictions"]
@@ -38,6 +39,42 @@ class GPDMPredictions:
         if self.params_ is None:
             raise RuntimeError("this GPDM is not fitted yet: call fit(Y) first")
         return self.latent.points(self.params_)
+
+    @property
+    def observed_observations(self) -> Array:
+        """The standardised training observations (N, D) as they were observed: NaN where missing."""
+        return self._Yn if self.observed_ is None else np.where(self.observed_, self._Yn, np.nan)
+
+    def missing_predictions(self, *, standardised: bool = False, Yn: Array | None = None) -> tuple[Array, Array]:
+        """Posterior mean and standard deviation of every training entry given its column's observed rows.
+
+        What the model says about the entries of its training observations that were missing
+        (and, as a check, about those that were not), at the learned latent states: per
+        group of columns observed in the same rows, the observation GP conditioned on those
+        rows (:func:`~mocap_gpdm.model.missing.group_predictions`). The uncertainty of the
+        latent states themselves is not included.
+
+        Parameters
+        ----------
+        standardised : bool
+            In the standardised units of the model (default: the units of the training Y).
+        Yn : ndarray, shape (N, D), optional
+            Standardised observations with NaN where missing (default: the model's own).
+
+        Returns
+        -------
+        mean, std : ndarray, shape (N, D)
+            Predictive mean and standard deviation of an observation (noise included).
+        """
+        Yn = self.observed_observations if Yn is None else Yn
+        observed = ~np.isnan(Yn)
+        Z = None if self.inducing_params_ is None else inducing_points(self.latent, *self.inducing_params_)[0]
+        mean, var = group_predictions(self.observation_kernel_, self.latent_points, Yn, observed,
+                                      self.observation_noise_, self.scales_, Z)  # fmt: skip
+        std = np.sqrt(var)
+        if standardised:
+            return mean, std
+        return mean * self.y_std_ + self.y_mean_, std * self.y_std_
 
     def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
         """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""
