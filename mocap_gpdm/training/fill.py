@@ -1,0 +1,216 @@
+"""Filling gaps in a clip with a GPDM trained on the clip itself (DESIGN.md §12).
+
+A gap is a set of joints missing in a range of frames (:class:`Gap`): whole frames
+(every joint), a joint lost for a while, or a body part. :func:`fill_clip` encodes the
+clip, marks the observation entries of the gap as missing, fits a GPDM to the rest
+(:meth:`~mocap_gpdm.model.gpdm.GPDM.fit` with NaN entries: the latent states of the gap
+frames are placed by the dynamics, the missing entries predicted by the observation GP
+given each column's observed rows) and writes the predicted entries back into the clip's
+channels. Channel samples outside the gap are the clip's own, bit for bit.
+
+Root channels in a whole-frame gap are decoded from predicted velocities, so they drift;
+they are bridged onto the clip's own values on both sides of the gap (a linear correction
+of the decoded trajectory, zero at the frame before the gap and matching the frame after).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..core import Clip
+from ..errors import InputError
+from ..model.gpdm import GPDM
+from ..observations import clip_from_observations
+from .fit import SEED_SPREAD, make_gpdm, prepare_training
+
+__all__ = ["FillResult", "Gap", "fill_clip", "parse_frame_range"]
+
+
+@dataclass(frozen=True)
+class Gap:
+    """Joints missing in a range of frames.
+
+    Attributes
+    ----------
+    joints : tuple of str
+        Joint names; empty: every joint (whole frames).
+    frames : (int, int) or None
+        Half-open range ``[A, B)`` of 0-based frame numbers; None: every frame.
+    """
+
+    joints: tuple[str, ...] = ()
+    frames: tuple[int, int] | None = None
+
+    def check(self, clip: Clip) -> tuple[np.ndarray, tuple[int, int]]:
+        """The joint indices and the frame range of this gap in ``clip``; clear errors otherwise."""
+        names = clip.skeleton.joint_names
+        unknown = [j for j in self.joints if j not in names]
+        if unknown:
+            shown = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
+            raise InputError(f"joints: {', '.join(unknown)} not in the clip's skeleton (its joints: {shown})")
+        if not self.joints and self.frames is None:
+            raise InputError("gap: give the joints, the frames or both")
+        joints = np.array([names.index(j) for j in self.joints] if self.joints else range(len(names)), dtype=np.intp)
+        if self.frames is None:
+            return joints, (0, clip.n_frames)
+        a, b = self.frames
+        if not (0 <= a < b <= clip.n_frames):
+            raise InputError(f"gap: frames {a}:{b} are not a range inside the clip's frames 0:{clip.n_frames}")
+        return joints, (int(a), int(b))
+
+
+def parse_frame_range(text: str) -> tuple[int, int]:
+    """``"A:B"`` as the half-open range ``(A, B)`` of 0-based frame numbers."""
+    parts = str(text).split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = int(parts[0]), int(parts[1])
+    except ValueError:
+        raise InputError(f"gap: expected A:B (0-based frames, B excluded), got {text!r}") from None
+    if a < 0 or b <= a:
+        raise InputError(f"gap: expected 0 <= A < B in A:B, got {text!r}")
+    return a, b
+
+
+@dataclass(frozen=True)
+class FillResult:
+    """A clip with its gap filled.
+
+    Attributes
+    ----------
+    clip : Clip
+        The completed clip (the input's channels outside the gap, unchanged).
+    filled : ndarray of bool, shape (n_frames, n_channels)
+        The channel samples that were filled.
+    std : ndarray, shape (n_frames, n_channels)
+        Predictive standard deviation of every filled sample in the channel's units
+        (degrees for rotations), NaN where it is not a single feature of the model (root
+        channels decoded from velocities, heading and tilt) and where nothing was filled.
+    model : GPDM
+        The model fitted to the clip with the gap left out.
+    report : dict
+        What ``FILE.report.json`` holds (:meth:`report_dict`).
+    """
+
+    clip: Clip
+    filled: np.ndarray
+    std: np.ndarray
+    model: GPDM
+    report: dict[str, Any]
+
+    def samples(self) -> list[dict[str, Any]]:
+        """Every filled sample: frame, joint, channel, value and standard deviation (None when unknown)."""
+        sk = self.clip.skeleton
+        starts = sk.channel_starts
+        joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+        rows, cols = np.nonzero(self.filled)
+        out = []
+        for t, c in zip(rows.tolist(), cols.tolist(), strict=True):
+            j = int(joint_of[c])
+            sd = float(self.std[t, c])
+            out.append({"frame": t, "joint": sk.joint_names[j], "channel": sk.channels[j][c - starts[j]],
+                        "value": float(self.clip.values[t, c]), "std": None if np.isnan(sd) else sd})  # fmt: skip
+        return out
+
+
+def fill_clip(
+    clip: Clip,
+    gap: Gap,
+    *,
+    latent: str = "se3",
+    iters: int = 2000,
+    seed: int = 0,
+    inducing: int | str = "auto",
+) -> FillResult:
+    """Fill ``gap`` in ``clip`` with a GPDM trained on the rest of the clip.
+
+    Parameters
+    ----------
+    clip : Clip
+        A joint-angle clip (BVH, ASF/AMC) or a marker clip.
+    gap : Gap
+        What is missing. Joints without frames are missing in every frame: nothing in the
+        clip itself says where they are (a model trained on other clips is needed).
+    latent, iters, seed, inducing :
+        As in :func:`~mocap_gpdm.training.train_on_clips`.
+
+    Raises
+    ------
+    InputError
+        For an unknown joint, a frame range outside the clip, a gap that leaves nothing
+        of a joint to learn from, or a clip too short for the model.
+    """
+    joints, (a, b) = gap.check(clip)
+    if gap.frames is None or (a, b) == (0, clip.n_frames) and gap.joints:
+        raise InputError(
+            f"joints {', '.join(gap.joints)}: missing in every frame, so the clip cannot say where they are; "
+            "fill them with a model trained on other clips of the skeleton (--model)"
+        )
+    data = prepare_training([clip], inducing=inducing)
+    obs = data.obs
+    spec = obs.spec
+    names = [n for n, k in zip(spec.all_names, spec.kept, strict=True) if k]
+    joint_names = {clip.skeleton.joint_names[j] for j in joints}
+    columns = np.array([n.split("/", 1)[0] in joint_names for n in names])
+    missing = np.zeros(obs.Y.shape, dtype=bool)
+    missing[a:b, columns] = True
+    Y = np.where(missing, np.nan, obs.Y)
+    model = make_gpdm(latent, inducing=inducing)
+    init = model.initial_params(Y, obs.sequence_starts)
+    rng = np.random.default_rng(seed)
+    spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
+    init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
+    model.fit(Y, obs.sequence_starts, max_iter=int(iters), init=init)
+    mean, std = model.missing_predictions()
+    decoded = clip_from_observations(np.where(missing, mean, obs.Y), spec, sequence=0).values
+
+    sk = clip.skeleton
+    filled = np.zeros(clip.values.shape, dtype=bool)
+    for j in joints:
+        cols = sk.channel_starts[j] + np.arange(len(sk.channels[j]))
+        filled[a:b, cols] = True
+    values = clip.values.copy()
+    values[filled] = decoded[filled]
+    root = int(np.flatnonzero(sk.parents < 0)[0])
+    if root in joints:
+        cols = sk.channel_starts[root] + np.arange(len(sk.channels[root]))
+        angles = np.array([c.endswith("rotation") for c in sk.channels[root]])
+        _bridge(values, clip.values, decoded, cols, angles, a, b)
+    sd = np.full(clip.values.shape, np.nan)
+    for col, name in enumerate(names):
+        joint, feature = name.split("/", 1)
+        j = sk.joint_index(joint)
+        if j in joints and j != root and feature in sk.channels[j]:
+            sd[a:b, sk.channel_starts[j] + sk.channels[j].index(feature)] = np.degrees(std[a:b, col])
+    done = clip.with_values(values)
+    report = {
+        "source": clip.source, "frames": [a, b], "joints": [sk.joint_names[j] for j in joints],
+        "n_filled_samples": int(filled.sum()), "latent": latent, "solver": model.solver,
+        "iterations": model.report_.iterations, "converged": model.report_.converged,
+    }  # fmt: skip
+    return FillResult(done, filled, np.where(filled, sd, np.nan), model, report)
+
+
+def _bridge(values: np.ndarray, original: np.ndarray, decoded: np.ndarray, cols: np.ndarray, angles: np.ndarray,
+            a: int, b: int) -> None:  # fmt: skip
+    """Root channels ``cols`` of frames ``a:b`` from ``decoded``, corrected linearly onto ``original``.
+
+    The correction is the decoded-minus-original difference at frame ``a - 1`` (zero before
+    the clip's first frame) blended linearly into the difference at frame ``b`` (the one at
+    ``a - 1`` after the clip's last frame); differences of angle channels (``angles``) are
+    wrapped to [-180, 180) degrees first.
+    """
+    n = original.shape[0]
+
+    def offset(t: int) -> np.ndarray:
+        d = decoded[t, cols] - original[t, cols]
+        return np.where(angles, (d + 180.0) % 360.0 - 180.0, d)
+
+    before = offset(a - 1) if a > 0 else np.zeros(cols.size)
+    after = offset(b) if b < n else before
+    w = (np.arange(a, b) - (a - 1)) / (b - (a - 1))
+    values[a:b, cols] = decoded[a:b][:, cols] - (before + w[:, None] * (after - before))

@@ -1,0 +1,79 @@
+"""Filling gaps in a real clip (CMU 07_01, the demo walk) with a GPDM trained on the rest of it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocap_gpdm.errors import InputError
+from mocap_gpdm.io import demo_clip_path, load_clip
+from mocap_gpdm.kinematics import joint_positions
+from mocap_gpdm.model.missing import interpolate_missing
+from mocap_gpdm.training.fill import Gap, fill_clip, parse_frame_range
+
+RIGHT_LEG = ("rhipjoint", "rfemur", "rtibia", "rfoot", "rtoes")
+
+
+@pytest.fixture(scope="module")
+def clip():
+    return load_clip(demo_clip_path()).subsample(2)  # 60 Hz, 158 frames
+
+
+def _joint_error(clip, filled, joints, a, b):
+    """Mean root-relative position error of ``joints`` in frames a:b (skeleton units)."""
+    idx = [clip.skeleton.joint_index(j) for j in joints]
+    P, Q = joint_positions(clip), joint_positions(filled)
+    P, Q = P - P[:, :1], Q - Q[:, :1]
+    return float(np.mean(np.linalg.norm(P[a:b, idx] - Q[a:b, idx], axis=-1)))
+
+
+def _linear(clip, filled):
+    values = clip.values.copy()
+    values[filled] = np.nan
+    return clip.with_values(interpolate_missing(values, [0]))
+
+
+def test_a_lost_leg_is_filled_better_than_by_linear_interpolation(clip):
+    result = fill_clip(clip, Gap(RIGHT_LEG, (60, 75)))  # 0.25 s
+    assert np.array_equal(result.clip.values[~result.filled], clip.values[~result.filled])  # bit for bit
+    assert result.filled.sum() == 15 * sum(len(clip.skeleton.channels[clip.skeleton.joint_index(j)]) for j in RIGHT_LEG)
+    gpdm = _joint_error(clip, result.clip, RIGHT_LEG, 60, 75)
+    linear = _joint_error(clip, _linear(clip, result.filled), RIGHT_LEG, 60, 75)
+    assert gpdm < 0.75 * linear  # measured: 0.28 against 0.53 (16 against 30 mm)
+    sd = result.std[result.filled]
+    assert np.all(np.isfinite(sd)) and np.all(sd > 0)  # every filled channel of a non-root joint is a model feature
+    samples = result.samples()
+    assert len(samples) == result.filled.sum()
+    moving = {j for j in RIGHT_LEG if clip.skeleton.channels[clip.skeleton.joint_index(j)]}  # rhipjoint has none
+    assert {s["joint"] for s in samples} == moving and {s["frame"] for s in samples} == set(range(60, 75))
+    assert result.report["frames"] == [60, 75] and result.report["n_filled_samples"] == len(samples)
+
+
+def test_whole_frames_are_filled_and_the_root_meets_the_clip_again(clip):
+    result = fill_clip(clip, Gap((), (60, 75)))
+    assert np.array_equal(result.clip.values[~result.filled], clip.values[~result.filled])
+    joints = [n for n, p in zip(clip.skeleton.joint_names, clip.skeleton.parents, strict=True) if p >= 0]
+    gpdm = _joint_error(clip, result.clip, joints, 60, 75)
+    linear = _joint_error(clip, _linear(clip, result.filled), joints, 60, 75)
+    assert gpdm < linear  # measured: 0.24 against 0.66
+    # the bridged root position moves on smoothly into the frame after the gap
+    pos = clip.skeleton.channel_columns(0, "position")
+    step_in = np.abs(result.clip.values[75, pos] - result.clip.values[74, pos])
+    typical = np.abs(np.diff(clip.values[55:80, pos], axis=0)).max(axis=0)
+    assert np.all(step_in <= 2 * typical + 1e-9)
+    assert np.all(np.isnan(result.std[result.filled][: len(pos)]))  # root channels: decoded, not one feature
+
+
+def test_bad_gaps_are_clear_errors(clip):
+    with pytest.raises(InputError, match="nohand not in the clip's skeleton"):
+        fill_clip(clip, Gap(("rfemur", "nohand"), (10, 20)))
+    with pytest.raises(InputError, match=r"frames 150:170 are not a range inside the clip's frames 0:158"):
+        fill_clip(clip, Gap(RIGHT_LEG, (150, 170)))
+    with pytest.raises(InputError, match="missing in every frame.*--model"):
+        fill_clip(clip, Gap(RIGHT_LEG))
+    with pytest.raises(InputError, match="joints, the frames or both"):
+        fill_clip(clip, Gap())
+    assert parse_frame_range("3:9") == (3, 9)
+    for bad in ("3", "9:3", "a:b", "-1:4", "1:2:3"):
+        with pytest.raises(InputError, match="gap: expected"):
+            parse_frame_range(bad)
