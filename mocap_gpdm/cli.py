@@ -40,6 +40,7 @@ examples:
   mocap-gpdm predict runs/walk/model.npz --frames 60 --samples 50 --rrd runs/walk/samples.rrd
   mocap-gpdm view runs/walk/model.npz --rrd runs/walk/view.rrd
   mocap-gpdm convert clips/ --to mcap --out converted/
+  mocap-gpdm fill walk.bvh --gap 120:150 --out filled.bvh   # whole frames missing
 """
 
 
@@ -142,6 +143,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_predict import PREDICT_DESCRIPTION, PREDICT_SUMMARY, add_predict_arguments
 
     add_predict_arguments(_sub(sub, "predict", PREDICT_SUMMARY, PREDICT_DESCRIPTION))
+
+    from .cli_fill import FILL_DESCRIPTION, FILL_SUMMARY, add_fill_arguments
+
+    add_fill_arguments(_sub(sub, "fill", FILL_SUMMARY, FILL_DESCRIPTION))
 
     view = _sub(
         sub, "view", "write a recording (or a GLB mesh) of a clip or a trained model",
@@ -521,6 +526,12 @@ def _predict(args: argparse.Namespace) -> int:
     return predict(args)
 
 
+def _fill(args: argparse.Namespace) -> int:
+    from .cli_fill import fill
+
+    return fill(args)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``mocap-gpdm``; returns the process exit code."""
     parser = build_parser()
@@ -533,7 +544,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .runlock import FolderBusyError
 
     try:
-        commands = {"demo": _demo, "train": _train, "predict": _predict, "view": _view, "convert": _convert}
+        commands = {"demo": _demo, "train": _train, "predict": _predict, "fill": _fill, "view": _view,
+                    "convert": _convert}  # fmt: skip
         return commands[args.command](args)
     except (_WriteFailed, OutputError) as exc:  # the environment, after the input was accepted
         print(f"mocap-gpdm {args.command}: error: {exc}", file=sys.stderr)

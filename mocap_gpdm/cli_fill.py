@@ -1,0 +1,79 @@
+"""``mocap-gpdm fill``: fill a gap in a clip with a GPDM trained on the rest of it (DESIGN.md §6, §12).
+
+Wiring only, as :mod:`mocap_gpdm.cli_predict`: :func:`~mocap_gpdm.training.fill.fill_clip`
+does the work; bad input raises :class:`~mocap_gpdm.errors.InputError` (one line, exit
+code 2). The package is imported inside the functions, so that building the parser needs
+no numpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+__all__ = ["FILL_DESCRIPTION", "FILL_SUMMARY", "add_fill_arguments", "fill"]
+
+FILL_SUMMARY = "fill missing joints or frames of a clip with a GPDM trained on the rest of it"
+
+FILL_DESCRIPTION = (
+    "Fill a gap in CLIP: the joints named by --joints in the frames --gap A:B (0-based, B\n"
+    "excluded), or whole frames with --gap alone. A GPDM is trained on the clip with the gap\n"
+    "left out (the latent states of the gap frames placed by the dynamics, the missing channels\n"
+    "predicted from each channel's observed frames); FILE gets the completed clip, in the format\n"
+    "of its suffix (BVH or MCAP), every sample outside the gap unchanged, and FILE.report.json\n"
+    "lists every filled sample with its predictive standard deviation (null for root channels,\n"
+    "which are decoded from velocities and bridged onto the clip at both ends of the gap).\n\n"
+    "examples:\n  mocap-gpdm fill walk.bvh --joints RightUpLeg,RightLeg,RightFoot --gap 120:150 --out filled.bvh\n"
+    "  mocap-gpdm fill 07_01.amc --gap 200:230 --out 07_01_filled.bvh"
+)
+
+
+def add_fill_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``mocap-gpdm fill``."""
+    from .model.latent import LATENT_NAMES
+
+    p.add_argument("clip", type=Path, metavar="CLIP", help="BVH, AMC or mocap_gpdm MCAP file")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="completed clip (.bvh or .mcap)")
+    p.add_argument("--joints", metavar="NAME,...", help="joints missing in the --gap frames (default: all)")
+    p.add_argument("--gap", metavar="A:B", help="missing frames, 0-based, B excluded")
+    p.add_argument("--skeleton", type=Path, help="ASF skeleton for an AMC clip (default: found next to it)")
+    p.add_argument("--latent", choices=LATENT_NAMES, default="se3", help="latent space (default: se3)")
+    p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")
+
+
+def fill(args: argparse.Namespace) -> int:
+    """Run ``mocap-gpdm fill``; returns the exit code."""
+    from .atomic import atomic_write_text
+    from .cli_predict import check_output_folder, parent_folder
+    from .errors import InputError
+    from .io import clip_format, load_clip
+    from .training.fill import Gap, fill_clip, parse_frame_range
+
+    target = clip_format(args.out.suffix)
+    if target is None or target.write is None:
+        raise InputError(f"--out {args.out}: expected a .bvh or .mcap file to write the completed clip to")
+    if args.gap is None and args.joints is None:
+        raise InputError("give --gap A:B (whole frames), --joints NAME,... with --gap, or both")
+    if not args.clip.exists():
+        raise InputError(f"{args.clip}: no such file")
+    if args.iters < 1:
+        raise InputError(f"--iters: expected a positive number of iterations, got {args.iters}")
+    report_path = args.out.with_name(args.out.name + ".report.json")
+    check_output_folder(parent_folder(args.out), (args.out.name, report_path.name))
+    clip = load_clip(args.clip, skeleton=args.skeleton)
+    joints = tuple(j.strip() for j in args.joints.split(",") if j.strip()) if args.joints else ()
+    if args.joints is not None and not joints:
+        raise InputError(f"--joints: expected comma-separated joint names, got {args.joints!r}")
+    frames = parse_frame_range(args.gap) if args.gap is not None else None
+    result = fill_clip(clip, Gap(joints, frames), latent=args.latent, iters=args.iters, seed=args.seed)
+    target.write(result.clip, args.out)
+    report = {**result.report, "output": str(args.out), "samples": result.samples()}
+    atomic_write_text(report_path, json.dumps(report, indent=1) + "\n")
+    a, b = result.report["frames"]
+    what = ", ".join(result.report["joints"]) if joints else "every joint"
+    print(f"{args.clip}: filled {result.report['n_filled_samples']} samples of {what} in frames {a}:{b} "
+          f"({(b - a) * clip.frame_time:.2f} s) with a {args.latent} GPDM ({result.report['solver']} solver, "
+          f"{result.report['iterations']} iterations); wrote {args.out}, {report_path}")  # fmt: skip
+    return 0

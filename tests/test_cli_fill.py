@@ -1,0 +1,68 @@
+"""``mocap-gpdm fill``: a gap in a BVH clip filled, written and reported; bad input as one-line errors."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from mocap_gpdm.cli import main
+from mocap_gpdm.io import demo_clip_path, load_clip, save_bvh
+
+
+@pytest.fixture(scope="module")
+def walk_bvh(tmp_path_factory):
+    """CMU 07_01 at 60 Hz as a BVH file."""
+    path = tmp_path_factory.mktemp("fill") / "walk.bvh"
+    save_bvh(load_clip(demo_clip_path()).subsample(2), path)
+    return path
+
+
+def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsys):
+    out = tmp_path / "filled.bvh"
+    assert main(["fill", str(walk_bvh), "--joints", "rfemur, rtibia", "--gap", "60:75", "--out", str(out)]) == 0
+    original, filled = load_clip(walk_bvh), load_clip(out)
+    sk = original.skeleton
+    n = 15 * sum(len(sk.channels[sk.joint_index(j)]) for j in ("rfemur", "rtibia"))
+    line = capsys.readouterr().out
+    assert f"filled {n} samples of rfemur, rtibia in frames 60:75 (0.25 s)" in line and str(out) in line
+    report = json.loads(out.with_name("filled.bvh.report.json").read_text())
+    assert report["n_filled_samples"] == len(report["samples"]) == n
+    mask = np.zeros(original.values.shape, dtype=bool)
+    for s in report["samples"]:
+        j = original.skeleton.joint_index(s["joint"])
+        c = original.skeleton.channel_starts[j] + original.skeleton.channels[j].index(s["channel"])
+        mask[s["frame"], c] = True
+        assert filled.values[s["frame"], c] == pytest.approx(s["value"], abs=1e-4)
+        assert s["std"] > 0
+    assert mask[60:75].sum() == n and not mask[:60].any() and not mask[75:].any()
+    np.testing.assert_array_equal(filled.values[~mask], original.values[~mask])  # the file's own samples
+    assert not np.allclose(filled.values[mask], original.values[mask], atol=1e-3)  # predicted, not copied
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--gap", "10:20", "--out", "{tmp}/x.txt"], "expected a .bvh or .mcap file"),
+        (["--out", "{tmp}/x.bvh"], "give --gap A:B"),
+        (["--joints", "rfemur", "--out", "{tmp}/x.bvh"], "missing in every frame.*--model"),
+        (["--joints", "rfemur,nohand", "--gap", "10:20", "--out", "{tmp}/x.bvh"], "nohand not in the clip's skeleton"),
+        (["--gap", "150:400", "--out", "{tmp}/x.bvh"], "frames 150:400 are not a range inside the clip's frames 0:158"),
+        (["--gap", "20-30", "--out", "{tmp}/x.bvh"], "gap: expected A:B"),
+        (["--joints", " , ", "--gap", "1:5", "--out", "{tmp}/x.bvh"], "comma-separated joint names"),
+    ],
+)
+def test_bad_input_is_one_line_with_exit_code_2(walk_bvh, tmp_path, capsys, args, message):
+    argv = ["fill", str(walk_bvh), *[a.format(tmp=tmp_path) for a in args]]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mocap-gpdm fill: error:") and "\n" not in err
+    assert re.search(message, err), err
+    assert not list(tmp_path.glob("x.*"))
+
+
+def test_a_missing_clip_is_named(tmp_path, capsys):
+    assert main(["fill", str(tmp_path / "none.bvh"), "--gap", "1:3", "--out", str(tmp_path / "o.bvh")]) == 2
+    assert "none.bvh: no such file" in capsys.readouterr().err
