@@ -466,14 +466,14 @@ class GPDM(GPDMPredictions):
         """Condition both GPs on the learned state, for predictions (after fit or load).
 
         With missing (NaN) entries in ``Yn`` the observation GP is conditioned on ``Yn``
-        completed by :func:`~mocap_gpdm.model.missing.group_predictions` (each missing entry
+        completed by :meth:`missing_predictions` (each missing entry
         its posterior mean given its column's observed rows), so that every prediction of
         the model works as without gaps; :attr:`observed_` remembers which entries were data.
         """
         X = self.latent_points
         self.observed_ = observed_mask(Yn)
         if self.observed_ is not None:
-            mean, _ = self.missing_predictions(standardised=True, Yn=Yn)
+            mean, _ = self.missing_predictions(standardised=True, latent_uncertainty=False, Yn=Yn)
             Yn = np.where(self.observed_, Yn, mean)
         self._Yn = Yn
         self.transitions_ = Transitions.of(self.sequence_starts_, X.shape[0], self.order, self.mean_last_step)

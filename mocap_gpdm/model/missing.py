@@ -28,6 +28,8 @@ from .kernels import Kernel
 __all__ = [
     "ColumnGroup",
     "column_groups",
+    "GroupGP",
+    "group_gps",
     "group_predictions",
     "interpolate_missing",
     "nan_standardise",
@@ -113,13 +115,34 @@ def interpolate_missing(Y: Array, sequence_starts) -> Array:
     return Y
 
 
-def group_predictions(kernel: Kernel, X: Array, Yn: Array, observed: np.ndarray, noise: float, scales: Array,
-                      Z: Array | None = None) -> tuple[Array, Array]:  # fmt: skip
-    """Posterior mean and variance of every entry of ``Yn`` given each column's observed rows.
+@dataclass(frozen=True)
+class GroupGP:
+    """The observation GP of one column group, conditioned on the group's observed rows.
 
-    For every column group (:func:`column_groups`) the observation GP on the scaled targets
-    ``Yn[rows, columns] · w`` is conditioned on the group's observed rows (exactly, or
-    through the inducing inputs ``Z``) and predicts at all N latent states.
+    ``mean(X)`` and ``variance(X)`` predict the group's columns (in the units of ``Yn``) at
+    latent states ``X`` (n, dim).
+    """
+
+    group: ColumnGroup
+    kernel: Kernel
+    gp: ConditionedGP | InducingGP
+    support: Array  # the training inputs of the group's rows, or the inducing inputs
+    scales: Array  # w of the group's columns
+    noise: float
+
+    def mean(self, X: Array) -> Array:
+        """Predictive mean (n, c_g) of the group's columns."""
+        return self.gp.mean(self.kernel(X, self.support)) / self.scales
+
+    def variance(self, X: Array) -> Array:
+        """Predictive variance of an observation (n, c_g): ``(var f + σ²) / w²``."""
+        var_f = self.gp.variance(self.kernel(X, self.support), self.kernel.diag(X))
+        return (var_f[:, None] + self.noise) / self.scales**2
+
+
+def group_gps(kernel: Kernel, X: Array, Yn: Array, observed: np.ndarray, noise: float, scales: Array,
+              Z: Array | None = None) -> list[GroupGP]:  # fmt: skip
+    """The observation GP of every column group, conditioned on the group's observed rows.
 
     Parameters
     ----------
@@ -131,32 +154,29 @@ def group_predictions(kernel: Kernel, X: Array, Yn: Array, observed: np.ndarray,
         Standardised observations; unobserved entries are not read.
     observed : ndarray of bool, shape (N, D)
     noise : float
-        Observation noise variance σ² (of the scaled targets).
+        Observation noise variance σ² (of the scaled targets ``Yn · w``).
     scales : ndarray, shape (D,)
         Per-column scales w.
     Z : ndarray, shape (M, dim), optional
         Inducing inputs of the sparse solver.
-
-    Returns
-    -------
-    mean : ndarray, shape (N, D)
-        Predictive mean in the units of ``Yn``.
-    variance : ndarray, shape (N, D)
-        Predictive variance of an observation, ``(var f + σ²) / w²``, in the units of ``Yn``².
     """
-    mean = np.empty(Yn.shape)
-    variance = np.empty(Yn.shape)
-    k_diag = kernel.diag(X)
+    out = []
     for g in column_groups(observed):
         T = Yn[np.ix_(g.rows, g.columns)] * scales[g.columns]
         Xg = X[g.rows]
         if Z is None:
-            gp = ConditionedGP(kernel(Xg), T, noise)
-            K_cross = kernel(X, Xg)
+            gp, support = ConditionedGP(kernel(Xg), T, noise), Xg
         else:
-            gp = InducingGP(kernel(Z), kernel(Xg, Z), kernel.diag(Xg), T, noise)
-            K_cross = kernel(X, Z)
-        mean[:, g.columns] = gp.mean(K_cross) / scales[g.columns]
-        var_f = gp.variance(K_cross, k_diag)
-        variance[:, g.columns] = (var_f[:, None] + noise) / scales[g.columns] ** 2
+            gp, support = InducingGP(kernel(Z), kernel(Xg, Z), kernel.diag(Xg), T, noise), Z
+        out.append(GroupGP(g, kernel, gp, support, scales[g.columns], float(noise)))
+    return out
+
+
+def group_predictions(gps: list[GroupGP], X: Array, D: int) -> tuple[Array, Array]:
+    """Posterior mean and variance (N, D) of every entry at the latent states ``X`` (N, dim), from :func:`group_gps`."""
+    mean = np.empty((X.shape[0], D))
+    variance = np.empty((X.shape[0], D))
+    for g in gps:
+        mean[:, g.group.columns] = g.mean(X)
+        variance[:, g.group.columns] = g.variance(X)
     return mean, variance

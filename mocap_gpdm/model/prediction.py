@@ -22,7 +22,9 @@ from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
 from .gpdm_objective import Transitions, inducing_points
 from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
-from .missing import group_predictions
+from .laplace import latent_covariance, propagated_variance
+from .linalg import blas_threads_for
+from .missing import group_gps, group_predictions
 from .sampling import SampledTrajectories, sample_trajectories
 
 __all__ = ["GPDMPredictions"]
@@ -45,19 +47,24 @@ class GPDMPredictions:
         """The standardised training observations (N, D) as they were observed: NaN where missing."""
         return self._Yn if self.observed_ is None else np.where(self.observed_, self._Yn, np.nan)
 
-    def missing_predictions(self, *, standardised: bool = False, Yn: Array | None = None) -> tuple[Array, Array]:
+    def missing_predictions(self, *, standardised: bool = False, latent_uncertainty: bool = True,
+                            Yn: Array | None = None) -> tuple[Array, Array]:  # fmt: skip
         """Posterior mean and standard deviation of every training entry given its column's observed rows.
 
         What the model says about the entries of its training observations that were missing
         (and, as a check, about those that were not), at the learned latent states: per
         group of columns observed in the same rows, the observation GP conditioned on those
-        rows (:func:`~mocap_gpdm.model.missing.group_predictions`). The uncertainty of the
-        latent states themselves is not included.
+        rows (:func:`~mocap_gpdm.model.missing.group_gps`). With ``latent_uncertainty`` the
+        variance of the frames with missing entries also carries the uncertainty of their
+        latent states (a Laplace approximation around the fit, :mod:`~mocap_gpdm.model.laplace`:
+        two objective evaluations per latent parameter of those frames).
 
         Parameters
         ----------
         standardised : bool
             In the standardised units of the model (default: the units of the training Y).
+        latent_uncertainty : bool
+            Add the latent states' uncertainty to the variance (default True).
         Yn : ndarray, shape (N, D), optional
             Standardised observations with NaN where missing (default: the model's own).
 
@@ -69,12 +76,35 @@ class GPDMPredictions:
         Yn = self.observed_observations if Yn is None else Yn
         observed = ~np.isnan(Yn)
         Z = None if self.inducing_params_ is None else inducing_points(self.latent, *self.inducing_params_)[0]
-        mean, var = group_predictions(self.observation_kernel_, self.latent_points, Yn, observed,
-                                      self.observation_noise_, self.scales_, Z)  # fmt: skip
+        X = self.latent_points
+        gps = group_gps(self.observation_kernel_, X, Yn, observed, self.observation_noise_, self.scales_, Z)
+        D = Yn.shape[1]
+        mean, var = group_predictions(gps, X, D)
+        rows = np.flatnonzero((~observed).any(axis=1))
+        if latent_uncertainty and rows.size:
+            objective, x = self._fitted_objective()
+            with blas_threads_for(X.shape[0], objective.parallel):  # many small factorisations
+                covariance = latent_covariance(objective, x, rows)
+
+            def predict(P: Array) -> Array:
+                return group_predictions(gps, self.latent.points(P), D)[0]
+
+            var[rows] += propagated_variance(predict, self.params_[rows], covariance)
         std = np.sqrt(var)
         if standardised:
             return mean, std
         return mean * self.y_std_ + self.y_mean_, std * self.y_std_
+
+    def _fitted_objective(self):
+        """The objective of the fit and its state ``x`` at the fitted model (rebuilt after loading)."""
+        objective = getattr(self, "objective_", None)
+        if objective is None:
+            Y = self.observed_observations * self.y_std_ + self.y_mean_
+            start = (self.observation_kernel_, self.dynamics_kernel_, self.observation_noise_, self.dynamics_noise_)
+            *_, objective = self._objective_for(Y, self.sequence_starts_, start)
+            objective.scales = self.scales_.copy()
+            self.objective_ = objective
+        return objective, objective.pack(self.params_, self.inducing_params_)
 
     def reconstruct(self, X: npt.ArrayLike | None = None) -> Array:
         """Mean observations ``μ_Y(X)`` (in the units of Y) at latent states (default: the learned ones)."""

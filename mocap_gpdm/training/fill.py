@@ -5,8 +5,10 @@ A gap is a set of joints missing in a range of frames (:class:`Gap`): whole fram
 clip, marks the observation entries of the gap as missing, fits a GPDM to the rest
 (:meth:`~mocap_gpdm.model.gpdm.GPDM.fit` with NaN entries: the latent states of the gap
 frames are placed by the dynamics, the missing entries predicted by the observation GP
-given each column's observed rows) and writes the predicted entries back into the clip's
-channels. Channel samples outside the gap are the clip's own, bit for bit.
+given each column's observed rows; two starts, the better posterior kept) and writes the
+predicted entries back into the clip's channels, with their predictive standard deviation
+(the GP's and, through a Laplace approximation, the latent states'). Channel samples
+outside the gap are the clip's own, bit for bit.
 
 Root channels in a whole-frame gap are decoded from predicted velocities, so they drift;
 they are bridged onto the clip's own values on both sides of the gap (a linear correction
@@ -25,6 +27,7 @@ from ..errors import InputError
 from ..model.gpdm import GPDM
 from ..observations import clip_from_observations
 from .fit import SEED_SPREAD, make_gpdm, prepare_training
+from .gap_baselines import nearest_fill, spline_fill
 
 __all__ = ["FillResult", "Gap", "fill_clip", "parse_frame_range"]
 
@@ -159,12 +162,7 @@ def fill_clip(
     missing = np.zeros(obs.Y.shape, dtype=bool)
     missing[a:b, columns] = True
     Y = np.where(missing, np.nan, obs.Y)
-    model = make_gpdm(latent, inducing=inducing)
-    init = model.initial_params(Y, obs.sequence_starts)
-    rng = np.random.default_rng(seed)
-    spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
-    init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
-    model.fit(Y, obs.sequence_starts, max_iter=int(iters), init=init)
+    model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
     mean, std = model.missing_predictions()
     decoded = clip_from_observations(np.where(missing, mean, obs.Y), spec, sequence=0).values
 
@@ -190,9 +188,35 @@ def fill_clip(
     report = {
         "source": clip.source, "frames": [a, b], "joints": [sk.joint_names[j] for j in joints],
         "n_filled_samples": int(filled.sum()), "latent": latent, "solver": model.solver,
-        "iterations": model.report_.iterations, "converged": model.report_.converged,
+        "iterations": model.report_.iterations, "converged": model.report_.converged, "start": start,
     }  # fmt: skip
     return FillResult(done, filled, np.where(filled, sd, np.nan), model, report)
+
+
+def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, latent: str, inducing: int | str,
+              iters: int, seed: int) -> tuple[GPDM, str]:  # fmt: skip
+    """The GPDM of ``Y`` (NaN in the gap) with the higher posterior from two starts.
+
+    The latent start is PCA of the observations with the gap filled in two ways: by the
+    nearest complete stretch or frame of the clip (:func:`nearest_fill`: where similar poses
+    are) and by cubic splines in time (:func:`spline_fill`: the motion carried on smoothly).
+    Which suits a gap depends on the motion (a repeated cycle, a start or a stop), so both
+    fits run and the one with the lower negative log posterior is kept; returns it and the
+    name of its start.
+    """
+    no_angles = np.zeros(missing.shape[1], dtype=bool)
+    best, name = None, ""
+    for fill in (nearest_fill, spline_fill):
+        start = fill(complete, missing, no_angles)
+        model = make_gpdm(latent, inducing=inducing)
+        init = model.initial_params(Y if start is None else start, starts)
+        rng = np.random.default_rng(seed)
+        spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
+        init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
+        model.fit(Y, starts, max_iter=int(iters), init=init)
+        if best is None or model.report_.objective < best.report_.objective:
+            best, name = model, fill.__name__.removesuffix("_fill")
+    return best, name
 
 
 def _bridge(values: np.ndarray, original: np.ndarray, decoded: np.ndarray, cols: np.ndarray, angles: np.ndarray,

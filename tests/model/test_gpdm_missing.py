@@ -144,6 +144,10 @@ def test_a_fit_with_gaps_predicts_the_missing_entries(trajectory, inducing):
     assert rmse < 0.5 * np.sqrt(np.mean(linear**2))  # the latent dynamics know the motion; a straight line does not
     assert rmse < 0.1 * spread
     assert np.all(std[missing] > 0) and np.all(std[missing] >= std[~missing].min())
+    inside = np.mean(np.abs(err) <= 1.645 * std[missing])  # measured 0.98-0.99
+    _, gp_only = model.missing_predictions(latent_uncertainty=False)
+    narrow = np.mean(np.abs(err) <= 1.645 * gp_only[missing])  # measured 0.47-0.67: the latents' share is missing
+    assert inside >= 0.85 and narrow < inside and np.all(gp_only <= std + 1e-15)
     np.testing.assert_allclose(mean[~missing], Y[~missing], atol=4 * NOISE)  # at the noise level where observed
     # every prediction of the model works on the completed observations
     assert np.all(np.isfinite(model.reconstruct())) and np.all(np.isfinite(model.simulate(n_steps=5)))
@@ -156,8 +160,9 @@ def test_a_model_with_gaps_round_trips(trajectory, tmp_path):
     loaded, _, _ = load_gpdm(tmp_path / "gappy.npz")
     assert np.array_equal(np.isnan(loaded.observed_observations), np.isnan(gappy))  # the file says what was observed
     assert np.array_equal(loaded.observed_, model.observed_)
-    for a, b in zip(loaded.missing_predictions(), model.missing_predictions(), strict=True):
-        np.testing.assert_array_equal(a, b)
+    (mean_l, std_l), (mean_m, std_m) = loaded.missing_predictions(), model.missing_predictions()
+    np.testing.assert_array_equal(mean_l, mean_m)
+    np.testing.assert_allclose(std_l, std_m, rtol=1e-6)  # the loaded model rebuilds the objective for the Laplace step
     np.testing.assert_array_equal(loaded.reconstruct(), model.reconstruct())
 
 
