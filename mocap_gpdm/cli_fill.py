@@ -18,14 +18,17 @@ FILL_SUMMARY = "fill missing joints or frames of a clip with a GPDM trained on t
 
 FILL_DESCRIPTION = (
     "Fill a gap in CLIP: the joints named by --joints in the frames --gap A:B (0-based, B\n"
-    "excluded), or whole frames with --gap alone. A GPDM is trained on the clip with the gap\n"
+    "excluded), whole frames with --gap alone, and always the missing (NaN) marker samples of a\n"
+    "C3D file (with neither option, only those). A GPDM is trained on the clip with the gap\n"
     "left out (the latent states of the gap frames placed by the dynamics, the missing channels\n"
     "predicted from each channel's observed frames); FILE gets the completed clip, in the format\n"
-    "of its suffix (BVH or MCAP), every sample outside the gap unchanged, and FILE.report.json\n"
+    "of its suffix (BVH or MCAP; C3D for a C3D clip: a copy of the file with only the filled\n"
+    "samples written), every sample outside the gap unchanged, and FILE.report.json\n"
     "lists every filled sample with its predictive standard deviation (null for root channels,\n"
     "which are decoded from velocities and bridged onto the clip at both ends of the gap).\n\n"
     "examples:\n  mocap-gpdm fill walk.bvh --joints RightUpLeg,RightLeg,RightFoot --gap 120:150 --out filled.bvh\n"
-    "  mocap-gpdm fill 07_01.amc --gap 200:230 --out 07_01_filled.bvh"
+    "  mocap-gpdm fill 07_01.amc --gap 200:230 --out 07_01_filled.bvh\n"
+    "  mocap-gpdm fill gait.c3d --out gait_filled.c3d"
 )
 
 
@@ -33,8 +36,9 @@ def add_fill_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``mocap-gpdm fill``."""
     from .model.latent import LATENT_NAMES
 
-    p.add_argument("clip", type=Path, metavar="CLIP", help="BVH, AMC or mocap_gpdm MCAP file")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="completed clip (.bvh or .mcap)")
+    p.add_argument("clip", type=Path, metavar="CLIP", help="BVH, AMC, C3D or mocap_gpdm MCAP file")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE",
+                   help="completed clip (.bvh, .mcap; .c3d for a C3D clip)")  # fmt: skip
     p.add_argument("--joints", metavar="NAME,...", help="joints missing in the --gap frames (default: all)")
     p.add_argument("--gap", metavar="A:B", help="missing frames, 0-based, B excluded")
     p.add_argument("--skeleton", type=Path, help="ASF skeleton for an AMC clip (default: found next to it)")
@@ -49,13 +53,15 @@ def fill(args: argparse.Namespace) -> int:
     from .cli_predict import check_output_folder, parent_folder
     from .errors import InputError
     from .io import clip_format, load_clip
+    from .io.c3d import patch_c3d_points
     from .training.fill import Gap, fill_clip, parse_frame_range
 
+    c3d_out = args.out.suffix.lower() == ".c3d"
     target = clip_format(args.out.suffix)
-    if target is None or target.write is None:
-        raise InputError(f"--out {args.out}: expected a .bvh or .mcap file to write the completed clip to")
-    if args.gap is None and args.joints is None:
-        raise InputError("give --gap A:B (whole frames), --joints NAME,... with --gap, or both")
+    if c3d_out and args.clip.suffix.lower() != ".c3d":
+        raise InputError(f"--out {args.out}: a C3D output is a patched copy of a C3D clip; {args.clip} is not one")
+    if not c3d_out and (target is None or target.write is None):
+        raise InputError(f"--out {args.out}: expected a .bvh, .mcap (or, for a C3D clip, .c3d) file to write to")
     if not args.clip.exists():
         raise InputError(f"{args.clip}: no such file")
     if args.iters < 1:
@@ -68,12 +74,24 @@ def fill(args: argparse.Namespace) -> int:
         raise InputError(f"--joints: expected comma-separated joint names, got {args.joints!r}")
     frames = parse_frame_range(args.gap) if args.gap is not None else None
     result = fill_clip(clip, Gap(joints, frames), latent=args.latent, iters=args.iters, seed=args.seed)
-    target.write(result.clip, args.out)
+    if c3d_out:
+        n, m = result.clip.n_frames, result.clip.skeleton.n_joints
+        patch_c3d_points(args.clip, args.out, result.clip.values, result.filled.reshape(n, m, 3).any(axis=-1))
+    else:
+        target.write(result.clip, args.out)
     report = {**result.report, "output": str(args.out), "samples": result.samples()}
     atomic_write_text(report_path, json.dumps(report, indent=1) + "\n")
-    a, b = result.report["frames"]
-    what = ", ".join(result.report["joints"]) if joints else "every joint"
-    print(f"{args.clip}: filled {result.report['n_filled_samples']} samples of {what} in frames {a}:{b} "
-          f"({(b - a) * clip.frame_time:.2f} s) with a {args.latent} GPDM ({result.report['solver']} solver, "
-          f"{result.report['iterations']} iterations); wrote {args.out}, {report_path}")  # fmt: skip
+    rep = result.report
+    parts = []
+    if rep["frames"] is not None:
+        a, b = rep["frames"]
+        what = ", ".join(rep["joints"]) if joints else "every joint"
+        parts.append(f"{what} in frames {a}:{b} ({(b - a) * clip.frame_time:.2f} s)")
+    if rep["nan_samples_filled"]:
+        parts.append(f"{rep['nan_samples_filled']} missing (NaN) samples")
+    print(f"{args.clip}: filled {rep['n_filled_samples']} samples ({'; '.join(parts)}) with a {args.latent} GPDM "
+          f"({rep['solver']} solver, {rep['iterations']} iterations); wrote {args.out}, {report_path}")  # fmt: skip
+    if rep["not_filled"]:
+        print(f"{args.clip}: not filled, missing in every frame (a model trained on other clips would be needed): "
+              f"{', '.join(rep['not_filled'])}")  # fmt: skip
     return 0

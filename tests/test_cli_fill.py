@@ -27,7 +27,7 @@ def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsy
     sk = original.skeleton
     n = 15 * sum(len(sk.channels[sk.joint_index(j)]) for j in ("rfemur", "rtibia"))
     line = capsys.readouterr().out
-    assert f"filled {n} samples of rfemur, rtibia in frames 60:75 (0.25 s)" in line and str(out) in line
+    assert f"filled {n} samples (rfemur, rtibia in frames 60:75 (0.25 s))" in line and str(out) in line
     report = json.loads(out.with_name("filled.bvh.report.json").read_text())
     assert report["n_filled_samples"] == len(report["samples"]) == n
     mask = np.zeros(original.values.shape, dtype=bool)
@@ -45,8 +45,9 @@ def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsy
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--gap", "10:20", "--out", "{tmp}/x.txt"], "expected a .bvh or .mcap file"),
-        (["--out", "{tmp}/x.bvh"], "give --gap A:B"),
+        (["--gap", "10:20", "--out", "{tmp}/x.txt"], "expected a .bvh, .mcap"),
+        (["--gap", "10:20", "--out", "{tmp}/x.c3d"], "a C3D output is a patched copy of a C3D clip"),
+        (["--out", "{tmp}/x.bvh"], "the clip has no missing samples to fill"),
         (["--joints", "rfemur", "--out", "{tmp}/x.bvh"], "missing in every frame.*--model"),
         (["--joints", "rfemur,nohand", "--gap", "10:20", "--out", "{tmp}/x.bvh"], "nohand not in the clip's skeleton"),
         (["--gap", "150:400", "--out", "{tmp}/x.bvh"], "frames 150:400 are not a range inside the clip's frames 0:158"),
@@ -66,3 +67,29 @@ def test_bad_input_is_one_line_with_exit_code_2(walk_bvh, tmp_path, capsys, args
 def test_a_missing_clip_is_named(tmp_path, capsys):
     assert main(["fill", str(tmp_path / "none.bvh"), "--gap", "1:3", "--out", str(tmp_path / "o.bvh")]) == 2
     assert "none.bvh: no such file" in capsys.readouterr().err
+
+
+def test_a_c3d_with_missing_markers_is_filled_in_a_patched_copy(tmp_path, capsys):
+    import ezc3d
+
+    from .io.test_c3d_patch import write_c3d
+
+    t = np.arange(90) / 60.0
+    xyz = 100.0 * np.stack([np.cos(2 * t + k)[:, None] * np.array([1.0, 0.5, 0.2]) + k for k in range(5)], axis=1)
+    truth = xyz.copy()
+    xyz[30:36, 1] = np.nan  # 0.1 s of one marker
+    src, out = tmp_path / "gappy.c3d", tmp_path / "filled.c3d"
+    write_c3d(src, xyz)
+    assert main(["fill", str(src), "--out", str(out)]) == 0
+    assert "18 missing (NaN) samples" in capsys.readouterr().out
+    before, after = load_clip(src), load_clip(out)
+    gap = np.isnan(before.values)
+    assert not np.isnan(after.values).any()
+    assert np.array_equal(after.values[~gap], before.values[~gap])  # present samples bit for bit
+    err = np.abs(after.values[gap] - truth.reshape(90, 15)[gap])
+    assert err.max() < 10.0  # mm, on a 100 mm circle: the motion is known from the other markers
+    points = ezc3d.c3d(str(out))["data"]["points"][:3]
+    np.testing.assert_allclose(np.transpose(points, (2, 1, 0)).reshape(90, 15), after.values, atol=1e-4)
+    report = json.loads((tmp_path / "filled.c3d.report.json").read_text())
+    assert report["nan_samples_filled"] == 18 and {s["joint"] for s in report["samples"]} == {"M1"}
+    assert all(s["std"] is not None and s["std"] > 0 for s in report["samples"])

@@ -6,7 +6,7 @@ dodge a cycle is still a dependency). The layers follow the data flow of DESIGN.
 
     errors, atomic, runlock → geometry → core (Clip, Skeleton) → io, kinematics →
     observations → model → predictions, calibration, paper, presentation → viz → training, convert →
-    cli, cli_predict
+    cli, cli_predict, cli_fill
 
 A module may import its own layer and the layers below it.
 """
@@ -30,7 +30,7 @@ LAYERS = [
     {"predictions", "calibration", "paper", "presentation"},
     {"viz"},
     {"training", "convert"},
-    {"cli", "cli_predict"},
+    {"cli", "cli_predict", "cli_fill"},
 ]
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 

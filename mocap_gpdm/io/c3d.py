@@ -51,13 +51,14 @@ import c3d as _c3d  # py-c3d, a dependency; `c3d` alone would read as this modul
 import numpy as np
 from c3d.c3d import DEC_to_IEEE_BYTES
 
+from ..atomic import atomic_path
 from ..core.clip import LENGTH_UNITS_TO_METRES, POSITION_CHANNELS, Clip, Skeleton
 from ..errors import InputError
 from ._checks import check_frame_time
 from ._text import read_bytes
 from .errors import MocapFormatError
 
-__all__ = ["C3DFormatWarning", "read_c3d"]
+__all__ = ["C3DFormatWarning", "patch_c3d_points", "read_c3d"]
 
 #: The C3D magic byte: the second byte of every C3D file.
 _C3D_KEY = 0x50
@@ -183,6 +184,72 @@ def read_c3d(path: str | os.PathLike[str], *, up_axis: str | None = None) -> Cli
             stacklevel=2,
         )
     return Clip(skeleton, xyz.reshape(n_frames, 3 * n_markers), 1.0 / layout["rate"], str(path))
+
+
+def patch_c3d_points(source: str | os.PathLike[str], path: str | os.PathLike[str], values: np.ndarray,
+                     samples: np.ndarray) -> None:  # fmt: skip
+    """Copy the C3D file ``source`` to ``path`` with some point samples replaced, atomically.
+
+    Every byte of the copy is the source's except the point words of ``samples``: their
+    coordinates become ``values`` (in the file's unit and point format: float, or integers
+    of ``POINT:SCALE``) and their fourth word 0 (a valid sample with zero residual and no
+    camera bits). So the samples that were present, the analog data and every parameter stay
+    bit for bit; what a gap-filling tool is expected to do.
+
+    Parameters
+    ----------
+    source : path
+        A C3D file that :func:`read_c3d` reads.
+    path : path
+        Where the patched copy goes.
+    values : ndarray, shape (F, 3 M)
+        Marker coordinates as :func:`read_c3d` gives them (F frames, M markers).
+    samples : ndarray of bool, shape (F, M)
+        The marker samples to write (their ``values`` must be finite).
+
+    Raises
+    ------
+    InputError
+        For shapes that do not fit the file, non-finite values to write, integer files whose
+        scale cannot hold them, or DEC-format files (not supported).
+    """
+    source = Path(source)
+    data = read_bytes(source)
+    defects: list[str] = []
+    reader = _open_reader(source, data, defects)
+    layout = _layout(reader)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", C3DFormatWarning)
+        n_frames = read_c3d(source).n_frames
+    n_points = layout["points"]
+    values = np.asarray(values, dtype=np.float64)
+    samples = np.asarray(samples, dtype=bool)
+    if values.shape != (n_frames, 3 * n_points) or samples.shape != (n_frames, n_points):
+        raise InputError(f"{source.name}: values {values.shape} and samples {samples.shape} do not fit its "
+                         f"{n_frames} frames of {n_points} markers")  # fmt: skip
+    if layout["processor"] == "DEC":
+        raise InputError(f"{source.name}: DEC-format C3D files cannot be written; write BVH or MCAP instead")
+    xyz = values.reshape(n_frames, n_points, 3)[samples]
+    if not np.all(np.isfinite(xyz)):
+        raise InputError(f"{source.name}: the samples to write must be finite")
+    endian = ">" if layout["processor"] == "MIPS" else "<"
+    if layout["is_float"]:
+        words = np.concatenate([xyz, np.zeros((xyz.shape[0], 1))], axis=1).astype(f"{endian}f4")
+    else:
+        scaled = np.rint(xyz / layout["scale"])
+        if np.any(np.abs(scaled) > np.iinfo(np.int16).max):
+            raise InputError(f"{source.name}: filled coordinates exceed what POINT:SCALE {layout['scale']:g} can hold")
+        words = np.concatenate([scaled, np.zeros((xyz.shape[0], 1))], axis=1).astype(f"{endian}i2")
+    out = bytearray(data)
+    word_bytes = 4 if layout["is_float"] else 2
+    frames, points = np.nonzero(samples)
+    offsets = layout["data_start"] + frames * layout["frame_bytes"] + points * 4 * word_bytes
+    raw = words.tobytes()
+    size = 4 * word_bytes
+    for k, off in enumerate(offsets.tolist()):
+        out[off : off + size] = raw[k * size : (k + 1) * size]
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(bytes(out))
 
 
 # ---------------------------------------------------------------------- helpers

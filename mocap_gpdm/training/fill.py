@@ -147,46 +147,72 @@ def fill_clip(
         For an unknown joint, a frame range outside the clip, a gap that leaves nothing
         of a joint to learn from, or a clip too short for the model.
     """
-    joints, (a, b) = gap.check(clip)
-    if gap.frames is None or (a, b) == (0, clip.n_frames) and gap.joints:
-        raise InputError(
-            f"joints {', '.join(gap.joints)}: missing in every frame, so the clip cannot say where they are; "
-            "fill them with a model trained on other clips of the skeleton (--model)"
-        )
-    data = prepare_training([clip], inducing=inducing)
+    sk = clip.skeleton
+    n = clip.n_frames
+    nan = np.isnan(clip.values)
+    never = nan.all(axis=0)
+    declared = np.zeros(clip.values.shape, dtype=bool)
+    joints, (a, b) = np.zeros(0, dtype=np.intp), (0, 0)
+    if gap.joints or gap.frames is not None:
+        joints, (a, b) = gap.check(clip)
+        if gap.joints and (a, b) == (0, n):
+            raise InputError(
+                f"joints {', '.join(gap.joints)}: missing in every frame, so the clip cannot say where they are; "
+                "fill them with a model trained on other clips of the skeleton (--model)"
+            )
+        for j in joints:
+            declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
+    elif not nan.any():
+        raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
+    joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+    lost = sorted({sk.joint_names[j] for j in joint_of[never & declared.any(axis=0)]})
+    if lost:
+        raise InputError(f"joints {', '.join(lost)}: missing in every frame, so the clip cannot say where they are; "
+                         "fill them with a model trained on other clips of the skeleton (--model)")  # fmt: skip
+    filled = (declared | nan) & ~never
+    unfillable = sorted({sk.joint_names[j] for j in joint_of[never]})
+
+    # observations of the clip with every NaN sample interpolated (then masked again below)
+    data = prepare_training([clip], inducing=inducing, max_gap=n * clip.frame_time if nan.any() else 0.0)
     obs = data.obs
     spec = obs.spec
-    names = [n for n, k in zip(spec.all_names, spec.kept, strict=True) if k]
-    joint_names = {clip.skeleton.joint_names[j] for j in joints}
-    columns = np.array([n.split("/", 1)[0] in joint_names for n in names])
-    missing = np.zeros(obs.Y.shape, dtype=bool)
-    missing[a:b, columns] = True
+    names = [name for name, k in zip(spec.all_names, spec.kept, strict=True) if k]
+    channel_of = np.full(len(names), -1)  # the channel a feature column is, or -1 (root features from velocities)
+    joint_cols = np.empty(len(names), dtype=np.intp)
+    for col, name in enumerate(names):
+        joint, feature = name.split("/", 1)
+        jj = sk.joint_index(joint)
+        joint_cols[col] = jj
+        if feature in sk.channels[jj]:
+            channel_of[col] = sk.channel_starts[jj] + sk.channels[jj].index(feature)
+    joint_filled = np.zeros((n, sk.n_joints), dtype=bool)
+    np.logical_or.at(joint_filled.T, joint_of, filled.T)
+    missing = np.where(channel_of >= 0, filled[:, np.maximum(channel_of, 0)], joint_filled[:, joint_cols])
     Y = np.where(missing, np.nan, obs.Y)
     model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
     mean, std = model.missing_predictions()
     decoded = clip_from_observations(np.where(missing, mean, obs.Y), spec, sequence=0).values
 
-    sk = clip.skeleton
-    filled = np.zeros(clip.values.shape, dtype=bool)
-    for j in joints:
-        cols = sk.channel_starts[j] + np.arange(len(sk.channels[j]))
-        filled[a:b, cols] = True
     values = clip.values.copy()
     values[filled] = decoded[filled]
     root = int(np.flatnonzero(sk.parents < 0)[0])
-    if root in joints:
+    if not sk.is_marker_set and root in joints:
         cols = sk.channel_starts[root] + np.arange(len(sk.channels[root]))
         angles = np.array([c.endswith("rotation") for c in sk.channels[root]])
         _bridge(values, clip.values, decoded, cols, angles, a, b)
     sd = np.full(clip.values.shape, np.nan)
-    for col, name in enumerate(names):
-        joint, feature = name.split("/", 1)
-        j = sk.joint_index(joint)
-        if j in joints and j != root and feature in sk.channels[j]:
-            sd[a:b, sk.channel_starts[j] + sk.channels[j].index(feature)] = np.degrees(std[a:b, col])
+    direct = (channel_of >= 0) & (sk.is_marker_set | (joint_cols != root))
+    rotation = np.array([c.endswith("rotation") for chans in sk.channels for c in chans])
+    for col in np.flatnonzero(direct):
+        ch = channel_of[col]
+        sd[:, ch] = np.degrees(std[:, col]) if rotation[ch] else std[:, col]
     done = clip.with_values(values)
     report = {
-        "source": clip.source, "frames": [a, b], "joints": [sk.joint_names[j] for j in joints],
+        "source": clip.source,
+        "frames": [a, b] if gap.frames is not None or gap.joints else None,
+        "joints": [sk.joint_names[j] for j in joints],
+        "nan_samples_filled": int((nan & filled).sum()),
+        "not_filled": unfillable,
         "n_filled_samples": int(filled.sum()), "latent": latent, "solver": model.solver,
         "iterations": model.report_.iterations, "converged": model.report_.converged, "start": start,
     }  # fmt: skip

@@ -49,3 +49,23 @@ def test_propagated_variance_of_a_linear_map(rng):
     for t in range(2):
         block = cov[3 * t : 3 * t + 3, 3 * t : 3 * t + 3]
         np.testing.assert_allclose(var[t], np.diag(M.T @ block @ M), rtol=1e-7)
+
+
+def test_a_long_gap_gets_the_banded_hessian_with_few_evaluations(rng):
+    """A chain of frames coupled to their neighbours only (like the dynamics): the band is exact."""
+    n, pd = 30, 2
+    A = np.zeros((n * pd, n * pd))
+    for t in range(n):
+        block = rng.normal(size=(pd, pd))
+        A[t * pd : t * pd + pd, t * pd : t * pd + pd] = block @ block.T + 4 * np.eye(pd)
+        if t + 1 < n:
+            c = 0.5 * rng.normal(size=(pd, pd))
+            A[t * pd : t * pd + pd, (t + 1) * pd : (t + 2) * pd] = c
+            A[(t + 1) * pd : (t + 2) * pd, t * pd : t * pd + pd] = c.T
+    obj = Quadratic(A, np.zeros(n * pd), param_dim=pd)
+    calls = []
+    counted = lambda x: calls.append(1) or obj(x)  # noqa: E731
+    counted.latent = obj.latent
+    cov = latent_covariance(counted, np.zeros(n * pd), np.arange(n), bandwidth=2)
+    assert len(calls) == 2 * 5 * pd  # not 2 · n · pd
+    np.testing.assert_allclose(cov, np.linalg.inv(A), rtol=1e-6, atol=1e-10)
