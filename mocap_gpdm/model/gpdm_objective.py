@@ -366,7 +366,6 @@ class GPDMObjective:
         grad = np.concatenate([grads[name].reshape(-1) for name, _ in self.sizes()])
         return parts.total, grad, parts
 
-
     def _observation_term(self, k_Y: Kernel, X: Array, Yw: Array, noise: float, Z: Array | None) -> GPTerm:
         """The observation GP term; with missing entries, the sum of one term per column group."""
         if self.groups is None:
