@@ -24,6 +24,13 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
+from ..geometry import (
+    euler_from_quaternion,
+    quaternion_from_euler,
+    quaternion_inverse,
+    quaternion_product,
+    quaternion_slerp,
+)
 from ..model.gpdm import GPDM
 from ..observations import clip_from_observations
 from .fit import SEED_SPREAD, make_gpdm, prepare_training
@@ -197,9 +204,7 @@ def fill_clip(
     values[filled] = decoded[filled]
     root = int(np.flatnonzero(sk.parents < 0)[0])
     if not sk.is_marker_set and root in joints:
-        cols = sk.channel_starts[root] + np.arange(len(sk.channels[root]))
-        angles = np.array([c.endswith("rotation") for c in sk.channels[root]])
-        _bridge(values, clip.values, decoded, cols, angles, a, b)
+        _bridge_root(values, clip.values, decoded, sk, root, a, b)
     sd = np.full(clip.values.shape, np.nan)
     direct = (channel_of >= 0) & (sk.is_marker_set | (joint_cols != root))
     rotation = np.array([c.endswith("rotation") for chans in sk.channels for c in chans])
@@ -245,22 +250,38 @@ def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, 
     return best, name
 
 
-def _bridge(values: np.ndarray, original: np.ndarray, decoded: np.ndarray, cols: np.ndarray, angles: np.ndarray,
-            a: int, b: int) -> None:  # fmt: skip
-    """Root channels ``cols`` of frames ``a:b`` from ``decoded``, corrected linearly onto ``original``.
+def _bridge_root(values: np.ndarray, original: np.ndarray, decoded: np.ndarray, sk, root: int, a: int,
+                 b: int) -> None:  # fmt: skip
+    """The root's channels of frames ``a:b`` from ``decoded``, corrected onto ``original`` at both ends.
 
-    The correction is the decoded-minus-original difference at frame ``a - 1`` (zero before
-    the clip's first frame) blended linearly into the difference at frame ``b`` (the one at
-    ``a - 1`` after the clip's last frame); differences of angle channels (``angles``) are
-    wrapped to [-180, 180) degrees first.
+    Decoded from predicted velocities, the root drifts; its correction is the
+    original-from-decoded transform at frame ``a - 1`` (identity before the clip's first
+    frame) blended into the one at frame ``b`` (the one at ``a - 1`` after the last frame):
+    linearly for positions, by slerp for the rotation (as quaternions: Euler angles near
+    gimbal lock swing by 180° between neighbouring frames, and blending them one by one
+    gave whole-body errors of half a metre), written back as Euler angles continuous with
+    the frame before.
     """
     n = original.shape[0]
-
-    def offset(t: int) -> np.ndarray:
-        d = decoded[t, cols] - original[t, cols]
-        return np.where(angles, (d + 180.0) % 360.0 - 180.0, d)
-
-    before = offset(a - 1) if a > 0 else np.zeros(cols.size)
-    after = offset(b) if b < n else before
     w = (np.arange(a, b) - (a - 1)) / (b - (a - 1))
-    values[a:b, cols] = decoded[a:b][:, cols] - (before + w[:, None] * (after - before))
+    pos = np.asarray(sk.channel_columns(root, "position"), dtype=np.intp)
+    if pos.size:
+        before = decoded[a - 1, pos] - original[a - 1, pos] if a > 0 else np.zeros(pos.size)
+        after = decoded[b, pos] - original[b, pos] if b < n else before
+        values[a:b, pos] = decoded[a:b][:, pos] - (before + w[:, None] * (after - before))
+    rot = np.asarray(sk.channel_columns(root, "rotation"), dtype=np.intp)
+    if rot.size != 3:
+        return
+    seq = sk.euler_sequences[root]
+    q_dec = quaternion_from_euler(np.radians(decoded[:, rot]), seq)
+    q_orig = quaternion_from_euler(np.radians(original[:, rot]), seq)
+
+    def correction(t: int) -> np.ndarray:
+        return quaternion_product(q_orig[t], quaternion_inverse(q_dec[t]))
+
+    c_before = correction(a - 1) if a > 0 else np.array([1.0, 0.0, 0.0, 0.0])
+    c_after = correction(b) if b < n else c_before
+    q = quaternion_product(quaternion_slerp(c_before, c_after, w), q_dec[a:b])
+    angles = np.degrees(euler_from_quaternion(q, seq))
+    previous = original[a - 1, rot] if a > 0 else angles[0]
+    values[a:b, rot] = np.unwrap(np.vstack([previous, angles]), period=360.0, axis=0)[1:]
