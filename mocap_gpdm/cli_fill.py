@@ -41,6 +41,7 @@ def add_fill_arguments(p: argparse.ArgumentParser) -> None:
                    help="completed clip (.bvh, .mcap; .c3d for a C3D clip)")  # fmt: skip
     p.add_argument("--joints", metavar="NAME,...", help="joints missing in the --gap frames (default: all)")
     p.add_argument("--gap", metavar="A:B", help="missing frames, 0-based, B excluded")
+    p.add_argument("--rrd", type=Path, metavar="FILE", help="recording of the completed clip, filled joints in magenta")
     p.add_argument("--skeleton", type=Path, help="ASF skeleton for an AMC clip (default: found next to it)")
     p.add_argument("--latent", choices=LATENT_NAMES, default="se3", help="latent space (default: se3)")
     p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
@@ -49,6 +50,8 @@ def add_fill_arguments(p: argparse.ArgumentParser) -> None:
 
 def fill(args: argparse.Namespace) -> int:
     """Run ``mocap-gpdm fill``; returns the exit code."""
+    import numpy as np
+
     from .atomic import atomic_write_text
     from .cli_predict import check_output_folder, parent_folder
     from .errors import InputError
@@ -68,6 +71,8 @@ def fill(args: argparse.Namespace) -> int:
         raise InputError(f"--iters: expected a positive number of iterations, got {args.iters}")
     report_path = args.out.with_name(args.out.name + ".report.json")
     check_output_folder(parent_folder(args.out), (args.out.name, report_path.name))
+    if args.rrd is not None:
+        check_output_folder(parent_folder(args.rrd), (args.rrd.name,))
     clip = load_clip(args.clip, skeleton=args.skeleton)
     joints = tuple(j.strip() for j in args.joints.split(",") if j.strip()) if args.joints else ()
     if args.joints is not None and not joints:
@@ -81,6 +86,17 @@ def fill(args: argparse.Namespace) -> int:
         target.write(result.clip, args.out)
     report = {**result.report, "output": str(args.out), "samples": result.samples()}
     atomic_write_text(report_path, json.dumps(report, indent=1) + "\n")
+    written = [str(args.out), str(report_path)]
+    if args.rrd is not None:
+        from .presentation import clip_scene
+        from .viz import write_recording
+
+        sk = result.clip.skeleton
+        joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+        marked = np.zeros((result.clip.n_frames, sk.n_joints), dtype=bool)
+        np.logical_or.at(marked.T, joint_of, result.filled.T)
+        write_recording(args.rrd, clip_scene(result.clip, "filled", highlight=marked))
+        written.append(str(args.rrd))
     rep = result.report
     parts = []
     if rep["frames"] is not None:
@@ -90,7 +106,7 @@ def fill(args: argparse.Namespace) -> int:
     if rep["nan_samples_filled"]:
         parts.append(f"{rep['nan_samples_filled']} missing (NaN) samples")
     print(f"{args.clip}: filled {rep['n_filled_samples']} samples ({'; '.join(parts)}) with a {args.latent} GPDM "
-          f"({rep['solver']} solver, {rep['iterations']} iterations); wrote {args.out}, {report_path}")  # fmt: skip
+          f"({rep['solver']} solver, {rep['iterations']} iterations); wrote {', '.join(written)}")  # fmt: skip
     if rep["not_filled"]:
         print(f"{args.clip}: not filled, missing in every frame (a model trained on other clips would be needed): "
               f"{', '.join(rep['not_filled'])}")  # fmt: skip

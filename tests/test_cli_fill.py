@@ -22,7 +22,10 @@ def walk_bvh(tmp_path_factory):
 
 def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsys):
     out = tmp_path / "filled.bvh"
-    assert main(["fill", str(walk_bvh), "--joints", "rfemur, rtibia", "--gap", "60:75", "--out", str(out)]) == 0
+    rrd = tmp_path / "filled.rrd"
+    argv = ["fill", str(walk_bvh), "--joints", "rfemur, rtibia", "--gap", "60:75", "--out", str(out), "--rrd", str(rrd)]
+    assert main(argv) == 0
+    assert rrd.stat().st_size > 0  # the filled joints in their own colour: tests/viz/test_recording.py
     original, filled = load_clip(walk_bvh), load_clip(out)
     sk = original.skeleton
     n = 15 * sum(len(sk.channels[sk.joint_index(j)]) for j in ("rfemur", "rtibia"))

@@ -35,6 +35,7 @@ from .latent import clipped_radii, latent_frames, latent_scene, latent_states
 from .model import frame_errors, model_layout, model_scene, observed_clip
 from .scenes import (
     BAND,
+    FILLED,
     FORECAST,
     GHOST,
     MODEL_CENTRE,
@@ -108,6 +109,7 @@ __all__ = [
     "model_text",
     "OBSERVED",
     "RECONSTRUCTED",
+    "FILLED",
     "FORECAST",
     "BAND",
     "GHOST",

@@ -17,6 +17,8 @@ Color = tuple[int, int, int]
 
 #: Colours (RGB) of the observed skeleton, the reconstruction and the forecast.
 OBSERVED, RECONSTRUCTED, FORECAST = (200, 200, 200), (80, 160, 255), (255, 150, 40)
+#: Joints a gap-filling model filled (``mocap-gpdm fill --rrd``).
+FILLED = (230, 60, 200)
 
 #: The centre of the observed skeleton, tracked by the observed view (and the clip layout).
 OBSERVED_CENTRE = "world/observed/centre"
@@ -101,6 +103,9 @@ class ClipScene(_Frozen):
         Capsule radius, metres (joints are drawn 1.2 times as large, bones half as thin).
     color : tuple of int
         RGB of joints, bones and capsules.
+    joint_colors : ndarray of uint8, shape (frames, joints, 3), or None
+        RGB of every joint in every frame, instead of ``color`` for the joints (e.g. filled
+        joints in their own colour); None: ``color``.
     centres : ndarray, shape (frames, 3), or None
         The point a camera follows, ``world/<name>/centre``: the centroid of the finite
         joints of every frame (:func:`body_centres`), metres; None: not logged.
@@ -126,6 +131,7 @@ class ClipScene(_Frozen):
     view_coordinates: str
     eye: Eye | None
     text: str
+    joint_colors: npt.NDArray[np.uint8] | None = None
 
     @property
     def entity(self) -> str:

@@ -11,7 +11,7 @@ from ..core.clip import Clip
 from ..errors import InputError
 from ..geometry import matrix_from_quaternion
 from ..kinematics import joint_positions
-from .scenes import OBSERVED, Array, Capsules, ClipScene, Color, Eye, MeshPose
+from .scenes import FILLED, OBSERVED, Array, Capsules, ClipScene, Color, Eye, MeshPose
 
 #: rerun's ``ViewCoordinates`` of a file's up axis (right-handed).
 _VIEW = {"y": "RIGHT_HAND_Y_UP", "z": "RIGHT_HAND_Z_UP", "x": "RIGHT_HAND_X_UP"}
@@ -177,6 +177,8 @@ def clip_scene(
     centre: bool = True,
     radius: float = 0.02,
     text: str | None = None,
+    highlight: npt.ArrayLike | None = None,
+    highlight_color: Color = FILLED,
 ) -> ClipScene:
     """The scene of ``clip`` under ``world/<name>`` (see :class:`ClipScene`).
 
@@ -197,6 +199,10 @@ def clip_scene(
         Capsule radius, metres.
     text : str, optional
         Markdown of the clip's panel (default: :func:`clip_text`).
+    highlight : array_like of bool, shape (frames, joints), optional
+        Joints drawn in ``highlight_color`` in those frames (e.g. the joints a gap fill wrote).
+    highlight_color : tuple of int
+        Their RGB.
 
     Raises
     ------
@@ -216,11 +222,17 @@ def clip_scene(
     if centre:  # on the first frame, looking at the centre it will follow
         first = metres(clip.subsample(1, 0, 1))
         eye = eye_for(first, sk.up_axis, f"world/{name}/centre", target=body_centres(first)[0])
+    joint_colors = None
+    if highlight is not None:
+        mark = np.asarray(highlight, dtype=bool)
+        if mark.shape != xyz.shape[:2]:
+            raise InputError(f"highlight: expected one flag per frame and joint {xyz.shape[:2]}, got {mark.shape}")
+        joint_colors = np.where(mark[..., None], np.uint8(highlight_color), np.uint8(color)).astype(np.uint8)
     return ClipScene(
         name=name, positions=xyz, frames=int(first_frame) + np.arange(clip.n_frames, dtype=np.int64), bones=pairs,
         capsules=caps, radius=float(radius), color=tuple(color), centres=centres, up_axis=sk.up_axis,
         view_coordinates=_VIEW.get(sk.up_axis, "RIGHT_HAND_Y_UP"), eye=eye,
-        text=clip_text(clip) if text is None else text,
+        text=clip_text(clip) if text is None else text, joint_colors=joint_colors,
     )  # fmt: skip
 
 

@@ -9,7 +9,8 @@ A scene is logged under ``world/<name>`` as
   joints, of radius 0 (not drawn): the point the 3-D views follow;
 
 as the scene has them (metres, computed by :func:`~mocap_gpdm.presentation.clip_scene`),
-sent with ``send_columns``, one row per frame. Colours and radii are static, logged once.
+sent with ``send_columns``, one row per frame. Colours and radii are static, logged once (joint
+colours per frame when the scene has ``joint_colors``).
 Marker clips (no bones) get joints only.
 """
 
@@ -37,27 +38,36 @@ def log_clip(rec, scene: ClipScene) -> None:
     entity, xyz, radius, color = scene.entity, scene.positions, scene.radius, scene.color
     n_frames, n_joints = xyz.shape[:2]
     frames = rr.TimeColumn("frame", sequence=scene.frames)
-    rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, colors=color), static=True)
-    rec.send_columns(
-        f"{entity}/joints",
-        indexes=[frames],
-        columns=rr.Points3D.columns(positions=xyz.reshape(-1, 3)).partition([n_joints] * n_frames),
-    )
+    if scene.joint_colors is None:
+        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, colors=color), static=True)
+        columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3))
+    else:  # a colour per joint and frame (e.g. the joints a gap fill wrote)
+        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius), static=True)
+        columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3), colors=scene.joint_colors.reshape(-1, 3))
+    rec.send_columns(f"{entity}/joints", indexes=[frames], columns=columns.partition([n_joints] * n_frames))
     if scene.centres is not None:
         log_centre(rec, f"{entity}/centre", scene.centres, scene.frames)
     pairs = scene.bones
     if not len(pairs):
         return
     n_bones = len(pairs)
-    rec.log(f"{entity}/bones", rr.LineStrips3D.from_fields(radii=0.5 * radius, colors=color), static=True)
+    # with joint colours, a bone takes its child joint's (a filled leg is drawn in its own colour)
+    bone_colors = None if scene.joint_colors is None else scene.joint_colors[:, pairs[:, 1]].reshape(-1, 3)
+    static_color = color if bone_colors is None else None
+    colored = {} if bone_colors is None else {"colors": bone_colors}
+    rec.log(f"{entity}/bones", rr.LineStrips3D.from_fields(radii=0.5 * radius, colors=static_color),
+            static=True)  # fmt: skip
     rec.send_columns(
         f"{entity}/bones",
         indexes=[frames],
-        columns=rr.LineStrips3D.columns(strips=xyz[:, pairs].reshape(-1, 2, 3)).partition([n_bones] * n_frames),
+        columns=rr.LineStrips3D.columns(strips=xyz[:, pairs].reshape(-1, 2, 3), **colored).partition(
+            [n_bones] * n_frames
+        ),
     )
     caps = scene.capsules
     if caps is not None:
-        rec.log(f"{entity}/capsules", rr.Capsules3D.from_fields(radii=radius, colors=color), static=True)
+        rec.log(f"{entity}/capsules", rr.Capsules3D.from_fields(radii=radius, colors=static_color),
+                static=True)  # fmt: skip
         rec.send_columns(
             f"{entity}/capsules",
             indexes=[frames],
@@ -65,6 +75,7 @@ def log_clip(rec, scene: ClipScene) -> None:
                 lengths=caps.lengths.reshape(-1).astype(np.float32),
                 translations=caps.starts.reshape(-1, 3).astype(np.float32),
                 quaternions=quaternion_xyzw_from_wxyz(caps.rotations).reshape(-1, 4).astype(np.float32),
+                **colored,
             ).partition([n_bones] * n_frames),
         )
 

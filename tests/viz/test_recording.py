@@ -47,6 +47,25 @@ def test_clip_recording_holds_the_skeleton_in_metres(clip, tmp_path, rrd_reader)
     assert "frames" in data["/settings"]["TextDocument:text"][0][0]
 
 
+def test_highlighted_joints_and_their_bones_get_their_own_colour(clip, tmp_path, rrd_reader):
+    """What ``fill --rrd`` draws: the filled joints of every frame (and the bones to them) in FILLED."""
+    from mocap_gpdm.presentation import FILLED, OBSERVED
+
+    mark = np.zeros((clip.n_frames, clip.skeleton.n_joints), dtype=bool)
+    mark[10:20, 3] = True
+    data = rrd_reader(write_recording(tmp_path / "filled.rrd", clip_scene(clip, "filled", highlight=mark)))
+    colors = [np.asarray(r) for r in data["/world/filled/joints"]["Points3D:colors"] if r is not None and len(r) > 1]
+    assert len(colors) == clip.n_frames
+    rgb = np.array(colors)  # (frames, joints) packed RGBA
+    packed = {tuple(c): (c[0] << 24) | (c[1] << 16) | (c[2] << 8) | 255 for c in (FILLED, OBSERVED)}
+    assert np.all(rgb[10:20, 3] == packed[FILLED]) and np.all(rgb[~mark] == packed[OBSERVED])
+    bone_colors = [np.asarray(r) for r in data["/world/filled/bones"]["LineStrips3D:colors"] if r is not None]
+    child = list(np.flatnonzero(clip.skeleton.parents >= 0)).index(3)  # the bone ending at joint 3
+    assert np.all(np.array(bone_colors)[10:20, child] == packed[FILLED])
+    with pytest.raises(ValueError, match="one flag per frame and joint"):
+        clip_scene(clip, highlight=mark[:, :2])
+
+
 def test_model_recording_has_every_part(result, tmp_path, rrd_reader):
     path = write_recording(tmp_path / "model.rrd", result.scene())
     data = rrd_reader(path)
