@@ -136,15 +136,18 @@ def fill_clip(
     seed: int = 0,
     inducing: int | str = "auto",
 ) -> FillResult:
-    """Fill ``gap`` in ``clip`` with a GPDM trained on the rest of the clip.
+    """Fill ``gap`` and every missing (NaN) sample of ``clip`` with a GPDM trained on the rest of the clip.
 
     Parameters
     ----------
     clip : Clip
-        A joint-angle clip (BVH, ASF/AMC) or a marker clip.
+        A joint-angle clip (BVH, ASF/AMC) or a marker clip (C3D, NaN where a marker was
+        not seen).
     gap : Gap
-        What is missing. Joints without frames are missing in every frame: nothing in the
-        clip itself says where they are (a model trained on other clips is needed).
+        What else is missing (``Gap()``: only the NaN samples). Joints without frames are
+        missing in every frame: nothing in the clip itself says where they are (a model
+        trained on other clips is needed). Channels that are NaN in every frame cannot be
+        filled; they are listed in ``report["not_filled"]``.
     latent, iters, seed, inducing :
         As in :func:`~mocap_gpdm.training.train_on_clips`.
 
