@@ -50,8 +50,6 @@ def add_fill_arguments(p: argparse.ArgumentParser) -> None:
 
 def fill(args: argparse.Namespace) -> int:
     """Run ``mocap-gpdm fill``; returns the exit code."""
-    import numpy as np
-
     from .atomic import atomic_write_text
     from .cli_predict import check_output_folder, parent_folder
     from .errors import InputError
@@ -80,8 +78,7 @@ def fill(args: argparse.Namespace) -> int:
     frames = parse_frame_range(args.gap) if args.gap is not None else None
     result = fill_clip(clip, Gap(joints, frames), latent=args.latent, iters=args.iters, seed=args.seed)
     if c3d_out:
-        n, m = result.clip.n_frames, result.clip.skeleton.n_joints
-        patch_c3d_points(args.clip, args.out, result.clip.values, result.filled.reshape(n, m, 3).any(axis=-1))
+        patch_c3d_points(args.clip, args.out, result.clip.values, result.filled_joints)
     else:
         target.write(result.clip, args.out)
     report = {**result.report, "output": str(args.out), "samples": result.samples()}
@@ -91,11 +88,7 @@ def fill(args: argparse.Namespace) -> int:
         from .presentation import clip_scene
         from .viz import write_recording
 
-        sk = result.clip.skeleton
-        joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
-        marked = np.zeros((result.clip.n_frames, sk.n_joints), dtype=bool)
-        np.logical_or.at(marked.T, joint_of, result.filled.T)
-        write_recording(args.rrd, clip_scene(result.clip, "filled", highlight=marked))
+        write_recording(args.rrd, clip_scene(result.clip, "filled", highlight=result.filled_joints))
         written.append(str(args.rrd))
     rep = result.report
     parts = []

@@ -33,7 +33,7 @@ from ..geometry import (
 )
 from ..model.gpdm import GPDM
 from ..observations import clip_from_observations
-from .fit import SEED_SPREAD, make_gpdm, prepare_training
+from .fit import make_gpdm, perturbed_start, prepare_training
 from .gap_baselines import nearest_fill, spline_fill
 
 __all__ = ["FillResult", "Gap", "fill_clip", "parse_frame_range"]
@@ -86,6 +86,18 @@ def parse_frame_range(text: str) -> tuple[int, int]:
     return a, b
 
 
+def channel_joints(sk) -> np.ndarray:
+    """The joint of every channel column of ``sk``'s clips, shape (n_channels,)."""
+    return np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+
+
+def joints_of_samples(sk, samples: np.ndarray) -> np.ndarray:
+    """Which joints have a marked channel in every frame: ``samples`` (frames, n_channels) → (frames, joints)."""
+    out = np.zeros((samples.shape[0], sk.n_joints), dtype=bool)
+    np.logical_or.at(out.T, channel_joints(sk), samples.T)
+    return out
+
+
 @dataclass(frozen=True)
 class FillResult:
     """A clip with its gap filled.
@@ -112,11 +124,16 @@ class FillResult:
     model: GPDM
     report: dict[str, Any]
 
+    @property
+    def filled_joints(self) -> np.ndarray:
+        """Which joints were filled in every frame, shape (n_frames, n_joints)."""
+        return joints_of_samples(self.clip.skeleton, self.filled)
+
     def samples(self) -> list[dict[str, Any]]:
         """Every filled sample: frame, joint, channel, value and standard deviation (None when unknown)."""
         sk = self.clip.skeleton
         starts = sk.channel_starts
-        joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+        joint_of = channel_joints(sk)
         rows, cols = np.nonzero(self.filled)
         out = []
         for t, c in zip(rows.tolist(), cols.tolist(), strict=True):
@@ -174,7 +191,7 @@ def fill_clip(
             declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
     elif not nan.any():
         raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
-    joint_of = np.repeat(np.arange(sk.n_joints), [len(c) for c in sk.channels])
+    joint_of = channel_joints(sk)
     lost = sorted({sk.joint_names[j] for j in joint_of[never & declared.any(axis=0)]})
     if lost:
         raise InputError(f"joints {', '.join(lost)}: missing in every frame, so the clip cannot say where they are; "
@@ -195,9 +212,9 @@ def fill_clip(
         joint_cols[col] = jj
         if feature in sk.channels[jj]:
             channel_of[col] = sk.channel_starts[jj] + sk.channels[jj].index(feature)
-    joint_filled = np.zeros((n, sk.n_joints), dtype=bool)
-    np.logical_or.at(joint_filled.T, joint_of, filled.T)
-    missing = np.where(channel_of >= 0, filled[:, np.maximum(channel_of, 0)], joint_filled[:, joint_cols])
+    missing = np.where(
+        channel_of >= 0, filled[:, np.maximum(channel_of, 0)], joints_of_samples(sk, filled)[:, joint_cols]
+    )
     Y = np.where(missing, np.nan, obs.Y)
     model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
     mean, std = model.missing_predictions()
@@ -243,10 +260,7 @@ def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, 
     for fill in (nearest_fill, spline_fill):
         start = fill(complete, missing, no_angles)
         model = make_gpdm(latent, inducing=inducing)
-        init = model.initial_params(Y if start is None else start, starts)
-        rng = np.random.default_rng(seed)
-        spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
-        init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
+        init = perturbed_start(model.initial_params(Y if start is None else start, starts), seed)
         model.fit(Y, starts, max_iter=int(iters), init=init)
         if best is None or model.report_.objective < best.report_.objective:
             best, name = model, fill.__name__.removesuffix("_fill")

@@ -29,6 +29,7 @@ __all__ = [
     "estimate_fit_seconds",
     "FEATURES",
     "SEED_SPREAD",
+    "perturbed_start",
     "DEFAULT_ORDER",
 ]
 
@@ -182,15 +183,19 @@ def fit_gpdm(
     if isinstance(iters, bool) or int(iters) != iters or iters < 1:
         raise InputError(f"iters: expected a positive number of iterations, got {iters}")
     start = time.perf_counter()
-    init = model.initial_params(data.obs.Y)
-    rng = np.random.default_rng(seed)
-    spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
-    init = init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
+    init = perturbed_start(model.initial_params(data.obs.Y), seed)
     model.fit(
         data.obs.Y, data.obs.sequence_starts, max_iter=int(iters), init=init, callback=callback,
         checkpoint=checkpoint, resume=resume, should_stop=should_stop,
     )  # fmt: skip
     return time.perf_counter() - start
+
+
+def perturbed_start(init: np.ndarray, seed: int) -> np.ndarray:
+    """Latent start ``init`` (N, param_dim) plus Gaussian noise of :data:`SEED_SPREAD` times its RMS column spread."""
+    rng = np.random.default_rng(seed)
+    spread = float(np.sqrt(np.mean(np.var(init, axis=0))))
+    return init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
 
 
 def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int) -> tuple[float, float]:

@@ -128,14 +128,9 @@ def bilinear_cross_vjp(
     PA = np.empty((k + 1, n))  # Cᵀ [A, 1] as ([A, 1]ᵀ C)ᵀ: faster in OpenBLAS
     PA[:k], PA[k] = A.T, 1.0
     gA, gB = np.empty((n, k + 1)), np.zeros((k + 1, m))
-    rows = max(1, _BLOCK // max(m, 1))
-    buf = None if factor is None else np.empty((min(rows, n), m))
-    for s in range(0, n, rows):
-        block = C[s : s + rows]
-        if factor is not None:
-            block = np.multiply(block, factor[s : s + rows], out=buf[: block.shape[0]])
-        np.matmul(block, PB, out=gA[s : s + rows])
-        gB += PA[:, s : s + rows] @ block
+    for rows, block in _row_blocks(C, factor):
+        np.matmul(block, PB, out=gA[rows])
+        gB += PA[:, rows] @ block
     return gA[:, :k], gA[:, k], gB[:k].T, gB[k]
 
 
@@ -204,11 +199,19 @@ def bilinear_sym_vjp(C: np.ndarray, B: np.ndarray, factor: np.ndarray | None = N
     PB = np.empty((n, k + 1))
     PB[:, :k], PB[:, k] = B, 1.0
     out = np.empty((n, k + 1))
-    rows = max(1, _BLOCK // max(n, 1))
-    buf = None if factor is None else np.empty((min(rows, n), n))
-    for s in range(0, n, rows):
-        block = C[s : s + rows]
-        if factor is not None:
-            block = np.multiply(block, factor[s : s + rows], out=buf[: block.shape[0]])
-        np.matmul(block, PB, out=out[s : s + rows])
+    for rows, block in _row_blocks(C, factor):
+        np.matmul(block, PB, out=out[rows])
     return out[:, :k], out[:, k]
+
+
+def _row_blocks(C: np.ndarray, factor: np.ndarray | None):
+    """``(rows, C[rows] ⊙ factor[rows])`` by blocks of about :data:`_BLOCK` elements (one reused buffer)."""
+    n, m = C.shape
+    step = max(1, _BLOCK // max(m, 1))
+    buf = None if factor is None else np.empty((min(step, n), m))
+    for s in range(0, n, step):
+        rows = slice(s, min(s + step, n))
+        block = C[rows]
+        if factor is not None:
+            block = np.multiply(block, factor[rows], out=buf[: block.shape[0]])
+        yield rows, block
