@@ -42,7 +42,15 @@ from .kernels import Kernel
 from .latent import LatentSpace
 from .linalg import blas_threads_for
 
-__all__ = ["InferenceResult", "PredictiveTerm", "map_trajectory", "nearest_windows", "warm_start"]
+__all__ = [
+    "InferenceResult",
+    "PredictiveTerm",
+    "aligned_rows",
+    "map_trajectory",
+    "masked_sqdist",
+    "nearest_windows",
+    "warm_start",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -77,7 +85,8 @@ def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n:
     """First rows of the ``n`` training windows of ``len(Y)`` consecutive rows closest to ``Y``.
 
     Windows lie inside one sequence and do not overlap each other; the distance is the
-    summed squared Euclidean distance of the rows. With ``follow``, only windows followed
+    summed squared Euclidean distance of the rows (over the entries of ``Y`` that are not
+    NaN: :func:`masked_sqdist`). With ``follow``, only windows followed
     by at least that many rows of their sequence count (what a forecast of ``follow``
     frames can start from; all windows when none is). When no sequence is long enough,
     the rows nearest to ``Y``'s first row are returned (windows of one row).
@@ -85,7 +94,7 @@ def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n:
     T, c = Y_train.shape[0], Y.shape[0]
     starts = np.asarray(sequence_starts, dtype=np.intp)
     ends = np.append(starts[1:], T)
-    d2 = np.sum(Y_train**2, 1)[:, None] + np.sum(Y**2, 1)[None, :] - 2.0 * Y_train @ Y.T  # (T, c)
+    d2 = masked_sqdist(Y_train, Y)  # (T, c)
     first = np.concatenate([np.arange(a, b - c + 1) for a, b in zip(starts, ends, strict=True) if b - a >= c]
                            or [np.zeros(0, dtype=np.intp)]).astype(np.intp)  # fmt: skip
     if first.size and follow > 0:
@@ -108,6 +117,53 @@ def nearest_windows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, n:
     return chosen
 
 
+def masked_sqdist(A: Array, B: Array) -> Array:
+    """Squared distances ``Σ_d (a_sd - b_td)²`` (n, k) of rows ``A`` (n, D) to rows ``B`` (k, D), over the
+    entries of each ``b_t`` that are not NaN (matrix products, no (n, k, D) array)."""
+    seen = ~np.isnan(B)
+    Bz = np.where(seen, B, 0.0)
+    if seen.all():
+        return np.maximum(np.sum(A**2, 1)[:, None] + np.sum(Bz**2, 1)[None, :] - 2.0 * A @ Bz.T, 0.0)
+    return np.maximum((A**2) @ seen.T.astype(np.float64) + np.sum(Bz**2, 1)[None, :] - 2.0 * A @ Bz.T, 0.0)
+
+
+def aligned_rows(Y_train: Array, sequence_starts: npt.ArrayLike, Y: Array, jump_frames: float = 10.0
+                 ) -> np.ndarray:  # fmt: skip
+    """The training row that each row of ``Y`` (c, D) replays: nearest in sum, and consecutive where it can be.
+
+    A start for a long stretch of frames with gaps (:meth:`GPDM.infer` with ``init``): the
+    rows ``s_1..s_c`` minimise ``Σ_t d(t, s_t) + J · #{t : s_t ≠ s_{t-1} + 1}``, with ``d`` the
+    squared distance over the observed (not NaN) entries of ``y_t`` (:func:`masked_sqdist`;
+    0 for a row with none), a step to the next row of the same sequence free and any
+    other step (a jump) costing ``J = jump_frames · median_t min_s d(t, s)``. Frames in a
+    gap thus continue the training motion the frames before them matched, and a jump is
+    made only where it pays for itself over about ``jump_frames`` frames. Dynamic
+    programming (Viterbi) over the c frames, O(c · N) (a jump's best predecessor is the
+    previous frame's best row); the training rows ``Y_train`` (N, D) are compared in the
+    same units as ``Y``.
+    """
+    N, c = Y_train.shape[0], Y.shape[0]
+    d = masked_sqdist(Y_train, Y).T  # (c, N)
+    starts = np.zeros(N, dtype=bool)
+    starts[np.asarray(sequence_starts, dtype=np.intp)] = True
+    seen = ~np.isnan(Y).all(axis=1)
+    J = jump_frames * (float(np.median(d[seen].min(axis=1))) if seen.any() else 0.0) + 1e-12
+    cost = d[0].copy()
+    keep = np.zeros((c, N), dtype=bool)  # s_t = s_{t-1} + 1 at (t, s)
+    best_before = np.zeros(c, dtype=np.intp)
+    for t in range(1, c):  # sequential by nature: each frame's costs need the previous frame's
+        stay = np.full(N, np.inf)
+        stay[1:] = np.where(starts[1:], np.inf, cost[:-1])
+        best_before[t] = int(np.argmin(cost))
+        keep[t] = stay <= cost[best_before[t]] + J
+        cost = d[t] + np.where(keep[t], stay, cost[best_before[t]] + J)
+    rows = np.empty(c, dtype=np.intp)
+    rows[-1] = int(np.argmin(cost))
+    for t in range(c - 1, 0, -1):
+        rows[t - 1] = rows[t] - 1 if keep[t, rows[t]] else best_before[t]
+    return rows
+
+
 class PredictiveTerm:
     """One GP of a fitted GPDM as a predictive density: kernel, support, ``C``, ``α``, ``σ²``.
 
@@ -120,13 +176,16 @@ class PredictiveTerm:
         self.kernel, self.X, self.alpha, self.noise = kernel, X, gp.alpha, float(noise)
         self.inverse = gp.variance_matrix()  # once: every evaluation then needs products, not solves
 
-    def nll(self, Xs: Array, T: Array, metric: Array) -> tuple[float, Array, Array]:
-        """``Σ_i ½ r_iᵀ M r_i / s_i² + m/2 ln s_i²`` (``r = t - μ``) and its gradients on ``Xs`` and ``T``.
+    def nll(self, Xs: Array, T: Array, metric: Array, observed: np.ndarray | None = None
+            ) -> tuple[float, Array, Array]:  # fmt: skip
+        """``Σ_i ½ r_iᵀ M r_i / s_i² + m_i/2 ln s_i²`` (``r = t - μ``) and its gradients on ``Xs`` and ``T``.
 
         ``μ = K_* α`` and ``s² = k_** - k_*ᵀ K⁻¹ k_* + σ²`` are the GP's predictive mean and
         variance at the test inputs ``Xs`` (k, dim) (R&W Alg. 2.1 lines 4-6); ``M`` (m, m) is
         the metric of the residuals (``diag w²`` for the observation GP, ``I`` for the
-        dynamics GP). The derivatives with respect to ``K_*`` and ``k_**`` are contracted
+        dynamics GP). With ``observed`` (k, m), a row's residual has only its observed
+        entries (``r_oᵀ M_oo r_o``, the rest not read) and ``m_i`` is their number; else
+        ``m_i = m``. The derivatives with respect to ``K_*`` and ``k_**`` are contracted
         with the kernel's cross-covariance and diagonal gradients (k × n, never (n + k)²).
         """
         cross, diag = self.kernel._cross_gram(Xs, self.X), self.kernel._diag_gram(Xs)
@@ -134,10 +193,15 @@ class PredictiveTerm:
         B = self.inverse @ Ks.T  # K⁻¹ k_*, (n, k)
         s2 = np.maximum(kss - np.sum(Ks.T * B, axis=0) + self.noise, 1e-12)
         r = T - Ks @ self.alpha
-        rM = r @ metric
+        if observed is None:
+            m = float(T.shape[1])
+            rM = r @ metric
+        else:
+            m = observed.sum(axis=1).astype(np.float64)
+            r = np.where(observed, r, 0.0)
+            rM = np.where(observed, r @ metric, 0.0)
         q = np.sum(rM * r, axis=1)
-        m = T.shape[1]
-        value = 0.5 * float(np.sum(q / s2)) + 0.5 * m * float(np.sum(np.log(s2)))
+        value = 0.5 * float(np.sum(q / s2)) + 0.5 * float(np.sum(m * np.log(s2)))
         g_mu = -rM / s2[:, None]
         g_s2 = -0.5 * q / s2**2 + 0.5 * m / s2
         g_Ks = g_mu @ self.alpha.T - 2.0 * g_s2[:, None] * B.T  # ∂/∂K_* through μ and s²
@@ -193,7 +257,8 @@ def map_trajectory(
         The dynamics terms among the ``n`` states (:meth:`Transitions.of` of one sequence).
     observation, dynamics : PredictiveTerm
     Yn : ndarray, shape (c, D)
-        Standardised observation rows of the first ``c`` states.
+        Standardised observation rows of the first ``c`` states, NaN where an entry is
+        missing (a row of NaN: a state only the dynamics place).
     starts : sequence of ndarray, shape (n, param_dim)
         Initial parameters of the ``n ≥ c`` states.
     metric : ndarray, shape (D, D)
@@ -218,13 +283,15 @@ def map_trajectory(
 
 
 class _TrajectoryObjective:
-    """``P ↦ (-log p(x_1..x_n | y_1..y_c), gradient)``: observed rows ``Yn`` (standardised) for the
-    first ``c`` states, the dynamics for every transition."""
+    """``P ↦ (-log p(x_1..x_n | y_1..y_c), gradient)``: observed rows ``Yn`` (standardised, NaN where
+    missing) for the first ``c`` states, the dynamics for every transition."""
 
     def __init__(self, latent: LatentSpace, transitions: Transitions, observation: PredictiveTerm,
                  dynamics: PredictiveTerm, Yn: Array, metric: Array, weight: float) -> None:  # fmt: skip
         self.latent, self.observation, self.dynamics = latent, observation, dynamics
-        self.Yn, self.metric, self.weight = Yn, metric, float(weight)
+        observed = ~np.isnan(Yn)
+        self._mask = None if observed.all() else observed  # the observation term reads only these entries
+        self.Yn, self.metric, self.weight = np.where(observed, Yn, 0.0), metric, float(weight)
         self.c = Yn.shape[0]
         self.transitions = transitions
 
@@ -233,7 +300,7 @@ class _TrajectoryObjective:
         P = x.reshape(-1, lat.param_dim)
         X = lat.points(P)
         gX = np.zeros_like(X)
-        value, gX[: self.c], _ = self.observation.nll(X[: self.c], self.Yn, self.metric)
+        value, gX[: self.c], _ = self.observation.nll(X[: self.c], self.Yn, self.metric, self._mask)
         tr = self.transitions
         if not tr.this.size:
             return float(value), lat.points_vjp(P, gX).ravel()

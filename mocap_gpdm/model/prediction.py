@@ -21,7 +21,14 @@ import numpy.typing as npt
 from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
 from .gpdm_objective import Transitions, inducing_points
-from .inference import InferenceResult, PredictiveTerm, map_trajectory, nearest_windows, warm_start
+from .inference import (
+    InferenceResult,
+    PredictiveTerm,
+    _TrajectoryObjective,
+    map_trajectory,
+    nearest_windows,
+    warm_start,
+)
 from .laplace import latent_covariance, propagated_variance
 from .linalg import blas_threads_for
 from .missing import group_gps, group_predictions
@@ -138,6 +145,7 @@ class GPDMPredictions:
         max_iter: int = 100,
         metric: npt.ArrayLike | None = None,
         start_rows: npt.ArrayLike | None = None,
+        init: npt.ArrayLike | None = None,
     ) -> InferenceResult:
         """Latent states of new observation rows with the model fixed (MAP under the dynamics prior).
 
@@ -147,7 +155,9 @@ class GPDMPredictions:
         ----------
         Y : array_like, shape (c, D)
             Consecutive frames (a context) in the units of the training observations, e.g.
-            the last quarter second of a clip the model never saw.
+            the last quarter second of a clip the model never saw. NaN entries are missing:
+            a row's observation term has only its observed entries, and a row of NaN is a
+            state that only the dynamics place (a gap to fill).
         n_future : int
             States to find after the context, with no observation: the MAP forecast of the
             latent trajectory (only the dynamics terms see them; their predictive variance
@@ -165,6 +175,10 @@ class GPDMPredictions:
             First training rows of the windows to start from, instead of the nearest ones.
             A start is the window and the training states that follow it (then the mean
             prediction, where its sequence ends).
+        init : array_like, shape (c + n_future, param_dim), optional
+            Latent parameters to start from instead (one start), e.g. the training states
+            of :func:`~mocap_gpdm.model.inference.aligned_rows`; ``start_rows`` is then
+            ``()``.
 
         Returns
         -------
@@ -176,14 +190,16 @@ class GPDMPredictions:
         Raises
         ------
         InputError
-            For rows that are not a finite (c, D) matrix of the model's width, or bad options.
+            For rows that are not a (c, D) matrix of the model's width with finite or missing
+            (NaN) entries, some observed, or bad options.
         """
         if getattr(self, "params_", None) is None:
             raise InputError("model: infer needs a fitted GPDM (call fit or load a model file)")
         Y = np.asarray(Y, dtype=np.float64)
         D = self.y_mean_.shape[0]
-        if Y.ndim != 2 or Y.shape[0] < 1 or Y.shape[1] != D or not np.all(np.isfinite(Y)):
-            raise InputError(f"Y: expected finite observation rows of shape (frames, {D}), got shape {Y.shape}")
+        if Y.ndim != 2 or Y.shape[0] < 1 or Y.shape[1] != D or np.isinf(Y).any() or np.isnan(Y).all():
+            raise InputError(f"Y: expected observation rows of shape (frames, {D}), finite or NaN where missing "
+                             f"and not all missing, got shape {Y.shape}")  # fmt: skip
         for name, value, low in (("n_starts", n_starts, 1), ("n_future", n_future, 0), ("max_iter", max_iter, 1)):
             if isinstance(value, bool) or int(value) != value or value < low:
                 raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
@@ -192,21 +208,90 @@ class GPDMPredictions:
             raise InputError(f"metric: expected a finite ({D}, {D}) matrix, got shape {metric.shape}")
         Yn = (Y - self.y_mean_) / self.y_std_
         N, c = self.params_.shape[0], Y.shape[0]
-        if start_rows is None:
-            rows = nearest_windows(self._Yn * self.scales_, self.sequence_starts_, Yn * self.scales_, int(n_starts))
+        if init is not None:
+            P0 = np.asarray(init, dtype=np.float64)
+            shape = (c + int(n_future), self.latent.param_dim)
+            if P0.shape != shape or not np.all(np.isfinite(P0)):
+                raise InputError(f"init: expected finite latent parameters of shape {shape}, got shape {P0.shape}")
+            rows, starts = [], [P0]
         else:
-            rows = [int(t) for t in np.atleast_1d(np.asarray(start_rows, dtype=np.intp))]
-            if not rows or any(not 0 <= t < N for t in rows):
-                raise InputError(f"start_rows: expected training rows below {N}, got {rows}")
-        starts = [warm_start(self, t, c, c + int(n_future)) for t in rows]
-        obs = PredictiveTerm(self.observation_kernel_, self.observation_support_, self.observation_gp_,
-                             self.observation_noise_)  # fmt: skip
-        dyn = PredictiveTerm(self.dynamics_kernel_, self.dynamics_support_, self.dynamics_gp_, self.dynamics_noise_)
-        weight = D / self.latent.dof if self.balanced else 1.0
-        transitions = Transitions.of([0], c + int(n_future), self.order, self.mean_last_step)
+            if start_rows is None:
+                rows = nearest_windows(self._Yn * self.scales_, self.sequence_starts_,
+                                       Yn * self.scales_, int(n_starts))  # fmt: skip
+            else:
+                rows = [int(t) for t in np.atleast_1d(np.asarray(start_rows, dtype=np.intp))]
+                if not rows or any(not 0 <= t < N for t in rows):
+                    raise InputError(f"start_rows: expected training rows below {N}, got {rows}")
+            starts = [warm_start(self, t, c, c + int(n_future)) for t in rows]
+        obs, dyn, transitions, weight = self._trajectory_terms(c + int(n_future))
         P, value, converged = map_trajectory(self.latent, transitions, obs, dyn, Yn, starts, metric=metric,
                                              weight=weight, max_iter=int(max_iter))  # fmt: skip
         return InferenceResult(P, self.latent.points(P), value, tuple(rows), converged)
+
+    def _trajectory_terms(self, n: int) -> tuple[PredictiveTerm, PredictiveTerm, Transitions, float]:
+        """The predictive terms, transitions and dynamics weight of a trajectory of ``n`` new states."""
+        obs = PredictiveTerm(self.observation_kernel_, self.observation_support_, self.observation_gp_,
+                             self.observation_noise_)  # fmt: skip
+        dyn = PredictiveTerm(self.dynamics_kernel_, self.dynamics_support_, self.dynamics_gp_, self.dynamics_noise_)
+        weight = self.y_mean_.shape[0] / self.latent.dof if self.balanced else 1.0
+        return obs, dyn, Transitions.of([0], n, self.order, self.mean_last_step), weight
+
+    def predict_missing(
+        self,
+        Y: npt.ArrayLike,
+        *,
+        init: npt.ArrayLike | None = None,
+        metric: npt.ArrayLike | None = None,
+        max_iter: int = 500,
+        latent_uncertainty: bool = True,
+    ) -> tuple[Array, Array, InferenceResult]:
+        """Posterior mean and standard deviation of every entry of new rows with missing entries.
+
+        The rows' latent states are inferred with the model fixed, from their observed
+        entries and the dynamics (:meth:`infer`; a row of NaN is placed by the dynamics
+        alone); every entry is then predicted by the observation GP at its row's state.
+        With ``latent_uncertainty`` the variance of the rows with missing entries also
+        carries the uncertainty of their states: a Laplace approximation of the inference
+        posterior around its MAP (:mod:`~mocap_gpdm.model.laplace`), as
+        :meth:`missing_predictions` does for the training rows.
+
+        Parameters
+        ----------
+        Y : array_like, shape (c, D)
+            Consecutive frames in the units of the training observations, NaN where missing.
+        init, metric, max_iter :
+            As in :meth:`infer` (``init`` default: the nearest training windows).
+        latent_uncertainty : bool
+            Add the latent states' uncertainty to the variance (default True).
+
+        Returns
+        -------
+        mean, std : ndarray, shape (c, D)
+            Predictive mean and standard deviation of an observation (noise included), in
+            the units of Y.
+        inference : InferenceResult
+            The rows' latent states.
+        """
+        result = self.infer(Y, init=init, metric=metric, max_iter=max_iter)
+        Yn = (np.asarray(Y, dtype=np.float64) - self.y_mean_) / self.y_std_
+        X = result.points
+        kernel, support, gp = self.observation_kernel_, self.observation_support_, self.observation_gp_
+        Ks = kernel(X, support)
+        mean = gp.mean(Ks)
+        var = (gp.variance(Ks, kernel.diag(X))[:, None] + self.observation_noise_) / self.scales_**2
+        rows = np.flatnonzero(np.isnan(Yn).any(axis=1))
+        if latent_uncertainty and rows.size:
+            obs, dyn, transitions, weight = self._trajectory_terms(Yn.shape[0])
+            M = np.diag(self.scales_**2) if metric is None else np.asarray(metric, dtype=np.float64)
+            objective = _TrajectoryObjective(self.latent, transitions, obs, dyn, Yn, M, weight)
+            with blas_threads_for(support.shape[0]):
+                covariance = latent_covariance(objective, result.params.ravel(), rows)
+
+            def predict(P: Array) -> Array:
+                return gp.mean(kernel(self.latent.points(P), support))
+
+            var[rows] += propagated_variance(predict, result.params[rows], covariance)
+        return mean * self.y_std_ + self.y_mean_, np.sqrt(var) * self.y_std_, result
 
     def dynamics_inputs(self, X: npt.ArrayLike, previous: npt.ArrayLike | None = None) -> Array:
         """Dynamics GP inputs of the states ``X`` (k, point_dim) that follow ``previous`` (k, point_dim).

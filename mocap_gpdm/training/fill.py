@@ -32,11 +32,13 @@ from ..geometry import (
     quaternion_slerp,
 )
 from ..model.gpdm import GPDM
-from ..observations import clip_from_observations
+from ..model.inference import aligned_rows
+from ..observations import FeatureSpec, clip_from_observations, observations_from_clip
 from .fit import make_gpdm, perturbed_start, prepare_training
+from .forecast import _ENCODING_KEYS, _align_angles, _check_skeleton, pose_metric
 from .gap_baselines import nearest_fill, spline_fill
 
-__all__ = ["FillResult", "Gap", "fill_clip", "parse_frame_range"]
+__all__ = ["FillResult", "Gap", "fill_clip", "fill_with_model", "parse_frame_range"]
 
 
 @dataclass(frozen=True)
@@ -202,9 +204,134 @@ def fill_clip(
     # observations of the clip with every NaN sample interpolated (then masked again below)
     data = prepare_training([clip], inducing=inducing, max_gap=n * clip.frame_time if nan.any() else 0.0)
     obs = data.obs
-    spec = obs.spec
+    missing = _missing_features(obs.spec, filled)
+    Y = np.where(missing, np.nan, obs.Y)
+    model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
+    mean, std = model.missing_predictions()
+    decoded = clip_from_observations(np.where(missing, mean, obs.Y), obs.spec, sequence=0).values
+    values, sd = _write_back(clip, filled, decoded, std, obs.spec, joints, (a, b))
+    report = {
+        **_gap_report(clip, gap, joints, (a, b), nan, filled), "not_filled": unfillable, "latent": latent,
+        "solver": model.solver, "iterations": model.report_.iterations, "converged": model.report_.converged,
+        "start": start,
+    }  # fmt: skip
+    return FillResult(clip.with_values(values), filled, sd, model, report)
+
+
+def fill_with_model(
+    clip: Clip,
+    gap: Gap,
+    model: GPDM,
+    spec: FeatureSpec,
+    encoding: dict[str, Any],
+    *,
+    iters: int = 500,
+    source: str | None = None,
+) -> FillResult:
+    """Fill ``gap`` and every missing (NaN) sample of ``clip`` with a model trained on other clips.
+
+    The clip is encoded as the model's training clips were (``encoding``; with the
+    model's thinning ``every = k``, each of the k interleaved frame sequences on its
+    own), the entries of the gap are marked missing, and the latent states of all its
+    frames are inferred with the model fixed, from the observed entries and the dynamics
+    (:meth:`~mocap_gpdm.model.gpdm.GPDM.predict_missing`, started from the training
+    states that replay the clip best, :func:`~mocap_gpdm.model.inference.aligned_rows`;
+    the observed entries measured in joint positions with the tolerance of another take,
+    :func:`~mocap_gpdm.training.forecast.pose_metric`, as a forecast from another clip is:
+    with the training noise they pull the states off the learned path).
+    A missing entry is the model's prediction at its frame's state plus the clip's own
+    offset from the model in that column, interpolated linearly in time between the
+    frames around the gap where the column is observed (constant beyond the first or
+    last; zero for a column never observed): another take differs from the training
+    takes, and the fill joins the clip's frames on both sides of the gap instead of
+    jumping to the model's pose. Unlike :func:`fill_clip`, a joint or marker missing in
+    every frame can be filled.
+
+    Parameters
+    ----------
+    clip : Clip
+        A clip of the model's skeleton (same joints, hierarchy and channels).
+    gap : Gap
+        What else is missing (``Gap()``: only the NaN samples; ``Gap(joints)``: the
+        joints in every frame).
+    model, spec, encoding :
+        A trained model, its FeatureSpec and how its clips were encoded
+        (:func:`~mocap_gpdm.training.load_trained` and
+        :func:`~mocap_gpdm.training.encoding_of` of its file's metadata).
+    iters : int
+        L-BFGS-B iteration cap of the inference.
+    source : str, optional
+        The model file, for the report.
+
+    Raises
+    ------
+    InputError
+        For a clip of another skeleton or encoding, an unknown joint, a frame range outside
+        the clip, nothing to fill, or a clip shorter than two frames at the model's rate.
+    """
+    sk = clip.skeleton
+    _check_skeleton(spec.skeleton, sk, clip.source)
+    n = clip.n_frames
+    nan = np.isnan(clip.values)
+    declared = np.zeros(clip.values.shape, dtype=bool)
+    joints, (a, b) = np.zeros(0, dtype=np.intp), (0, 0)
+    if gap.joints or gap.frames is not None:
+        joints, (a, b) = gap.check(clip)
+        for j in joints:
+            declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
+    elif not nan.any():
+        raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
+    filled = declared | nan
+    every = int(encoding.get("every", 1))
+    if n < 2 * every:
+        raise InputError(f"{clip.source or 'clip'}: {n} frames; the model (every {every}) needs at least {2 * every}")
+    options = {k: v for k, v in encoding.items() if k in _ENCODING_KEYS} | {"max_gap": None}
+    # never-seen channels get a placeholder so the clip encodes to the model's columns; they are masked below
+    values0 = np.where(nan.all(axis=0), 0.0, clip.values)
+    decoded = np.empty_like(clip.values)
+    std = np.empty((n, model.y_mean_.shape[0]))
+    X = model._Yn * model.scales_
+    metric = pose_metric(model, spec)
+    converged, objective = True, 0.0
+    for p in range(every):  # the k interleaved sequences at the model's frame rate
+        obs = observations_from_clip(clip.with_values(values0).subsample(every, p), **options)
+        if obs.spec.names != spec.names:
+            raise InputError(f"{clip.source or 'clip'}: encodes to other observation columns than the model's")
+        Y = _align_angles(obs.Y, obs.spec, model.y_mean_)
+        missing = _missing_features(obs.spec, filled[p::every])
+        Ym = np.where(missing, np.nan, Y)
+        start = aligned_rows(X, model.sequence_starts_, (Ym - model.y_mean_) / model.y_std_ * model.scales_)
+        mean, std[p::every], inferred = model.predict_missing(Ym, init=model.params_[start], metric=metric,
+                                                              max_iter=iters)  # fmt: skip
+        mean += _carried_offsets(np.where(missing, np.nan, Y - mean))
+        rows = np.where(missing, mean, Y) - (Y - obs.Y)  # back on the clip's own angle branches
+        decoded[p::every] = clip_from_observations(rows, obs.spec, sequence=0).values
+        converged &= inferred.converged
+        objective += inferred.objective
+    values, sd = _write_back(clip, filled, decoded, std, spec, joints, (a, b))
+    report = {
+        **_gap_report(clip, gap, joints, (a, b), nan, filled), "not_filled": [], "model": source,
+        "latent": model.latent.name, "solver": model.solver, "converged": bool(converged),
+    }  # fmt: skip
+    return FillResult(clip.with_values(values), filled, sd, model, report)
+
+
+def _missing_features(spec: FeatureSpec, filled: np.ndarray) -> np.ndarray:
+    """Which observation entries (frames, D) a fill of the channel samples ``filled`` (frames, channels) leaves out.
+
+    A feature that is one channel is missing where the channel is; the others (root
+    features from velocities, heading and tilt) wherever any channel of their joint is.
+    """
+    channel_of, joint_cols = _feature_channels(spec)
+    by_joint = joints_of_samples(spec.skeleton, filled)[:, joint_cols]
+    return np.where(channel_of >= 0, filled[:, np.maximum(channel_of, 0)], by_joint)
+
+
+def _feature_channels(spec: FeatureSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The channel every kept feature column is (-1: none, e.g. root velocities) and its joint, each (D,)."""
+    sk = spec.skeleton
     names = [name for name, k in zip(spec.all_names, spec.kept, strict=True) if k]
-    channel_of = np.full(len(names), -1)  # the channel a feature column is, or -1 (root features from velocities)
+    channel_of = np.full(len(names), -1)
     joint_cols = np.empty(len(names), dtype=np.intp)
     for col, name in enumerate(names):
         joint, feature = name.split("/", 1)
@@ -212,36 +339,57 @@ def fill_clip(
         joint_cols[col] = jj
         if feature in sk.channels[jj]:
             channel_of[col] = sk.channel_starts[jj] + sk.channels[jj].index(feature)
-    missing = np.where(
-        channel_of >= 0, filled[:, np.maximum(channel_of, 0)], joints_of_samples(sk, filled)[:, joint_cols]
-    )
-    Y = np.where(missing, np.nan, obs.Y)
-    model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
-    mean, std = model.missing_predictions()
-    decoded = clip_from_observations(np.where(missing, mean, obs.Y), spec, sequence=0).values
+    return channel_of, joint_cols
 
+
+def _write_back(clip: Clip, filled: np.ndarray, decoded: np.ndarray, std: np.ndarray, spec: FeatureSpec,
+                joints: np.ndarray, frames: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The clip's values with the ``filled`` samples from ``decoded`` (the root bridged), and their sd.
+
+    ``std`` (frames, D): the predictive sd of every feature; a channel's sd is its
+    feature's (degrees for rotations), NaN where it is not a single feature.
+    """
+    sk = clip.skeleton
     values = clip.values.copy()
     values[filled] = decoded[filled]
     root = int(np.flatnonzero(sk.parents < 0)[0])
     if not sk.is_marker_set and root in joints:
-        _bridge_root(values, clip.values, decoded, sk, root, a, b)
+        _bridge_root(values, clip.values, decoded, sk, root, *frames)
+    channel_of, joint_cols = _feature_channels(spec)
     sd = np.full(clip.values.shape, np.nan)
     direct = (channel_of >= 0) & (sk.is_marker_set | (joint_cols != root))
     rotation = np.array([c.endswith("rotation") for chans in sk.channels for c in chans])
     for col in np.flatnonzero(direct):
         ch = channel_of[col]
         sd[:, ch] = np.degrees(std[:, col]) if rotation[ch] else std[:, col]
-    done = clip.with_values(values)
-    report = {
+    return values, np.where(filled, sd, np.nan)
+
+
+def _gap_report(clip: Clip, gap: Gap, joints: np.ndarray, frames: tuple[int, int], nan: np.ndarray,
+                filled: np.ndarray) -> dict[str, Any]:  # fmt: skip
+    """What every fill's report says about the gap."""
+    return {
         "source": clip.source,
-        "frames": [a, b] if gap.frames is not None or gap.joints else None,
-        "joints": [sk.joint_names[j] for j in joints],
+        "frames": list(frames) if gap.frames is not None or gap.joints else None,
+        "joints": [clip.skeleton.joint_names[j] for j in joints],
         "nan_samples_filled": int((nan & filled).sum()),
-        "not_filled": unfillable,
-        "n_filled_samples": int(filled.sum()), "latent": latent, "solver": model.solver,
-        "iterations": model.report_.iterations, "converged": model.report_.converged, "start": start,
-    }  # fmt: skip
-    return FillResult(done, filled, np.where(filled, sd, np.nan), model, report)
+        "n_filled_samples": int(filled.sum()),
+    }
+
+
+def _carried_offsets(R: np.ndarray) -> np.ndarray:
+    """Offsets ``R`` (frames, D; NaN where missing) interpolated linearly in time into their gaps.
+
+    Constant before a column's first and after its last observed frame; zero in a column
+    with none. Returned with zeros where ``R`` was observed (only the gaps receive it).
+    """
+    t = np.arange(R.shape[0])
+    out = np.zeros_like(R)
+    for d in np.flatnonzero(np.isnan(R).any(axis=0)):  # over columns with a gap, not frames
+        seen = ~np.isnan(R[:, d])
+        if seen.any():
+            out[~seen, d] = np.interp(t[~seen], t[seen], R[seen, d])
+    return out
 
 
 def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, latent: str, inducing: int | str,
