@@ -1,4 +1,5 @@
-"""``mocap-gpdm fill``: fill a gap in a clip with a GPDM trained on the rest of it (DESIGN.md §6, §12).
+"""``mocap-gpdm fill``: fill a gap in a clip with a GPDM trained on the rest of it, or with a trained
+model (DESIGN.md §6, §12).
 
 Wiring only, as :mod:`mocap_gpdm.cli_predict`: :func:`~mocap_gpdm.training.fill.fill_clip`
 does the work; bad input raises :class:`~mocap_gpdm.errors.InputError` (one line, exit
@@ -14,7 +15,10 @@ from pathlib import Path
 
 __all__ = ["FILL_DESCRIPTION", "FILL_SUMMARY", "add_fill_arguments", "fill"]
 
-FILL_SUMMARY = "fill missing joints or frames of a clip with a GPDM trained on the rest of it"
+#: Iteration caps: of the fit to the clip, and of the inference of its states with --model.
+TRAIN_ITERS, INFER_ITERS = 2000, 500
+
+FILL_SUMMARY = "fill missing joints or frames of a clip with a GPDM trained on the rest of it (or --model)"
 
 FILL_DESCRIPTION = (
     "Fill a gap in CLIP: the joints named by --joints in the frames --gap A:B (0-based, B\n"
@@ -26,9 +30,15 @@ FILL_DESCRIPTION = (
     "samples written), every sample outside the gap unchanged, and FILE.report.json\n"
     "lists every filled sample with its predictive standard deviation (null for root channels,\n"
     "which are decoded from velocities and bridged onto the clip at both ends of the gap).\n\n"
+    "With --model MODEL (a model file from train, on other clips of the skeleton) nothing is\n"
+    "trained: the latent states of the clip's frames are inferred with the model fixed, and the\n"
+    "gap gets the model's prediction plus the clip's own offset from the model, carried across\n"
+    "the gap from the frames around it. A joint missing in every frame (--joints without --gap)\n"
+    "can only be filled this way.\n\n"
     "examples:\n  mocap-gpdm fill walk.bvh --joints RightUpLeg,RightLeg,RightFoot --gap 120:150 --out filled.bvh\n"
     "  mocap-gpdm fill 07_01.amc --gap 200:230 --out 07_01_filled.bvh\n"
-    "  mocap-gpdm fill gait.c3d --out gait_filled.c3d"
+    "  mocap-gpdm fill gait.c3d --out gait_filled.c3d\n"
+    "  mocap-gpdm fill 07_02.amc --model runs/07_01/model.npz --joints rfoot,rtoes --out 07_02_feet.bvh"
 )
 
 
@@ -42,10 +52,17 @@ def add_fill_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", metavar="NAME,...", help="joints missing in the --gap frames (default: all)")
     p.add_argument("--gap", metavar="A:B", help="missing frames, 0-based, B excluded")
     p.add_argument("--rrd", type=Path, metavar="FILE", help="recording of the completed clip, filled joints in magenta")
+    p.add_argument(
+        "--model", type=Path, metavar="MODEL",
+        help="fill with this trained model (train's DIR/model.npz) instead of training on the clip",
+    )  # fmt: skip
     p.add_argument("--skeleton", type=Path, help="ASF skeleton for an AMC clip (default: found next to it)")
-    p.add_argument("--latent", choices=LATENT_NAMES, default="se3", help="latent space (default: se3)")
-    p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")
+    p.add_argument("--latent", choices=LATENT_NAMES, help="latent space of the model trained on the clip (default se3)")
+    p.add_argument(
+        "--iters", type=int, metavar="N",
+        help=f"L-BFGS-B iteration cap (default {TRAIN_ITERS} for training, {INFER_ITERS} with --model)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, help="seed of the initialisation perturbation of the training (default 0)")
 
 
 def fill(args: argparse.Namespace) -> int:
@@ -65,8 +82,14 @@ def fill(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out}: expected a .bvh, .mcap (or, for a C3D clip, .c3d) file to write to")
     if not args.clip.exists():
         raise InputError(f"{args.clip}: no such file")
-    if args.iters < 1:
+    if args.iters is not None and args.iters < 1:
         raise InputError(f"--iters: expected a positive number of iterations, got {args.iters}")
+    if args.model is not None:
+        if not args.model.exists():
+            raise InputError(f"--model {args.model}: no such file")
+        for name in ("latent", "seed"):
+            if getattr(args, name) is not None:
+                raise InputError(f"--{name}: nothing is trained with --model (the model file fixes the model)")
     report_path = args.out.with_name(args.out.name + ".report.json")
     check_output_folder(parent_folder(args.out), (args.out.name, report_path.name))
     if args.rrd is not None:
@@ -76,7 +99,19 @@ def fill(args: argparse.Namespace) -> int:
     if args.joints is not None and not joints:
         raise InputError(f"--joints: expected comma-separated joint names, got {args.joints!r}")
     frames = parse_frame_range(args.gap) if args.gap is not None else None
-    result = fill_clip(clip, Gap(joints, frames), latent=args.latent, iters=args.iters, seed=args.seed)
+    if args.model is not None:
+        from .training import encoding_of, load_trained
+        from .training.fill import fill_with_model
+
+        model, spec, extra = load_trained(args.model)
+        result = fill_with_model(clip, Gap(joints, frames), model, spec, encoding_of(extra),
+                                 iters=args.iters or INFER_ITERS, source=str(args.model))  # fmt: skip
+        how = f"the model {args.model} ({result.report['latent']}, {result.report['solver']} solver)"
+    else:
+        result = fill_clip(clip, Gap(joints, frames), latent=args.latent or "se3", iters=args.iters or TRAIN_ITERS,
+                           seed=args.seed or 0)  # fmt: skip
+        rep = result.report
+        how = f"a {rep['latent']} GPDM ({rep['solver']} solver, {rep['iterations']} iterations)"
     if c3d_out:
         patch_c3d_points(args.clip, args.out, result.clip.values, result.filled_joints)
     else:
@@ -98,8 +133,11 @@ def fill(args: argparse.Namespace) -> int:
         parts.append(f"{what} in frames {a}:{b} ({(b - a) * clip.frame_time:.2f} s)")
     if rep["nan_samples_filled"]:
         parts.append(f"{rep['nan_samples_filled']} missing (NaN) samples")
-    print(f"{args.clip}: filled {rep['n_filled_samples']} samples ({'; '.join(parts)}) with a {args.latent} GPDM "
-          f"({rep['solver']} solver, {rep['iterations']} iterations); wrote {', '.join(written)}")  # fmt: skip
+    print(f"{args.clip}: filled {rep['n_filled_samples']} samples ({'; '.join(parts)}) with {how}; "
+          f"wrote {', '.join(written)}")  # fmt: skip
+    if "model_misfit_mm" in rep:
+        print(f"{args.clip}: the model reproduces the clip's observed joints to {rep['model_misfit_mm']:.1f} mm "
+              "(mean position error; a fill is rarely better)")  # fmt: skip
     if rep["not_filled"]:
         print(f"{args.clip}: not filled, missing in every frame (a model trained on other clips would be needed): "
               f"{', '.join(rep['not_filled'])}")  # fmt: skip

@@ -96,3 +96,48 @@ def test_a_c3d_with_missing_markers_is_filled_in_a_patched_copy(tmp_path, capsys
     report = json.loads((tmp_path / "filled.c3d.report.json").read_text())
     assert report["nan_samples_filled"] == 18 and {s["joint"] for s in report["samples"]} == {"M1"}
     assert all(s["std"] is not None and s["std"] > 0 for s in report["samples"])
+
+
+@pytest.fixture(scope="module")
+def walk_model(walk_bvh, tmp_path_factory):
+    """A model file that ``train`` wrote for the first 100 frames of the walk at 30 Hz."""
+    folder = tmp_path_factory.mktemp("fill_model")
+    first = folder / "first.bvh"
+    save_bvh(load_clip(walk_bvh).subsample(1, 0, 100), first)
+    assert main(["train", str(first), "--every", "2", "--iters", "300", "--out", str(folder / "run")]) == 0
+    return folder / "run" / "model.npz"
+
+
+def test_fill_with_a_model_fills_a_joint_lost_in_every_frame(walk_bvh, walk_model, tmp_path, capsys):
+    capsys.readouterr()
+    out = tmp_path / "feet.bvh"
+    assert main(["fill", str(walk_bvh), "--model", str(walk_model), "--joints", "rfoot", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert f"with the model {walk_model} (se3, exact solver)" in lines[0]
+    assert "the model reproduces the clip's observed joints to" in lines[1]
+    original, filled = load_clip(walk_bvh), load_clip(out)
+    report = json.loads(out.with_name("feet.bvh.report.json").read_text())
+    j = original.skeleton.joint_index("rfoot")
+    cols = original.skeleton.channel_starts[j] + np.arange(len(original.skeleton.channels[j]))
+    assert report["model"] == str(walk_model) and report["n_filled_samples"] == original.n_frames * cols.size
+    keep = np.ones(original.values.shape[1], dtype=bool)
+    keep[cols] = False
+    np.testing.assert_array_equal(filled.values[:, keep], original.values[:, keep])
+    assert np.all(np.isfinite(filled.values[:, cols]))
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--model", "{tmp}/none.npz"], "--model .*none.npz: no such file"),
+        (["--model", "{model}", "--latent", "so3"], "--latent: nothing is trained with --model"),
+        (["--model", "{model}", "--seed", "3"], "--seed: nothing is trained with --model"),
+    ],
+)
+def test_bad_model_options_are_one_line_errors(walk_bvh, walk_model, tmp_path, capsys, args, message):
+    argv = ["fill", str(walk_bvh), "--joints", "rfoot", "--out", str(tmp_path / "x.bvh"),
+            *[a.format(tmp=tmp_path, model=walk_model) for a in args]]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mocap-gpdm fill: error:") and "\n" not in err
+    assert re.search(message, err), err

@@ -35,7 +35,7 @@ from ..model.gpdm import GPDM
 from ..model.inference import aligned_rows
 from ..observations import FeatureSpec, clip_from_observations, observations_from_clip
 from .fit import make_gpdm, perturbed_start, prepare_training
-from .forecast import _ENCODING_KEYS, _align_angles, _check_skeleton, pose_metric
+from .forecast import _ENCODING_KEYS, _align_angles, _check_skeleton, pose_features, pose_metric
 from .gap_baselines import nearest_fill, spline_fill
 
 __all__ = ["FillResult", "Gap", "fill_clip", "fill_with_model", "parse_frame_range"]
@@ -268,6 +268,14 @@ def fill_with_model(
     InputError
         For a clip of another skeleton or encoding, an unknown joint, a frame range outside
         the clip, nothing to fill, or a clip shorter than two frames at the model's rate.
+
+    Notes
+    -----
+    ``report["model_misfit_mm"]``: the mean position error of the model's prediction of the
+    clip's observed joints (root-relative, heading removed; over the frames and joints
+    whose channels were all observed). A fill is seldom much better than this; a clip whose
+    motion the model never saw (another style) gets a large one, and :func:`fill_clip` may
+    then do better.
     """
     sk = clip.skeleton
     _check_skeleton(spec.skeleton, sk, clip.source)
@@ -292,7 +300,7 @@ def fill_with_model(
     std = np.empty((n, model.y_mean_.shape[0]))
     X = model._Yn * model.scales_
     metric = pose_metric(model, spec)
-    converged, objective = True, 0.0
+    converged, misfit = True, []
     for p in range(every):  # the k interleaved sequences at the model's frame rate
         obs = observations_from_clip(clip.with_values(values0).subsample(every, p), **options)
         if obs.spec.names != spec.names:
@@ -303,16 +311,21 @@ def fill_with_model(
         start = aligned_rows(X, model.sequence_starts_, (Ym - model.y_mean_) / model.y_std_ * model.scales_)
         mean, std[p::every], inferred = model.predict_missing(Ym, init=model.params_[start], metric=metric,
                                                               max_iter=iters)  # fmt: skip
+        seen = ~joints_of_samples(sk, filled[p::every])  # (frames, joints) whose channels were all observed
+        if seen.any():
+            gaps = pose_features(np.where(missing, mean, Y), obs.spec) - pose_features(mean, obs.spec)
+            misfit.append(np.linalg.norm(gaps.reshape(gaps.shape[0], -1, 3), axis=-1)[seen])
         mean += _carried_offsets(np.where(missing, np.nan, Y - mean))
         rows = np.where(missing, mean, Y) - (Y - obs.Y)  # back on the clip's own angle branches
         decoded[p::every] = clip_from_observations(rows, obs.spec, sequence=0).values
         converged &= inferred.converged
-        objective += inferred.objective
     values, sd = _write_back(clip, filled, decoded, std, spec, joints, (a, b))
     report = {
         **_gap_report(clip, gap, joints, (a, b), nan, filled), "not_filled": [], "model": source,
         "latent": model.latent.name, "solver": model.solver, "converged": bool(converged),
     }  # fmt: skip
+    if misfit:  # how far the model's poses lie from the clip's where it saw everything
+        report["model_misfit_mm"] = float(np.mean(np.concatenate(misfit))) * 1e3 * sk.metres_per_unit
     return FillResult(clip.with_values(values), filled, sd, model, report)
 
 

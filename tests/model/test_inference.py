@@ -9,7 +9,13 @@ import pytest
 from mocap_gpdm.io import load_clip, sample_clip_path
 from mocap_gpdm.model.gpdm import GPDM
 from mocap_gpdm.model.gpdm_objective import Transitions
-from mocap_gpdm.model.inference import PredictiveTerm, _TrajectoryObjective, nearest_windows
+from mocap_gpdm.model.inference import (
+    PredictiveTerm,
+    _TrajectoryObjective,
+    aligned_rows,
+    masked_sqdist,
+    nearest_windows,
+)
 from mocap_gpdm.observations import observations_from_clip
 
 HEADING = {"root": "heading_velocity", "center": False, "drop_constant": False}
@@ -99,7 +105,7 @@ def test_infer_validates_its_input(walk_rows):
     model = GPDM("euclidean").fit(walk_rows[:40], max_iter=20)
     with pytest.raises(ValueError, match="shape"):
         model.infer(walk_rows[:3, :5])
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match="not all missing"):
         model.infer(np.full((3, walk_rows.shape[1]), np.nan))
     with pytest.raises(ValueError, match="n_future"):
         model.infer(walk_rows[:3], n_future=-1)
@@ -122,3 +128,94 @@ def test_nearest_windows_stay_inside_sequences_and_apart():
     assert nearest_windows(Y, [0], query, 1, follow=4) == [2]
     # no sequence as long as the query: the rows nearest its first row
     assert nearest_windows(Y[:4], [0, 1, 2, 3], np.ones((3, 1)), 1) == [2]
+
+
+def test_masked_sqdist_is_the_distance_over_each_query_rows_observed_entries(rng):
+    A, B = rng.normal(size=(7, 5)), rng.normal(size=(4, 5))
+    B[1, [0, 3]] = np.nan
+    B[2] = np.nan
+    seen = ~np.isnan(B)
+    brute = np.array([[np.sum((a[s] - b[s]) ** 2) for b, s in zip(B, seen, strict=True)] for a in A])
+    np.testing.assert_allclose(masked_sqdist(A, B), brute, atol=1e-12)
+    np.testing.assert_allclose(masked_sqdist(A, B[[0, 3]]), ((A[:, None] - B[None, [0, 3]]) ** 2).sum(-1), atol=1e-12)
+
+
+def test_aligned_rows_replay_a_stretch_and_carry_it_through_a_gap():
+    # two training sequences: rows 0-9 a ramp, rows 10-19 the same ramp shifted by 100
+    Y = np.concatenate([np.arange(10.0), 100.0 + np.arange(10.0)])[:, None]
+    query = np.array([2.0, 3.0, np.nan, np.nan, 6.0, 7.0])[:, None]
+    np.testing.assert_array_equal(aligned_rows(Y, [0, 10], query), [2, 3, 4, 5, 6, 7])
+    # a query that moves from one sequence to the other jumps once, where it must
+    query = np.array([7.0, 8.0, 9.0, 104.0, 105.0])[:, None]
+    np.testing.assert_array_equal(aligned_rows(Y, [0, 10], query), [7, 8, 9, 14, 15])
+    # a sequence's first row is never reached by continuing from the row before it
+    query = np.array([9.0, 100.0])[:, None]
+    assert aligned_rows(Y, [0, 10], query, jump_frames=0.0).tolist() == [9, 10]
+
+
+def test_a_masked_row_costs_what_its_observed_entries_cost(fitted, walk_rows, rng):
+    model = fitted
+    obs = PredictiveTerm(model.observation_kernel_, model.observation_support_, model.observation_gp_,
+                         model.observation_noise_)  # fmt: skip
+    X = model.latent_points[50:53]
+    T = (walk_rows[95:98] - model.y_mean_) / model.y_std_
+    observed = np.ones(T.shape, dtype=bool)
+    observed[0, :10] = False
+    observed[2, 5:] = False
+    M = np.diag(model.scales_**2)
+    value, _, _ = obs.nll(X, np.where(observed, T, 0.0), M, observed)
+    parts = 0.0
+    for i in range(3):  # each row alone, with only its observed columns (metric restricted to them)
+        o = observed[i]
+        sub = PredictiveTerm(model.observation_kernel_, model.observation_support_, model.observation_gp_,
+                             model.observation_noise_)  # fmt: skip
+        sub.alpha = model.observation_gp_.alpha[:, o]
+        parts += sub.nll(X[i : i + 1], T[i : i + 1, o], M[np.ix_(o, o)])[0]
+    np.testing.assert_allclose(value, parts, rtol=1e-9)
+
+
+def test_trajectory_objective_with_missing_entries_has_the_right_gradient(fitted, walk_rows, rng):
+    model = fitted
+    Yn = (walk_rows[95:100] - model.y_mean_) / model.y_std_
+    Yn[1, 3:20] = np.nan
+    Yn[2] = np.nan  # a frame only the dynamics place
+    obs, dyn, transitions, weight = model._trajectory_terms(5)
+    obj = _TrajectoryObjective(model.latent, transitions, obs, dyn, Yn, np.diag(model.scales_**2), weight)
+    x = model.params_[40:45].ravel() + 0.02 * rng.normal(size=5 * model.latent.param_dim)
+    value, grad = obj(x)
+    assert np.isfinite(value)
+    numeric = _numeric_gradient(obj, x)
+    np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4 * np.abs(numeric).max())
+
+
+def test_predict_missing_fills_lost_columns_of_unseen_frames(walk_rows, between_rows):
+    model = GPDM("se3").fit(walk_rows[:90], max_iter=300)
+    truth = between_rows[30:60]
+    Y = truth.copy()
+    lost = np.s_[10:18, 20:40]
+    Y[lost] = np.nan
+    Y[24:26] = np.nan
+    start = aligned_rows(model._Yn * model.scales_, model.sequence_starts_,
+                         (Y - model.y_mean_) / model.y_std_ * model.scales_)  # fmt: skip
+    mean, std, result = model.predict_missing(Y, init=model.params_[start])
+    missing = np.isnan(Y)
+    assert result.points.shape[0] == 30 and np.all(np.isfinite(mean)) and np.all(std > 0)
+    z = ((mean - truth) / model.y_std_)[missing]
+    column_mean = ((np.nanmean(Y, axis=0) - truth) / model.y_std_)[missing]
+    assert np.sqrt(np.mean(z**2)) < 0.5 * np.sqrt(np.mean(column_mean**2))
+    _, std_fixed, _ = model.predict_missing(Y, init=model.params_[start], latent_uncertainty=False)
+    assert np.all(std[missing] >= std_fixed[missing] - 1e-12)  # the states' uncertainty only adds
+    np.testing.assert_allclose(std[~missing.any(axis=1)], std_fixed[~missing.any(axis=1)])
+
+
+def test_infer_takes_missing_entries_and_an_explicit_start(walk_rows):
+    model = GPDM("euclidean").fit(walk_rows[:40], max_iter=20)
+    Y = walk_rows[10:16].copy()
+    Y[2:4] = np.nan
+    result = model.infer(Y, init=model.params_[10:16])
+    assert result.points.shape == (6, model.latent_points.shape[1]) and result.start_rows == ()
+    with pytest.raises(ValueError, match="init"):
+        model.infer(Y, init=model.params_[:3])
+    Y[0, 0] = np.inf
+    with pytest.raises(ValueError, match="NaN where missing"):
+        model.infer(Y)

@@ -1,4 +1,5 @@
-"""Filling gaps in a real clip (CMU 07_01, the demo walk) with a GPDM trained on the rest of it."""
+"""Filling gaps in a real clip (CMU 07_01, the demo walk) with a GPDM trained on the rest of it, and in
+another take (07_02) with a model of 07_01."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from mocap_gpdm.errors import InputError
 from mocap_gpdm.io import demo_clip_path, load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.model.missing import interpolate_missing
-from mocap_gpdm.training.fill import Gap, fill_clip, parse_frame_range
+from mocap_gpdm.training.fill import Gap, fill_clip, fill_with_model, parse_frame_range
+from mocap_gpdm.training.fit import fit_gpdm, make_gpdm, prepare_training
 
 RIGHT_LEG = ("rhipjoint", "rfemur", "rtibia", "rfoot", "rtoes")
 
@@ -77,3 +79,54 @@ def test_bad_gaps_are_clear_errors(clip):
     for bad in ("3", "9:3", "a:b", "-1:4", "1:2:3"):
         with pytest.raises(InputError, match="gap: expected"):
             parse_frame_range(bad)
+
+
+@pytest.fixture(scope="module")
+def model_of_07_01(mocap_data):
+    """A GPDM of CMU 07_01 at 30 Hz (every 4th frame), its FeatureSpec and encoding; and the take 07_02."""
+    data = prepare_training([load_clip(mocap_data / "asfamc" / "07_01.amc")], every=4)
+    model = make_gpdm("se3")
+    fit_gpdm(data, model, iters=500)
+    encoding = {k: v for k, v in data.options.items() if k != "holdout"}
+    return model, data.obs.spec, encoding, load_clip(mocap_data / "asfamc" / "07_02.amc")
+
+
+def test_a_model_of_another_take_fills_feet_lost_in_every_frame(model_of_07_01):
+    model, spec, encoding, take = model_of_07_01  # 07_02 at 120 Hz: four interleaved sequences at the model's rate
+    feet = ("rfoot", "rtoes")
+    result = fill_with_model(take, Gap(feet), model, spec, encoding, source="07_01.npz")
+    assert np.array_equal(result.clip.values[~result.filled], take.values[~result.filled])
+    assert result.filled.sum() == take.n_frames * sum(len(take.skeleton.channels[take.skeleton.joint_index(j)])
+                                                      for j in feet)  # fmt: skip
+    mean_pose = take.values.copy()
+    mean_pose[result.filled] = np.broadcast_to(take.values.mean(axis=0), take.values.shape)[result.filled]
+    model_error = _joint_error(take, result.clip, ("rtoes",), 0, take.n_frames)
+    assert model_error < 0.6 * _joint_error(take, take.with_values(mean_pose), ("rtoes",), 0, take.n_frames)
+    sd = result.std[result.filled]
+    assert np.all(np.isfinite(sd)) and np.all(sd > 0)
+    report = result.report
+    assert report["model"] == "07_01.npz" and report["frames"] == [0, take.n_frames] and report["converged"]
+    assert 5.0 < report["model_misfit_mm"] < 60.0  # another take: its poses are not the model's (measured 21 mm)
+
+
+def test_a_model_fill_joins_the_clip_at_both_ends_of_a_gap(model_of_07_01):
+    model, spec, encoding, take = model_of_07_01
+    a, b = 120, 150  # 0.25 s of the right leg
+    result = fill_with_model(take, Gap(RIGHT_LEG, (a, b)), model, spec, encoding)
+    gpdm = _joint_error(take, result.clip, RIGHT_LEG, a, b)
+    linear = _joint_error(take, _linear(take, result.filled), RIGHT_LEG, a, b)
+    assert gpdm < linear
+    cols = result.filled.any(axis=0)
+    # the first and last filled frames are near their observed neighbours (the clip's offset is carried)
+    step = np.abs(np.diff(take.values[a - 5 : b + 5][:, cols], axis=0)).max(axis=0)
+    assert np.all(np.abs(result.clip.values[a, cols] - take.values[a - 1, cols]) <= 3 * step + 1e-9)
+    assert np.all(np.abs(result.clip.values[b - 1, cols] - take.values[b, cols]) <= 3 * step + 1e-9)
+
+
+def test_a_model_refuses_a_clip_of_another_skeleton(model_of_07_01, mocap_data):
+    model, spec, encoding, _ = model_of_07_01
+    other = load_clip(mocap_data / "bvh" / "cmu_131_01_walk.bvh")  # a CMU walk in BVH: other joint names
+    with pytest.raises(InputError, match="not the skeleton of the model: joint names differ"):
+        fill_with_model(other, Gap(("Hips",)), model, spec, encoding)
+    with pytest.raises(InputError, match="joints, the frames or both"):
+        fill_with_model(model_of_07_01[3], Gap(), model, spec, encoding)
