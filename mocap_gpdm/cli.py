@@ -124,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/report.json. While it trains, DIR/checkpoint.npz holds the best state so far (every 10\n"
         "iterations; predict and view read it, --resume continues from it). Ctrl-C or SIGTERM stops\n"
         "training, keeps the best state and still writes every output (exit code 130 / 143).\n"
-        "Marker clips (C3D) are modelled as absolute marker positions; --max-gap fills short gaps.\n\n"
+        "Marker clips (C3D) are modelled as absolute marker positions; missing (NaN) samples are left\n"
+        "out of the fit (--max-gap fills short gaps by interpolation first).\n\n"
         "examples:\n  mocap-gpdm train walk.bvh --every 2 --holdout 0.2 --out runs/walk\n"
         "  mocap-gpdm train 07_01.amc 07_02.amc --every 2 --holdout 0.2 --out runs/07\n"
         "  mocap-gpdm train 07_01.amc --skeleton 07.asf --latent euclidean --out runs/07e\n"
@@ -136,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--frame-rate", type=float, help="frame rate of AMC clips (default 120 Hz)")
     train.add_argument(
         "--max-gap", type=float, default=0.0, metavar="SECONDS",
-        help="marker clips: fill gaps of missing samples up to this long by linear interpolation (default 0)",
+        help="marker clips: fill gaps of missing samples up to this long by linear interpolation (default 0); "
+        "longer ones stay missing, and the GPDM trains with them left out",
     )  # fmt: skip
     _add_training_options(train, every=1, holdout=0.0, out="runs/train")
 
@@ -295,7 +297,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     if args.iters < 1:
         raise _UserError(f"--iters: expected a positive number of iterations, got {args.iters}")
     data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0),
-                            features=args.features, inducing=args.inducing)  # fmt: skip
+                            features=args.features, inducing=args.inducing, keep_missing=True)  # fmt: skip
     out: Path = args.out
     check_output_folder(out, ("model.npz", "recording.rrd", "report.json", "checkpoint.npz"))
     checkpoint = out / "checkpoint.npz"
@@ -326,9 +328,11 @@ def _run_training(clips, args: argparse.Namespace) -> int:
         per_eval, expected = estimate_fit_seconds(data, model, args.iters)
         n_rows = data.obs.Y.shape[0]
         m = model.inducing_for(n_rows)
-        what = f"a {args.latent} GPDM on {len(clips)} clip(s), {n_rows} frames × {data.obs.Y.shape[1]} dims, " + (
-            f"sparse solver with {m} inducing inputs per GP" if m else "exact solver"
-        )
+        n_missing = int((~data.obs.observed).sum())
+        dims = f"{n_rows} frames × {data.obs.Y.shape[1]} dims"
+        dims += f" ({n_missing} entries missing, left out of the fit)" if n_missing else ""
+        solver = f"sparse solver with {m} inducing inputs per GP" if m else "exact solver"
+        what = f"a {args.latent} GPDM on {len(clips)} clip(s), {dims}, {solver}"
         print(f"training {what}" + (f", resuming at iteration {resume.report_.iterations}" if resume else "") + "...",
               file=sys.stderr, flush=True)  # fmt: skip
         if expected > 60.0:

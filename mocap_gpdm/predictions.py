@@ -307,11 +307,12 @@ def observation_rmse(
     Parameters
     ----------
     predicted, observed : array_like, shape (n, D)
+        ``observed`` may hold NaN where an entry is missing; those are left out.
     angle_columns : array_like of bool, shape (D,), or of int, optional
         Columns that hold angles in radians (e.g. Euler-angle features): 350° against
         10° is an error of 20°, not 340°.
     """
-    a, b = _check_rows(predicted), _check_rows(observed)
+    a, b = _check_rows(predicted), _check_rows(observed, allow_nan=True)
     if a.shape != b.shape:
         raise InputError(f"predicted {a.shape} and observed {b.shape} rows differ in shape")
     diff = a - b
@@ -319,7 +320,8 @@ def observation_rmse(
         cols = np.asarray(angle_columns)
         cols = np.flatnonzero(cols) if cols.dtype == bool else cols.astype(np.intp)
         diff[:, cols] = np.mod(diff[:, cols] + np.pi, 2.0 * np.pi) - np.pi
-    return float(np.sqrt(np.mean(diff**2)))
+    seen = ~np.isnan(diff)
+    return float(np.sqrt(np.mean(diff[seen] ** 2))) if seen.any() else float("nan")
 
 
 def forecast_errors(
@@ -380,8 +382,10 @@ def _check_flags(rates: npt.ArrayLike, width: int) -> np.ndarray:
     return rates
 
 
-def _check_rows(Y: npt.ArrayLike) -> Array:
+def _check_rows(Y: npt.ArrayLike, allow_nan: bool = False) -> Array:
     Y = np.asarray(Y, dtype=np.float64)
-    if Y.ndim != 2 or Y.shape[0] < 1 or not np.all(np.isfinite(Y)):
-        raise InputError(f"expected a finite (frames, D) matrix with at least one row, got shape {Y.shape}")
+    bad = np.isinf(Y).any() if allow_nan else not np.all(np.isfinite(Y))
+    if Y.ndim != 2 or Y.shape[0] < 1 or bad:
+        what = "matrix (NaN where missing)" if allow_nan else "finite (frames, D) matrix"
+        raise InputError(f"expected a {what} with at least one row, got shape {Y.shape}")
     return Y

@@ -19,6 +19,7 @@ import pytest
 from mocap_gpdm.cli import main
 from mocap_gpdm.io import sample_clip_path
 from mocap_gpdm.runlock import LOCK_NAME
+from mocap_gpdm.training import load_trained
 
 SAMPLE = sample_clip_path()
 OUTPUTS = {"model.npz", "recording.rrd", "report.json"}
@@ -199,14 +200,20 @@ def test_summary_leads_with_the_forecast_in_mm(tmp_path, capsys):
 
 
 def test_marker_clips_train_from_the_command_line(mocap_data, tmp_path, capsys):
-    c3d = mocap_data / "c3d" / "Eb015pr.c3d"
-    assert main(["train", str(c3d), "--every", "2", "--holdout", "0.2", "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err
-    assert "--max-gap" in err and "root=" not in err and err.count("\n") == 1
+    c3d = mocap_data / "c3d" / "Eb015pr.c3d"  # 678 missing marker samples in 450 frames
+    out = tmp_path / "kept"
+    assert main(["train", str(c3d), "--every", "2", "--holdout", "0.2", "--iters", "30", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "180 frames × 78 dims (222 entries missing, left out of the fit)" in captured.err
+    assert "forecast of Eb015pr.c3d" in captured.out
+    report = json.loads((out / "report.json").read_text())
+    assert report["missing_entries"] == 222 and np.isfinite(report["reconstruction_mpjpe_mm"])
+    model, _, _ = load_trained(out / "model.npz")
+    assert np.isnan(model.observed_observations).sum() == 222  # the model file keeps them missing
     code = main(["train", str(c3d), "--every", "4", "--holdout", "0.2", "--max-gap", "1", "--iters", "10",
-                 "--latent", "euclidean", "--out", str(tmp_path)])  # fmt: skip
+                 "--latent", "euclidean", "--out", str(tmp_path / "filled")])  # fmt: skip
     assert code == 0
-    assert "forecast of Eb015pr.c3d" in capsys.readouterr().out
+    assert "entries missing" not in capsys.readouterr().err  # every gap up to 1 s interpolated first
 
 
 def test_inducing_trains_the_sparse_solver_and_says_so(tmp_path, capsys):

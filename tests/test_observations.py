@@ -460,8 +460,58 @@ def test_nan_rotations_are_refused(rng):
     clip = bvh_like(rng)
     values = np.array(clip.values)
     values[5, 8] = np.nan
-    with pytest.raises(ValueError, match="rotation channel Spine/Yrotation holds NaN"):
+    with pytest.raises(ValueError, match="rotation channel Spine/Yrotation holds NaN.*keep_missing"):
         observations_from_clip(clip.with_values(values), max_gap=None)
+
+
+def test_missing_markers_can_stay_missing(rng):
+    clip = markers(rng)
+    values = np.array(clip.values)
+    values[10:14, 3:6] = np.nan  # M1 missing for 4 frames
+    values[0:2, 6] = np.nan  # M2 x missing at the start: 2 frames, filled with max_gap=2
+    values[:, 12:15] = np.nan  # M4 never seen: a column of NaN, not dropped
+    obs = observations_from_clip(clip.with_values(values), keep_missing=True, max_gap=2, center=False)
+    assert obs.n_features == 15
+    expected = np.isnan(values)
+    expected[0:2, 6] = False
+    np.testing.assert_array_equal(~obs.observed, expected)
+    assert obs.filled[0:2, 6].all() and obs.filled.sum() == 2  # the short gap, interpolated
+    seen = ~np.isnan(values)
+    np.testing.assert_array_equal(obs.Y[seen], values[seen])
+    np.testing.assert_allclose(obs.Y[0:2, 6], values[2, 6])  # held at the start
+    centred = observations_from_clip(clip.with_values(values), keep_missing=True, drop_constant=True)
+    np.testing.assert_allclose(np.nanmean(centred.Y[:, :12], axis=0), 0.0, atol=1e-9)  # means of observed entries
+    assert np.isnan(centred.Y[:, 12:]).all()
+
+
+@pytest.mark.parametrize("root", ["absolute", "heading_velocity"])
+def test_features_of_missing_rotations_are_missing(rng, root):
+    clip = bvh_like(rng)
+    sk = clip.skeleton
+    values = np.array(clip.values)
+    spine = sk.joint_index("Spine")
+    values[5:8, sk.channel_starts[spine] + 1] = np.nan  # one Euler channel of the spine
+    root_joint = int(np.flatnonzero(sk.parents < 0)[0])
+    values[12, sk.channel_columns(root_joint, "rotation")] = np.nan  # the root's rotation in one frame
+    obs = observations_from_clip(clip.with_values(values), root=root, keep_missing=True, quaternion_features=True,
+                                 drop_constant=False, center=False)  # fmt: skip
+    complete = observations_from_clip(clip, root=root, quaternion_features=True, drop_constant=False, center=False)
+    missing = ~obs.observed
+    names = np.array(obs.spec.names)
+    for col in np.flatnonzero(missing.any(axis=0)):
+        rows = np.flatnonzero(missing[:, col])
+        name = names[col]
+        if name.startswith("Spine/"):
+            assert set(rows) == {5, 6, 7}, name
+            own = f"Spine/{sk.channels[spine][1]}"
+            assert name == own or name.startswith("Spine/q"), name  # its own Euler column, the quaternion
+        else:
+            assert name.startswith(f"{sk.joint_names[root_joint]}/"), name
+            rate = obs.spec.kinds[col] in ("root_velocity", "heading_velocity")
+            assert set(rows) == ({12, 13} if rate else {12}), name  # a rate needs the frame before too
+    quaternion = [i for i, n in enumerate(names) if n.startswith("Spine/q")]
+    assert quaternion and missing[5:8][:, quaternion].all()
+    np.testing.assert_allclose(obs.Y[~missing], complete.Y[~missing], atol=1e-9)  # the rest is as if complete
 
 
 # ------------------------------------------------------------------ serialisation

@@ -125,7 +125,8 @@ class GPDMPredictions:
         ``mean_{t,d} w_d² (y_td - μ_d(x_t))² / (σ_d² (var_f(x_t) + σ_Y²))``, with ``σ_d`` the
         standardisation of column d: the observation GP's squared standardised residual,
         1 on average for rows distributed as the model says, larger for rows of another
-        take or style (e.g. a context and its inferred states, :meth:`infer`).
+        take or style (e.g. a context and its inferred states, :meth:`infer`). The mean is
+        over the entries of ``Y`` that are not missing (NaN).
         """
         Y = np.atleast_2d(np.asarray(Y, dtype=np.float64))
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
@@ -134,7 +135,7 @@ class GPDMPredictions:
         Ks = self.observation_kernel_(X, self.observation_support_)
         var = self.observation_gp_.variance(Ks, self.observation_kernel_.diag(X)) + self.observation_noise_
         r = ((Y - self.y_mean_) / self.y_std_ - self.observation_gp_.mean(Ks)) * self.scales_  # one kernel evaluation
-        return float(np.mean(r**2 / var[:, None]))
+        return float(np.nanmean(r**2 / var[:, None]))
 
     def infer(
         self,

@@ -20,14 +20,16 @@ __all__ = ["_check_matrix", "_check_vector", "_check_scalar", "_check_sequence_i
 Array = npt.NDArray[np.float64]
 
 
-def _check_matrix(Y: npt.ArrayLike, width: int, name: str) -> Array:
+def _check_matrix(Y: npt.ArrayLike, width: int, name: str, allow_nan: bool = False) -> Array:
     try:
         arr = np.asarray(Y, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name}: expected a numeric matrix, got {type(Y).__name__} ({exc})") from None
     if arr.ndim != 2 or arr.shape[1] != width:
         raise InputError(f"{name}: expected shape (frames, {width}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if allow_nan and np.isinf(arr).any():
+        raise InputError(f"{name}: expected finite values or NaN (missing), got {int(np.isinf(arr).sum())} inf")
+    if not allow_nan and not np.all(np.isfinite(arr)):
         raise InputError(f"{name}: expected finite values, got {int(np.count_nonzero(~np.isfinite(arr)))} NaN or inf")
     return arr
 

@@ -140,7 +140,7 @@ def _rows_and_spec(obs_or_Y, spec, sequence):
             raise InputError("spec: a FeatureSpec is needed to decode a plain matrix")
         if not isinstance(spec, FeatureSpec):
             raise InputError(f"spec: expected a FeatureSpec, got {type(spec).__name__}")
-        rows = _check_matrix(obs_or_Y, spec.n_features, "Y")
+        rows = _check_matrix(obs_or_Y, spec.n_features, "Y", allow_nan=True)  # NaN: missing, decoded as missing
         sequence = 0 if sequence is None else sequence
     seq = _check_sequence_index(sequence, spec.n_sequences)
     if rows.shape[0] < 1:

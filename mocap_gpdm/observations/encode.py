@@ -29,6 +29,7 @@ from .root import (
 )
 from .spec import (
     _ROOT_MODES,
+    RATE_KINDS,
     FeatureSpec,
     Observations,
     RootMode,
@@ -54,6 +55,7 @@ def observations_from_clip(
     center: bool = True,
     scale: bool = False,
     max_gap: int | None = 0,
+    keep_missing: bool = False,
 ) -> Observations:
     """The observation matrix of one clip.
 
@@ -82,7 +84,17 @@ def observations_from_clip(
         Divide each column by its standard deviation (after centring).
     max_gap : int or None
         Longest run of missing (NaN) position samples to fill by linear
-        interpolation; 0 refuses any NaN, None fills every gap.
+        interpolation; 0 fills none, None fills every gap. A longer gap is an
+        error, unless ``keep_missing``.
+    keep_missing : bool
+        Keep the missing samples that are not filled (longer gaps, and NaN
+        rotations) missing: every feature computed from one is NaN in ``obs.Y``
+        (:attr:`~mocap_gpdm.observations.spec.Observations.observed`), a channel
+        never observed is a column of NaN, and nothing is dropped for being
+        missing; what a GPDM trains on with the entries left out. (Features are
+        computed with the gaps interpolated, so that unwrapping and sign
+        continuity run through them, then masked: a rate, a difference of two
+        frames, is missing where either frame is.)
 
     Returns
     -------
@@ -110,6 +122,7 @@ def observations_from_clip(
         center=center,
         scale=scale,
         max_gap=max_gap,
+        keep_missing=keep_missing,
     )
 
 
@@ -124,6 +137,7 @@ def stack_observations(
     center: bool = True,
     scale: bool = False,
     max_gap: int | None = 0,
+    keep_missing: bool = False,
 ) -> Observations:
     """One observation set from several clips of one skeleton.
 
@@ -134,7 +148,8 @@ def stack_observations(
     ----------
     clips : sequence of Clip
         Clips with the same skeleton (names, tree, channels, offsets) and frame time.
-    root, quaternion_features, euler_features, rotation_vector_features, drop_constant, center, scale, max_gap
+    root, quaternion_features, euler_features, rotation_vector_features, drop_constant, center, scale, max_gap, \
+keep_missing
         As in :func:`observations_from_clip`.
 
     Returns
@@ -186,35 +201,42 @@ def stack_observations(
 
     blocks, filled, p_init, h_init, refs = [], [], [], [], []
     for i, c in enumerate(clips):
-        values, mask = _fill_gaps(c, max_gap, _clip_label(c, i))
+        values, mask, lost = _fill_gaps(c, max_gap, _clip_label(c, i), bool(keep_missing))
         full, p0, h0 = _encode(values, skeleton, layout, root_joint)
+        if lost.any():
+            full[_lost_features(lost, skeleton, layout)] = np.nan
         blocks.append(full)
         filled.append(mask)
         p_init.append(p0)
         h_init.append(h0)
-        refs.append(np.radians(values[0, _rotation_channel_columns(skeleton)]))
+        refs.append(np.radians(np.nan_to_num(values[0, _rotation_channel_columns(skeleton)])))  # 0: never observed
     full = np.concatenate(blocks, axis=0)
     lengths = [b.shape[0] for b in blocks]
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.intp)
 
-    # Channels never observed (NaN in every frame of every clip) become constant NaN columns.
+    # Channels never observed (NaN in every frame of every clip) become constant NaN columns (kept as
+    # columns of missing entries with keep_missing).
     nan_rows = np.isnan(full)
     never = nan_rows.all(axis=0)
     partial = nan_rows.any(axis=0) & ~never
-    if partial.any():
+    if partial.any() and not keep_missing:
         names = _layout_names(skeleton, layout)
         bad = [names[i] for i in np.flatnonzero(partial)[:5]]
         raise InputError(
             f"clips: features {bad} are NaN in some frames (a channel never observed in one clip but seen in "
             "another, or missing root positions in heading mode); fill or leave out those channels"
         )
-    kept = ~never
+    kept = np.ones(never.shape, dtype=bool) if keep_missing else ~never
+    observed_full = np.where(nan_rows, 0.0, full)
+    first_seen = observed_full[np.argmax(~nan_rows, axis=0), np.arange(full.shape[1])]  # NaN-free columns: row 0
     if drop_constant:
-        kept &= np.where(never, 0.0, np.ptp(np.where(never, 0.0, full), axis=0)) > 0
-    constants = np.where(kept, 0.0, full[0])
-    mean = full[:, kept].mean(axis=0) if center else np.zeros(int(kept.sum()))
+        spread = np.max(np.where(nan_rows, -np.inf, full), axis=0) - np.min(np.where(nan_rows, np.inf, full), axis=0)
+        kept &= np.where(never, bool(keep_missing), spread > 0)
+    constants = np.where(kept, 0.0, np.where(never, np.nan, first_seen))
+    counts = np.maximum((~nan_rows[:, kept]).sum(axis=0), 1)
+    mean = observed_full[:, kept].sum(axis=0) / counts if center else np.zeros(int(kept.sum()))
     if scale:
-        std = full[:, kept].std(axis=0)
+        std = np.sqrt(np.where(nan_rows[:, kept], 0.0, (full[:, kept] - mean) ** 2).sum(axis=0) / counts)
         col_scale = np.where(std > 0, std, 1.0)
     else:
         col_scale = np.ones(int(kept.sum()))
@@ -238,6 +260,30 @@ def stack_observations(
     )
     Y = (full[:, kept] - mean) / col_scale
     return Observations(Y=Y, spec=spec, sequence_starts=starts, filled=np.concatenate(filled, axis=0))
+
+
+def _lost_features(lost: np.ndarray, skeleton: Skeleton, layout: Sequence[_Block]) -> np.ndarray:
+    """Which entries of a clip's full feature matrix (frames, all columns) need a ``lost`` channel sample.
+
+    A position or Euler-angle column needs its own channel; any other column the channels
+    of its block (a joint's rotation channels for a quaternion; the root's position, and
+    for its velocity also its rotation, in heading mode); a rate (root and heading
+    velocity), a difference with the frame before, needs that frame too (frame 0 copies
+    frame 1's rate).
+    """
+    n = lost.shape[0]
+    columns = []
+    for block in layout:
+        one_to_one = block.kind in ("position", "rotation") and len(block.src) == len(block.labels)
+        for k in range(len(block.labels)):
+            src = [block.src[k]] if one_to_one else list(block.src)
+            if block.kind == "root_velocity":
+                src += list(skeleton.channel_columns(block.joint, "rotation"))
+            needs = lost[:, src].any(axis=1) if src else np.zeros(n, dtype=bool)
+            if block.kind in RATE_KINDS and n > 1:
+                needs = needs | np.concatenate([needs[1:2], needs[:-1]])
+            columns.append(needs)
+    return np.stack(columns, axis=1)
 
 
 def _heading_root(skeleton: Skeleton) -> int:
@@ -355,35 +401,49 @@ def _skeleton_difference(a: Skeleton, b: Skeleton) -> str:
     return ""
 
 
-def _fill_gaps(clip: Clip, max_gap: int | None, label: str) -> tuple[Array, np.ndarray]:
-    """Channel values with NaN position samples filled (or refused); and the filled mask."""
+def _fill_gaps(clip: Clip, max_gap: int | None, label: str, keep_missing: bool = False
+               ) -> tuple[Array, np.ndarray, np.ndarray]:  # fmt: skip
+    """Channel values with NaN samples interpolated; the filled mask, and the mask of samples kept missing.
+
+    Position gaps up to ``max_gap`` frames are filled (and marked so); the other missing
+    samples (longer gaps; every NaN rotation) are refused, or with ``keep_missing``
+    interpolated only so that features can be computed, and returned as lost. Channels
+    never observed stay NaN.
+    """
     values = np.array(clip.values, dtype=np.float64)
     if np.isinf(values).any():
         raise InputError(f"{label}: channel values hold infinities")
     missing = np.isnan(values)
+    lost = np.zeros(missing.shape, dtype=bool)
     if not missing.any():
-        return values, missing
+        return values, missing, lost
     sk = clip.skeleton
     names = [f"{sk.joint_names[j]}/{c}" for j in range(sk.n_joints) for c in sk.channels[j]]
     rot = _rotation_channel_columns(sk)
-    if missing[:, rot].any():
+    if missing[:, rot].any() and not keep_missing:
         col = int(np.flatnonzero(missing[:, rot].any(axis=0))[0])
-        raise InputError(f"{label}: rotation channel {names[rot[col]]} holds NaN; only position channels can be filled")
+        raise InputError(f"{label}: rotation channel {names[rot[col]]} holds NaN; only position channels can be "
+                         "filled (keep_missing=True keeps them missing)")  # fmt: skip
+    is_rotation = np.zeros(values.shape[1], dtype=bool)
+    is_rotation[rot] = True
     frames = np.arange(values.shape[0])
     never = missing.all(axis=0)
     missing &= ~never  # never observed: left NaN, dropped as a constant NaN column later
     worst: tuple[int, int, int] = (0, -1, 0)  # (length, column, first frame)
-    for col in np.flatnonzero(missing.any(axis=0)):
+    limit = np.inf if max_gap is None else max_gap
+    for col in np.flatnonzero(missing.any(axis=0)):  # over channels with a gap
         m = missing[:, col]
         edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
         starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        run = np.repeat(stops - starts, stops - starts)  # the length of the gap each missing sample is in
+        lost[m, col] = is_rotation[col] | (run > limit)
         longest = int(np.argmax(stops - starts))
-        if stops[longest] - starts[longest] > worst[0]:
+        if not is_rotation[col] and stops[longest] - starts[longest] > worst[0]:
             worst = (int(stops[longest] - starts[longest]), int(col), int(starts[longest]))
         values[m, col] = np.interp(frames[m], frames[~m], values[~m, col])
     length, col, first = worst
-    if max_gap is None or length <= max_gap:
-        return values, missing
+    if max_gap is None or length <= max_gap or keep_missing:
+        return values, missing & ~lost, lost
     n_bad = int(missing.any(axis=0).sum())
     frames_text = f"{length} frame{'s' if length != 1 else ''}"
     current = f" (currently max_gap={max_gap})" if max_gap else ""

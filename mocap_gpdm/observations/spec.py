@@ -251,12 +251,13 @@ class FeatureSpec:
         Parameters
         ----------
         Y : array_like, shape (N, D)
+            NaN where an entry is missing (it stays NaN).
 
         Returns
         -------
         features : ndarray, shape (N, D_all)
         """
-        Y = _check_matrix(Y, self.n_features, "Y")
+        Y = _check_matrix(Y, self.n_features, "Y", allow_nan=True)
         full = np.empty((Y.shape[0], self.kept.size))
         full[:, self.kept] = Y * self.scale + self.mean
         full[:, ~self.kept] = self.constants[~self.kept]
@@ -357,7 +358,8 @@ class Observations:
     Parameters
     ----------
     Y : ndarray, shape (N, D)
-        One row per frame, sequences one after the other.
+        One row per frame, sequences one after the other; NaN where an entry is
+        missing (``keep_missing`` of the encoder), never ±inf.
     spec : FeatureSpec
     sequence_starts : ndarray of int, shape (S,)
         Row where each sequence starts; ``sequence_starts[0] == 0``, increasing.
@@ -372,7 +374,7 @@ class Observations:
     filled: np.ndarray
 
     def __post_init__(self) -> None:
-        Y = _check_matrix(self.Y, self.spec.n_features, "Y")
+        Y = _check_matrix(self.Y, self.spec.n_features, "Y", allow_nan=True)
         starts = np.asarray(self.sequence_starts, dtype=np.intp).reshape(-1)
         n = Y.shape[0]
         if starts.size != self.spec.n_sequences:
@@ -390,6 +392,11 @@ class Observations:
     def n_frames(self) -> int:
         """N, the number of rows."""
         return int(self.Y.shape[0])
+
+    @property
+    def observed(self) -> np.ndarray:
+        """Which entries of ``Y`` were observed, shape (N, D): the mask a GPDM trains with (False: missing)."""
+        return ~np.isnan(self.Y)
 
     @property
     def n_features(self) -> int:

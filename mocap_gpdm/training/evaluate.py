@@ -70,6 +70,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "clips": clip_names(data.clips),
         "n_frames": int(obs.Y.shape[0]),
         "n_dims": int(obs.Y.shape[1]),
+        "missing_entries": int(np.isnan(obs.Y).sum()),
         "every": data.options["every"],
         "holdout": data.options["holdout"],
         "root": data.options["root"],
@@ -116,7 +117,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
             "forecast_mpjpe_mm": float(np.mean([r["mpjpe_mm"] for r in whole])),
             "forecast_best": {r["clip"]: r["best"] for r in whole},
             "forecast": rows_out,
-            "forecast_rmse": float(np.sqrt(np.mean(np.concatenate(pooled) ** 2))),
+            "forecast_rmse": float(np.sqrt(np.nanmean(np.concatenate(pooled) ** 2))),  # NaN: missing truth
             "forecast_frames": data.held[0].n_frames if data.held[0] is not None else 0,
         }
         report = {**headline, **report}  # the forecast leads (what a user reads first)

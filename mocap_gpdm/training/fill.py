@@ -33,9 +33,10 @@ from ..geometry import (
 )
 from ..model.gpdm import GPDM
 from ..model.inference import aligned_rows
+from ..model.missing import interpolate_missing
 from ..observations import FeatureSpec, clip_from_observations, observations_from_clip
 from .fit import make_gpdm, perturbed_start, prepare_training
-from .forecast import _ENCODING_KEYS, _align_angles, _check_skeleton, pose_features, pose_metric
+from .forecast import _ENCODING_KEYS, _angle_shift, _check_skeleton, pose_features, pose_metric
 from .gap_baselines import nearest_fill, spline_fill
 
 __all__ = ["FillResult", "Gap", "fill_clip", "fill_with_model", "parse_frame_range"]
@@ -201,13 +202,14 @@ def fill_clip(
     filled = (declared | nan) & ~never
     unfillable = sorted({sk.joint_names[j] for j in joint_of[never]})
 
-    # observations of the clip with every NaN sample interpolated (then masked again below)
-    data = prepare_training([clip], inducing=inducing, max_gap=n * clip.frame_time if nan.any() else 0.0)
-    obs = data.obs
-    missing = _missing_features(obs.spec, filled)
-    Y = np.where(missing, np.nan, obs.Y)
-    model, start = _best_fit(Y, obs.Y, missing, obs.sequence_starts, latent, inducing, iters, seed)
-    mean, std = model.missing_predictions()
+    # the observations of the clip with the gap's samples missing; columns never observed are left out of the fit
+    obs = prepare_training([_with_missing(clip, declared)], inducing=inducing, keep_missing=True).obs
+    missing = ~obs.observed
+    seen = ~missing.all(axis=0)
+    Y = obs.Y[:, seen]
+    model, start = _best_fit(Y, missing[:, seen], obs.sequence_starts, latent, inducing, iters, seed)
+    mean, std = np.full(obs.Y.shape, np.nan), np.full(obs.Y.shape, np.nan)
+    mean[:, seen], std[:, seen] = model.missing_predictions()
     decoded = clip_from_observations(np.where(missing, mean, obs.Y), obs.spec, sequence=0).values
     values, sd = _write_back(clip, filled, decoded, std, obs.spec, joints, (a, b))
     report = {
@@ -293,30 +295,29 @@ def fill_with_model(
     every = int(encoding.get("every", 1))
     if n < 2 * every:
         raise InputError(f"{clip.source or 'clip'}: {n} frames; the model (every {every}) needs at least {2 * every}")
-    options = {k: v for k, v in encoding.items() if k in _ENCODING_KEYS} | {"max_gap": None}
-    # never-seen channels get a placeholder so the clip encodes to the model's columns; they are masked below
-    values0 = np.where(nan.all(axis=0), 0.0, clip.values)
+    options = {k: v for k, v in encoding.items() if k in _ENCODING_KEYS} | {"max_gap": 0, "keep_missing": True}
+    gappy = _with_missing(clip, declared)
     decoded = np.empty_like(clip.values)
     std = np.empty((n, model.y_mean_.shape[0]))
     X = model._Yn * model.scales_
     metric = pose_metric(model, spec)
     converged, misfit = True, []
     for p in range(every):  # the k interleaved sequences at the model's frame rate
-        obs = observations_from_clip(clip.with_values(values0).subsample(every, p), **options)
+        obs = observations_from_clip(gappy.subsample(every, p), **options)
         if obs.spec.names != spec.names:
             raise InputError(f"{clip.source or 'clip'}: encodes to other observation columns than the model's")
-        Y = _align_angles(obs.Y, obs.spec, model.y_mean_)
-        missing = _missing_features(obs.spec, filled[p::every])
-        Ym = np.where(missing, np.nan, Y)
-        start = aligned_rows(X, model.sequence_starts_, (Ym - model.y_mean_) / model.y_std_ * model.scales_)
-        mean, std[p::every], inferred = model.predict_missing(Ym, init=model.params_[start], metric=metric,
+        shift = _angle_shift(obs.Y, obs.spec, model.y_mean_)
+        Y = obs.Y - shift
+        missing = np.isnan(Y)
+        start = aligned_rows(X, model.sequence_starts_, (Y - model.y_mean_) / model.y_std_ * model.scales_)
+        mean, std[p::every], inferred = model.predict_missing(Y, init=model.params_[start], metric=metric,
                                                               max_iter=iters)  # fmt: skip
         seen = ~joints_of_samples(sk, filled[p::every])  # (frames, joints) whose channels were all observed
         if seen.any():
             gaps = pose_features(np.where(missing, mean, Y), obs.spec) - pose_features(mean, obs.spec)
             misfit.append(np.linalg.norm(gaps.reshape(gaps.shape[0], -1, 3), axis=-1)[seen])
         mean += _carried_offsets(np.where(missing, np.nan, Y - mean))
-        rows = np.where(missing, mean, Y) - (Y - obs.Y)  # back on the clip's own angle branches
+        rows = np.where(missing, mean, Y) + shift  # back on the clip's own angle branches
         decoded[p::every] = clip_from_observations(rows, obs.spec, sequence=0).values
         converged &= inferred.converged
     values, sd = _write_back(clip, filled, decoded, std, spec, joints, (a, b))
@@ -329,15 +330,9 @@ def fill_with_model(
     return FillResult(clip.with_values(values), filled, sd, model, report)
 
 
-def _missing_features(spec: FeatureSpec, filled: np.ndarray) -> np.ndarray:
-    """Which observation entries (frames, D) a fill of the channel samples ``filled`` (frames, channels) leaves out.
-
-    A feature that is one channel is missing where the channel is; the others (root
-    features from velocities, heading and tilt) wherever any channel of their joint is.
-    """
-    channel_of, joint_cols = _feature_channels(spec)
-    by_joint = joints_of_samples(spec.skeleton, filled)[:, joint_cols]
-    return np.where(channel_of >= 0, filled[:, np.maximum(channel_of, 0)], by_joint)
+def _with_missing(clip: Clip, samples: np.ndarray) -> Clip:
+    """``clip`` with the channel ``samples`` (frames, channels) set missing (NaN)."""
+    return clip.with_values(np.where(samples, np.nan, clip.values))
 
 
 def _feature_channels(spec: FeatureSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -405,8 +400,8 @@ def _carried_offsets(R: np.ndarray) -> np.ndarray:
     return out
 
 
-def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, latent: str, inducing: int | str,
-              iters: int, seed: int) -> tuple[GPDM, str]:  # fmt: skip
+def _best_fit(Y: np.ndarray, missing: np.ndarray, starts, latent: str, inducing: int | str, iters: int,
+              seed: int) -> tuple[GPDM, str]:  # fmt: skip
     """The GPDM of ``Y`` (NaN in the gap) with the higher posterior from two starts.
 
     The latent start is PCA of the observations with the gap filled in two ways: by the
@@ -417,6 +412,7 @@ def _best_fit(Y: np.ndarray, complete: np.ndarray, missing: np.ndarray, starts, 
     name of its start.
     """
     no_angles = np.zeros(missing.shape[1], dtype=bool)
+    complete = interpolate_missing(Y, starts)  # only where the baselines read it: they fill the missing entries
     best, name = None, ""
     for fill in (nearest_fill, spline_fill):
         start = fill(complete, missing, no_angles)

@@ -65,7 +65,8 @@ FEATURES = {
 
 
 def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0, max_gap: float = 0.0,
-                     features: str = "euler", inducing: int | str = "auto") -> TrainingData:  # fmt: skip
+                     features: str = "euler", inducing: int | str = "auto",
+                     keep_missing: bool = False) -> TrainingData:  # fmt: skip
     """Thin, split and encode clips of one skeleton for training.
 
     Parameters
@@ -84,6 +85,10 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
         Rotation features of skeletal clips (:data:`FEATURES`): Euler angles made
         continuous (radians), one sign-continuous unit quaternion per joint, or its
         rotation vector (radians); the last two do not wrap near gimbal lock.
+    keep_missing : bool
+        Keep missing (NaN) samples that ``max_gap`` does not fill missing: the
+        observations hold NaN where an entry is missing (the encoder's ``keep_missing``),
+        for a GPDM that trains with the entries left out.
     inducing : int or "auto"
         The solver the data is for (:class:`~mocap_gpdm.model.gpdm.GPDM`'s ``inducing``):
         the exact one (0, or "auto" below :data:`~mocap_gpdm.model.gpdm.SPARSE_ABOVE`
@@ -115,6 +120,8 @@ def prepare_training(clips: list[Clip], *, every: int = 1, holdout: float = 0.0,
     options: dict[str, Any] = dict(_MARKERS) if markers else {**_HEADING, **FEATURES[features]}
     if markers:
         options["max_gap"] = int(np.floor(max_gap / thinned[0].frame_time + 1e-9))
+    if keep_missing:
+        options["keep_missing"] = True
     train, held = [], []
     for c in thinned:
         n_train = int(round(c.n_frames * (1.0 - holdout)))

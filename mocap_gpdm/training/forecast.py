@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..kinematics import joint_positions
 from ..model.gpdm import GPDM
 from ..model.inference import nearest_windows
+from ..model.missing import interpolate_missing
 from ..observations import (
     ANGLE_KINDS,
     RATE_KINDS,
@@ -52,7 +53,7 @@ DEFAULT_CONTEXT_SECONDS = 0.25
 DEFAULT_POSE_NOISE_MM = 20.0
 
 _ENCODING_KEYS = ("root", "center", "drop_constant", "quaternion_features", "euler_features",
-                  "rotation_vector_features", "max_gap")  # fmt: skip
+                  "rotation_vector_features", "max_gap", "keep_missing")  # fmt: skip
 
 
 @dataclass
@@ -205,7 +206,8 @@ def forecast_from_clip(
     root = {"initial_position": positions[lead + c - 1], "initial_heading": float(headings[lead + c - 1])}
     root = root if heading_mode else {}
 
-    features = (training_pose_features(model, spec), pose_features(context, obs.spec))  # training, context
+    complete = _completed(context, model.y_mean_)  # what matches and the baselines see of a context with gaps
+    features = (training_pose_features(model, spec), pose_features(complete, obs.spec))  # training, context
     X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, features=features)
     Y_pred = model.reconstruct(X)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
@@ -215,7 +217,7 @@ def forecast_from_clip(
                        observed_rows=rows[lead + c :], spec=obs.spec, root=root,
                        **context_fit(model, context, X_ctx))  # fmt: skip
     if baselines:
-        out.baselines = _baselines(model, spec, obs.spec, context, n_frames, root, features)
+        out.baselines = _baselines(model, spec, obs.spec, complete, n_frames, root, features)
     if samples:
         out = sample_forecast(model, out, samples, rng, variance_scale=variance_scale,
                               observation_noise=observation_noise)  # fmt: skip
@@ -225,8 +227,9 @@ def forecast_from_clip(
 def context_fit(model: GPDM, context: np.ndarray, X_context: np.ndarray) -> dict[str, Any]:
     """How the context rows (c, D) differ from the model at their inferred states (c, point_dim):
     :class:`ClipForecast`'s ``context_misfit`` and ``context_residual`` (of the last row)."""
+    residual = context[-1] - model.reconstruct(X_context[-1:])[0]
     return {"context_misfit": model.observation_misfit(context, X_context),
-            "context_residual": context[-1] - model.reconstruct(X_context[-1:])[0]}  # fmt: skip
+            "context_residual": np.nan_to_num(residual)}  # fmt: skip  # a missing entry carries no residual
 
 
 def sample_forecast(
@@ -411,6 +414,13 @@ def _baselines(model: GPDM, spec: FeatureSpec, clip_spec: FeatureSpec, context: 
     return out
 
 
+def _completed(rows: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """``rows`` (c, D) with missing (NaN) entries interpolated linearly in time; ``fallback`` (D,) in a column
+    with none."""
+    rows = np.where(np.isnan(rows).all(axis=0), fallback, rows)
+    return interpolate_missing(rows, [0]) if np.isnan(rows).any() else rows
+
+
 def _align_angles(Y: np.ndarray, spec: FeatureSpec, reference: np.ndarray) -> np.ndarray:
     """Shift angle columns by whole turns so that their mean is nearest the training mean.
 
@@ -418,11 +428,21 @@ def _align_angles(Y: np.ndarray, spec: FeatureSpec, reference: np.ndarray) -> np
     2π) depends on the clip's first frame; another clip of the same motion may sit a
     turn away from the training rows, which the model would read as a different pose.
     """
-    Y = np.array(Y, dtype=np.float64)
+    return np.asarray(Y, dtype=np.float64) - _angle_shift(Y, spec, reference)
+
+
+def _angle_shift(Y: np.ndarray, spec: FeatureSpec, reference: np.ndarray) -> np.ndarray:
+    """What :func:`_align_angles` subtracts from every column (D,): whole turns of the angle columns.
+
+    The mean of a column is over its observed (not NaN) rows; a column without any is not shifted.
+    """
+    Y = np.asarray(Y, dtype=np.float64)
     angles = np.isin(np.asarray(spec.kinds), ANGLE_KINDS)
-    turns = np.round((Y[:, angles].mean(axis=0) - reference[angles]) / (2.0 * np.pi))
-    Y[:, angles] -= 2.0 * np.pi * turns
-    return Y
+    seen = ~np.isnan(Y[:, angles])
+    means = np.where(seen, Y[:, angles], 0.0).sum(axis=0) / np.maximum(seen.sum(axis=0), 1)
+    shift = np.zeros(Y.shape[1])
+    shift[angles] = np.where(seen.any(axis=0), 2.0 * np.pi * np.round((means - reference[angles]) / (2.0 * np.pi)), 0.0)
+    return shift
 
 
 def _check_skeleton(model_skeleton: Skeleton, clip_skeleton: Skeleton, source: str | None) -> None:
