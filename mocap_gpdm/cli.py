@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--skeleton", type=Path, help="ASF skeleton for an AMC clip")
 
     convert = _sub(
-        sub, "convert", "convert clips or folders of clips to MCAP, rrd, BVH or npz",
+        sub, "convert", "convert clips or folders of clips to MCAP, rrd, BVH, npz or a Parquet dataset",
         "Convert BVH, ASF/AMC, C3D (and mocap_gpdm MCAP) files, or folders of them (searched recursively,\n"
         "layout kept), on all cores. Outputs newer than their inputs are skipped (--force redoes them);\n"
         "a file that fails is reported and the others go on (exit code 1 if any failed).\n\n"

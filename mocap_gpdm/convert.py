@@ -18,7 +18,11 @@ two outputs of the layers above io:
 * ``bvh``: :func:`~mocap_gpdm.io.save_bvh` (ASF/AMC converted keeping the world poses);
 * ``npz``: the observation matrix ``Y`` (frames × D) of
   :func:`~mocap_gpdm.observations.observations_from_clip` with its FeatureSpec, no pickles
-  (:func:`load_observation_set` reads it back).
+  (:func:`load_observation_set` reads it back);
+* ``parquet``: a dataset (DESIGN.md §11): one table per clip under ``OUT/clips/``
+  (:func:`~mocap_gpdm.io.save_parquet`; its ``clip`` column is the input's path below its
+  folder, without the suffix) and ``OUT/index.parquet`` over every table there
+  (:func:`~mocap_gpdm.io.write_index`), which :func:`~mocap_gpdm.io.read_dataset` opens.
 """
 
 from __future__ import annotations
@@ -41,8 +45,9 @@ import numpy as np
 from .atomic import atomic_path, remove_stale_temporaries
 from .core.clip import Clip
 from .errors import InputError
-from .io import load_clip
+from .io import load_clip, save_parquet, write_index
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
+from .io.parquet import CLIPS_FOLDER
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
 from .viz import write_recording
@@ -86,6 +91,7 @@ TARGETS: tuple[ClipFormat, ...] = (
     ClipFormat("rrd", ".rrd", "rerun recording", write=_write_recording),
     _clip_format("bvh"),
     ClipFormat("npz", ".npz", "observation set (Y and its FeatureSpec)", write=_save_observation_set),
+    _clip_format("parquet"),
 )
 #: The ``--to`` names of :data:`TARGETS`.
 FORMATS: tuple[str, ...] = tuple(f.name for f in TARGETS)
@@ -96,37 +102,45 @@ _TARGETS_BY_NAME = {f.name: f for f in TARGETS}
 
 @dataclass(frozen=True)
 class Conversion:
-    """One input file, its output, and what happened: ``written``, ``skipped`` or ``failed``."""
+    """One input file, its output, and what happened: ``written``, ``skipped`` or ``failed``.
+
+    ``name``: the input's path below the folder it was found in (its name for a file
+    given directly), without the suffix; the ``clip`` column of a Parquet table.
+    """
 
     source: Path
     target: Path
     status: str = "planned"
     message: str = ""
+    name: str = ""
 
 
 def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str | os.PathLike[str]) -> list[Conversion]:
     """``(input, output)`` pairs: every clip file of the inputs and where its conversion goes.
 
     A folder contributes its clip files (recursively) with their paths relative to it; a
-    file goes directly into ``out``. Raises ``ValueError`` for an unknown format, a missing
+    file goes directly into ``out`` (for ``parquet``: into ``out/clips/``, the dataset's
+    tables). Raises ``ValueError`` for an unknown format, a missing
     input, a file that is not a clip, a folder without clips, or two inputs that would
     write the same output.
     """
     if to not in FORMATS:
         raise InputError(f"to: expected one of {', '.join(FORMATS)}, got {to!r}")
     suffix = _TARGETS_BY_NAME[to].suffix
-    out = Path(out)
+    out = Path(out) / CLIPS_FOLDER if to == "parquet" else Path(out)
     pairs: list[Conversion] = []
     for item in map(Path, inputs):
         if item.is_dir():
             found = sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in INPUT_SUFFIXES)
             if not found:
                 raise InputError(f"{item}: no {', '.join(INPUT_SUFFIXES)} files in this folder")
-            pairs += [Conversion(p, (out / p.relative_to(item)).with_suffix(suffix)) for p in found]
+            for p in found:
+                rel = p.relative_to(item).with_suffix("")
+                pairs.append(Conversion(p, (out / rel).with_suffix(suffix), name=rel.as_posix()))
         elif item.is_file():
             if item.suffix.lower() not in INPUT_SUFFIXES:
                 raise InputError(f"{item}: not a clip file (expected {', '.join(INPUT_SUFFIXES)})")
-            pairs.append(Conversion(item, (out / item.name).with_suffix(suffix)))
+            pairs.append(Conversion(item, (out / item.name).with_suffix(suffix), name=item.stem))
         else:
             raise InputError(f"{item}: no such file or folder")
     targets: dict[Path, Path] = {}
@@ -179,7 +193,7 @@ def _worker_init() -> None:
     threading.Thread(target=watch, name="mocap-gpdm-parent-watch", daemon=True).start()
 
 
-def _convert_one(source: str, target: str, to: str, skeleton: str | None) -> tuple[str, str]:
+def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "") -> tuple[str, str]:
     """Worker: convert one file; returns ``(status, message)`` and never raises."""
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -188,7 +202,10 @@ def _convert_one(source: str, target: str, to: str, skeleton: str | None) -> tup
             takes_skeleton = fmt is not None and fmt.find_skeleton is not None
             clip = load_clip(source, skeleton=skeleton if takes_skeleton else None)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
-        _TARGETS_BY_NAME[to].write(clip, Path(target))
+        if to == "parquet":
+            save_parquet(clip, Path(target), name=name or Path(source).stem)
+        else:
+            _TARGETS_BY_NAME[to].write(clip, Path(target))
         note = "; ".join(str(w.message) for w in caught)
         return "written", f"{clip.n_frames} frames" + (f" (warning: {note})" if note else "")
     except Exception as exc:  # noqa: BLE001 - every failure is reported per file, the others go on
@@ -239,7 +256,8 @@ def convert_files(
         if progress:
             progress(done[i])
 
-    args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None) for i in todo]
+    args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name)
+            for i in todo]  # fmt: skip
     if jobs == 1 or len(todo) <= 1:
         for i, a in zip(todo, args, strict=True):
             finish(i, *_convert_one(*a))
@@ -248,4 +266,12 @@ def convert_files(
             futures = {pool.submit(_convert_one, *a): i for i, a in zip(todo, args, strict=True)}
             for future in as_completed(futures):
                 finish(futures[future], *future.result())
+    if to == "parquet" and pairs:
+        for root in sorted({_dataset_root(c.target, len(Path(c.name).parts)) for c in pairs}):
+            write_index(root)
     return [done[i] for i in range(len(pairs))]
+
+
+def _dataset_root(target: Path, depth: int) -> Path:
+    """The dataset folder of a Parquet table ``target`` planned ``depth`` folders below its ``clips/``."""
+    return target.parents[depth]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mocap_gpdm.convert import convert_files, load_observation_set, plan_conversion
-from mocap_gpdm.io import load_clip, sample_clip_path
+from mocap_gpdm.io import load_clip, read_dataset, read_index, sample_clip_path
 from mocap_gpdm.observations import clip_from_observations
 
 
@@ -55,7 +55,7 @@ def test_same_output_twice_is_refused(tmp_path):
 
 
 def test_every_format_on_two_processes(folder, tmp_path):
-    for to in ("mcap", "rrd", "bvh", "npz"):
+    for to in ("mcap", "rrd", "bvh", "npz", "parquet"):
         out = tmp_path / to
         results = convert_files(plan_conversion([folder], to, out), to, jobs=2)
         status = {c.source.name: c.status for c in results}
@@ -73,6 +73,14 @@ def test_every_format_on_two_processes(folder, tmp_path):
     Y, spec, meta = load_observation_set(tmp_path / "npz" / "walk.npz")
     np.testing.assert_allclose(clip_from_observations(Y, spec).values, walk.values, atol=1e-9)
     assert meta["source"].endswith("walk.bvh")
+    # a Parquet dataset: the tables under clips/ (the inputs' layout), their index, one dataset view
+    tables = tmp_path / "parquet"
+    assert np.array_equal(load_clip(tables / "clips" / "markers.parquet").values,
+                          load_clip(folder / "markers.c3d").values, equal_nan=True)  # fmt: skip
+    index = read_index(tables).to_pydict()
+    assert index["clip"] == ["cmu/02_01", "markers", "walk"]
+    assert index["path"] == ["clips/cmu/02_01.parquet", "clips/markers.parquet", "clips/walk.parquet"]
+    assert read_dataset(tables).count_rows() == sum(index["n_frames"])
 
 
 def test_up_to_date_outputs_are_skipped(folder, tmp_path):

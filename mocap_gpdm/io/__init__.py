@@ -26,12 +26,18 @@ from .bvh import bvh_clip_from_clip, read_bvh, save_bvh, write_bvh
 from .errors import MocapFormatError
 from .formats import CLIP_FORMATS, SUPPORTED_SUFFIXES, clip_format
 from .mcap import read_mcap, save_mcap
+from .parquet import read_dataset, read_index, read_parquet, save_parquet, write_index
 
 __all__ = [
     "load_clip",
     "save_bvh",
     "save_mcap",
     "read_mcap",
+    "save_parquet",
+    "read_parquet",
+    "read_dataset",
+    "read_index",
+    "write_index",
     "Clip",
     "Skeleton",
     "MocapFormatError",
@@ -59,7 +65,8 @@ def load_clip(
     Parameters
     ----------
     path : str or PathLike
-        A ``.bvh``, ``.amc``, ``.c3d`` file, or an ``.mcap`` written by :func:`save_mcap`.
+        A ``.bvh``, ``.amc``, ``.c3d`` file, or an ``.mcap`` or ``.parquet`` written by
+        :func:`save_mcap` or :func:`save_parquet`.
     skeleton : Skeleton or str or PathLike, optional
         For ``.amc`` only: the skeleton, or the path of its ``.asf``. Without it
         the ASF is found by :func:`~mocap_gpdm.io.asf_amc.find_asf`: the ASF with

@@ -15,6 +15,7 @@ suffix       read                   write        convert input  skeleton file
 ``.amc``     :func:`.read_amc`                   yes            ``.asf``
 ``.c3d``     :func:`.read_c3d`                   yes
 ``.mcap``    :func:`.read_mcap`     save_mcap    yes
+``.parquet`` :func:`.read_parquet`  save_parquet
 ``.asf``     (a skeleton only: refused with a message)
 ===========  =====================  ===========  =============  ==============
 """
@@ -31,6 +32,7 @@ from .asf_amc import find_asf, read_amc
 from .bvh import read_bvh, save_bvh
 from .c3d import read_c3d
 from .mcap import read_mcap, save_mcap
+from .parquet import read_parquet, save_parquet
 
 __all__ = ["ClipFormat", "CLIP_FORMATS", "SUPPORTED_SUFFIXES", "clip_format"]
 
@@ -86,6 +88,13 @@ CLIP_FORMATS: tuple[ClipFormat, ...] = (
     ),
     ClipFormat("c3d", ".c3d", "C3D marker trajectories", read=read_c3d, convert_input=True),
     ClipFormat("mcap", ".mcap", "MCAP written by mocap_gpdm", read=read_mcap, write=save_mcap, convert_input=True),
+    ClipFormat(
+        "parquet",
+        ".parquet",
+        "Parquet clip table (channels and joint positions)",
+        read=read_parquet,
+        write=save_parquet,
+    ),  # fmt: skip
     ClipFormat(
         "asf",
         ".asf",

@@ -26,7 +26,6 @@ around them, so a damaged file is refused instead of loading altered values.
 from __future__ import annotations
 
 import io as _io
-import json
 import os
 import struct
 import zlib
@@ -43,11 +42,12 @@ from mcap.writer import CompressionType, Writer
 
 from .. import __version__
 from ..atomic import atomic_path
-from ..core.clip import ROTATION_CHANNELS, Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
+from ..core.clip import Clip, Skeleton
 from ..errors import InputError
 from ..kinematics import joint_positions, local_rotations
 from ._checks import check_finite_positions, check_frame_time
-from ._text import json_depth, plain_float, plain_int, read_bytes
+from ._skeleton_json import skeleton_from_json, skeleton_json
+from ._text import plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
 
 __all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC", "MAX_CHUNK_BYTES"]
@@ -215,9 +215,9 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
     roots = np.flatnonzero(np.asarray(clip.skeleton.parents) < 0)
     root = positions[:, roots[0]] if len(roots) else np.zeros((clip.n_frames, 3))
     xyz_m = _z_up(positions * clip.skeleton.metres_per_unit, clip.skeleton.up_axis).astype(np.float32)
-    skeleton = {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in skeleton_to_dict(clip.skeleton).items()}
     metadata = {
-        "format": FORMAT, "version": VERSION, "skeleton": json.dumps(skeleton), "frame_time": repr(clip.frame_time),
+        "format": FORMAT, "version": VERSION, "skeleton": skeleton_json(clip.skeleton),
+        "frame_time": repr(clip.frame_time),
         "source": str(clip.source or ""), "n_frames": str(clip.n_frames), "n_channels": str(clip.values.shape[1]),
     }  # fmt: skip
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
@@ -294,13 +294,6 @@ _FOOTER = struct.Struct("<BQQQI")
 _OP_MESSAGE, _OP_CHANNEL, _OP_CHUNK, _OP_METADATA, _OP_DATA_END = 0x05, 0x04, 0x06, 0x0C, 0x0F
 #: Largest uncompressed chunk accepted (the writer's chunks hold about 1 MiB).
 MAX_CHUNK_BYTES = 256 * 2**20
-#: Deepest nesting accepted in the skeleton JSON (it needs 3).
-_MAX_JSON_DEPTH = 16
-#: The keys of :func:`~mocap_gpdm.core.clip.skeleton_to_dict`.
-_SKELETON_KEYS = frozenset(
-    ("joint_names", "channels", "euler_sequences", "offset_frame", "length_unit", "metres_per_unit", "up_axis",
-     "name", "parents", "offsets", "axis_rotations", "end_site_parents", "end_site_offsets")
-)  # fmt: skip
 
 
 def _check_envelope(path: str, data: bytes) -> None:
@@ -445,44 +438,10 @@ def _clip_header(path: str, meta: dict[str, str]) -> tuple[Skeleton, int, int, f
     except ValueError as exc:
         raise MocapFormatError(path, f"damaged {FORMAT!r} metadata ({exc})") from None
     check_frame_time(path, frame_time, "the metadata's frame_time")
-    skeleton = _skeleton_from_json(path, meta["skeleton"])
+    skeleton = skeleton_from_json(path, meta["skeleton"])
     if n_channels != skeleton.n_channels:
         raise MocapFormatError(path, f"the metadata says {n_channels} channels, its skeleton has {skeleton.n_channels}")
     return skeleton, n_frames, n_channels, frame_time
-
-
-def _skeleton_from_json(path: str, text: str) -> Skeleton:
-    """The skeleton of the clip metadata, refusing deep nesting, wrong keys and non-finite geometry."""
-    depth = json_depth(text)
-    if depth > _MAX_JSON_DEPTH:
-        raise MocapFormatError(path, f"the skeleton metadata nests {depth} levels deep (at most {_MAX_JSON_DEPTH})")
-    try:
-        d = json.loads(text)
-    except ValueError as exc:  # json.JSONDecodeError
-        raise MocapFormatError(path, f"the skeleton metadata is not JSON ({exc})") from None
-    if not isinstance(d, dict) or set(d) != _SKELETON_KEYS:
-        got = sorted(d) if isinstance(d, dict) else type(d).__name__
-        raise MocapFormatError(path, f"the skeleton metadata has keys {got}, expected {sorted(_SKELETON_KEYS)}")
-    if not isinstance(d["joint_names"], list):
-        raise MocapFormatError(path, "the skeleton metadata's joint_names is not a list")
-    try:
-        skeleton = skeleton_from_dict(d)
-    except (TypeError, ValueError, OverflowError) as exc:  # numpy and Skeleton on ill-shaped or huge entries
-        raise MocapFormatError(path, f"the skeleton metadata does not describe a skeleton ({exc})") from None
-    for name in ("offsets", "end_site_offsets", "axis_rotations"):
-        if not np.all(np.isfinite(getattr(skeleton, name))):
-            raise MocapFormatError(path, f"the skeleton metadata's {name} are not all finite")
-    for j, (seq, channels) in enumerate(zip(skeleton.euler_sequences, skeleton.channels, strict=True)):
-        axes = "".join(c[0] for c in channels if c in ROTATION_CHANNELS)  # what every reader writes
-        if seq.upper() != axes or seq not in (seq.upper(), seq.lower()):
-            raise MocapFormatError(
-                path, f"the skeleton metadata gives joint {skeleton.joint_names[j]!r} the Euler sequence {seq!r} "
-                f"for its rotation channels {axes or '(none)'}"
-            )  # fmt: skip
-    q = skeleton.axis_rotations
-    if not (np.all(np.abs(q) <= 1.0 + 1e-9) and np.allclose(np.linalg.norm(q, axis=-1), 1.0, rtol=0, atol=1e-9)):
-        raise MocapFormatError(path, "the skeleton metadata's axis_rotations are not unit quaternions")
-    return skeleton
 
 
 def _one_line(message: object) -> str:

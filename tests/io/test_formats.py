@@ -11,9 +11,9 @@ from mocap_gpdm.io.formats import CLIP_FORMATS, SUPPORTED_SUFFIXES, clip_format
 
 
 def test_the_lists_come_from_the_table():
-    assert SUPPORTED_SUFFIXES == mio.SUPPORTED_SUFFIXES == (".bvh", ".amc", ".c3d", ".mcap")
-    assert convert.INPUT_SUFFIXES == (".bvh", ".amc", ".c3d", ".mcap")
-    assert convert.FORMATS == ("mcap", "rrd", "bvh", "npz")
+    assert SUPPORTED_SUFFIXES == mio.SUPPORTED_SUFFIXES == (".bvh", ".amc", ".c3d", ".mcap", ".parquet")
+    assert convert.INPUT_SUFFIXES == (".bvh", ".amc", ".c3d", ".mcap")  # a dataset's index is a .parquet too
+    assert convert.FORMATS == ("mcap", "rrd", "bvh", "npz", "parquet")
     assert [f.name for f in convert.TARGETS] == list(convert.FORMATS)
     for target in convert.TARGETS:
         assert callable(target.write) and target.suffix == f".{target.name}"
