@@ -168,9 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
         sub, "convert", "convert clips or folders of clips to MCAP, rrd, BVH, npz or a Parquet dataset",
         "Convert BVH, ASF/AMC, C3D (and mocap_gpdm MCAP) files, or folders of them (searched recursively,\n"
         "layout kept), on all cores. Outputs newer than their inputs are skipped (--force redoes them);\n"
-        "a file that fails is reported and the others go on (exit code 1 if any failed).\n\n"
+        "a file that fails is reported and the others go on (exit code 1 if any failed; a worker that\n"
+        "dies fails only its files). --to parquet writes a dataset: DIR/clips/ (one table per clip) and\n"
+        "DIR/index.parquet, which mocap_gpdm.io.read_dataset(DIR) opens. --scheduler dask runs the files\n"
+        "on a local Dask cluster of --jobs workers, --scheduler tcp://HOST:PORT on a running one\n"
+        "(pip install \"mocap-gpdm[dask]\").\n\n"
         "examples:\n  mocap-gpdm convert clips/ --to mcap --out converted/\n"
-        "  mocap-gpdm convert 07_01.amc 07_02.amc --to bvh --out bvh/ --jobs 2",
+        "  mocap-gpdm convert 07_01.amc 07_02.amc --to bvh --out bvh/ --jobs 2\n"
+        "  mocap-gpdm convert cmu/ --to parquet --out cmu_dataset/ --scheduler tcp://head-node:8786",
     )  # fmt: skip
     convert.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="files or folders")
     convert.add_argument("--to", choices=FORMATS, required=True, help="output format")
@@ -178,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("--jobs", type=int, metavar="N", help="processes (default: all cores)")
     convert.add_argument("--skeleton", type=Path, help="ASF skeleton for AMC clips (default: found next to each)")
     convert.add_argument("--force", action="store_true", help="convert even when the output is up to date")
+    convert.add_argument(
+        "--scheduler", default="processes", metavar="WHERE",
+        help="processes (default), dask (a local cluster of --jobs workers) or tcp://HOST:PORT",
+    )  # fmt: skip
     return parser
 
 
@@ -500,9 +509,11 @@ def _view(args: argparse.Namespace) -> int:
 
 def _convert(args: argparse.Namespace) -> int:
     from .convert import convert_files, plan_conversion
+    from .executors import check_scheduler
 
     if args.jobs is not None and args.jobs < 1:
         raise _UserError(f"--jobs: expected a positive number of processes, got {args.jobs}")
+    check_scheduler(args.scheduler)
     pairs = plan_conversion(args.inputs, args.to, args.out)
     check_output_folder(args.out)
     failed = []
@@ -514,7 +525,7 @@ def _convert(args: argparse.Namespace) -> int:
                 failed.append(c)
 
         results = convert_files(pairs, args.to, jobs=args.jobs, skeleton=args.skeleton, force=args.force,
-                                progress=progress)  # fmt: skip
+                                progress=progress, scheduler=args.scheduler)  # fmt: skip
     for c in sorted(failed, key=lambda c: str(c.source)):
         message = c.message if c.message.startswith(str(c.source)) else f"{c.source}: {c.message}"
         print(f"mocap-gpdm convert: failed: {message}", file=sys.stderr)

@@ -17,8 +17,8 @@ two outputs of the layers above io:
 * ``rrd``: a rerun recording of the clip (:func:`~mocap_gpdm.viz.write_recording`);
 * ``bvh``: :func:`~mocap_gpdm.io.save_bvh` (ASF/AMC converted keeping the world poses);
 * ``npz``: the observation matrix ``Y`` (frames × D) of
-  :func:`~mocap_gpdm.observations.observations_from_clip` with its FeatureSpec, no pickles
-  (:func:`load_observation_set` reads it back);
+  :func:`~mocap_gpdm.observations.observations_from_clip` with its FeatureSpec, no pickles,
+  NaN where an entry is missing (:func:`load_observation_set` reads it back);
 * ``parquet``: a dataset (DESIGN.md §11): one table per clip under ``OUT/clips/``
   (:func:`~mocap_gpdm.io.save_parquet`; its ``clip`` column is the input's path below its
   folder, without the suffix) and ``OUT/index.parquet`` over every table there
@@ -35,8 +35,8 @@ import sys
 import threading
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +45,7 @@ import numpy as np
 from .atomic import atomic_path, remove_stale_temporaries
 from .core.clip import Clip
 from .errors import InputError
+from .executors import check_scheduler, run_jobs
 from .io import load_clip, save_parquet, write_index
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER
@@ -64,15 +65,31 @@ __all__ = [
 
 
 def _save_observation_set(clip: Clip, path: str | os.PathLike[str]) -> None:
-    """``convert --to npz``: ``Y``, its FeatureSpec and the metadata, compressed, without pickles."""
-    obs = observations_from_clip(clip)
+    """``convert --to npz``: ``Y``, its FeatureSpec and the metadata, compressed, without pickles.
+
+    Missing (NaN) samples stay missing: the entries of ``Y`` computed from them are NaN
+    (``keep_missing`` of the encoder), nothing is interpolated.
+    """
+    obs = observations_from_clip(clip, keep_missing=True)
     spec = obs.spec.to_dict()
     arrays = {f"spec/{k}": v for k, v in spec.items() if isinstance(v, np.ndarray)}
     meta = {k: v for k, v in spec.items() if not isinstance(v, np.ndarray)}
     meta = {"format": "mocap_gpdm.observations", "version": 1, "source": str(clip.source), "spec": meta}
+    members = {"Y": obs.Y, "sequence_starts": np.asarray(obs.sequence_starts), "meta": np.array(json.dumps(meta)),
+               **arrays}  # fmt: skip
     with atomic_path(Path(path)) as tmp, open(tmp, "wb") as fh:
-        starts = np.asarray(obs.sequence_starts)
-        np.savez_compressed(fh, Y=obs.Y, sequence_starts=starts, meta=np.array(json.dumps(meta)), **arrays)
+        _write_npz(fh, members)
+
+
+def _write_npz(fh, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez_compressed`` with fixed member dates, so that one conversion gives the same bytes
+    wherever and whenever it runs (numpy stamps members with the time of writing)."""
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 def _write_recording(clip: Clip, path: str | os.PathLike[str]) -> None:
@@ -231,12 +248,16 @@ def convert_files(
     skeleton: str | os.PathLike[str] | None = None,
     force: bool = False,
     progress: Callable[[Conversion], None] | None = None,
+    scheduler: str = "processes",
 ) -> list[Conversion]:
-    """Convert planned pairs (:func:`plan_conversion`) on ``jobs`` processes (default: all cores).
+    """Convert planned pairs (:func:`plan_conversion`) on ``jobs`` workers (default: all cores).
 
-    Returns the conversions with their status in input order; ``progress`` is called
-    with each one as it finishes.
+    ``scheduler``: where the per-file conversions run (:func:`~mocap_gpdm.executors.run_jobs`):
+    ``"processes"`` (this machine's), ``"dask"`` (a local Dask cluster) or a Dask scheduler's
+    address. A worker that dies fails only the files it held. Returns the conversions
+    with their status in input order; ``progress`` is called with each one as it finishes.
     """
+    check_scheduler(scheduler)
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     skel = Path(skeleton) if skeleton is not None else None
     for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
@@ -258,14 +279,16 @@ def convert_files(
 
     args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name)
             for i in todo]  # fmt: skip
-    if jobs == 1 or len(todo) <= 1:
-        for i, a in zip(todo, args, strict=True):
-            finish(i, *_convert_one(*a))
-    else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=_worker_init) as pool:
-            futures = {pool.submit(_convert_one, *a): i for i, a in zip(todo, args, strict=True)}
-            for future in as_completed(futures):
-                finish(futures[future], *future.result())
+
+    def done_one(k: int, result: tuple[str, str] | None, error: BaseException | None) -> None:
+        i = todo[k]
+        if error is not None:  # the worker died with the file (a file's own errors come back as results)
+            remove_stale_temporaries(pairs[i].target.parent)  # what the dead worker was writing
+            finish(i, "failed", f"{type(error).__name__}: {error}")
+        else:
+            finish(i, *result)
+
+    run_jobs(_convert_one, args, done_one, scheduler=scheduler, jobs=jobs, initializer=_worker_init)
     if to == "parquet" and pairs:
         for root in sorted({_dataset_root(c.target, len(Path(c.name).parts)) for c in pairs}):
             write_index(root)

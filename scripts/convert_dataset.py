@@ -1,7 +1,8 @@
 """Convert a dataset (folders or files of BVH, ASF/AMC, C3D) to several formats in one go.
 
-For every format of ``--to`` (comma-separated: mcap, rrd, bvh, npz) the clips go to
-``OUT/<format>/`` with the inputs' folder layout (``mocap_gpdm.convert``): all cores,
+For every format of ``--to`` (comma-separated: mcap, rrd, bvh, npz, parquet) the clips go to
+``OUT/<format>/`` with the inputs' folder layout (``mocap_gpdm.convert``; ``--scheduler dask``
+or ``tcp://HOST:PORT`` runs the files on Dask): all cores,
 up-to-date outputs skipped, atomic writes, failures reported per file without stopping
 the others. ``--report FILE`` writes what happened to every file as JSON.
 
@@ -29,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--skeleton", type=Path, help="ASF skeleton for every AMC (default: found next to each)")
     p.add_argument("--force", action="store_true", help="convert even when outputs are up to date")
     p.add_argument("--report", type=Path, help="write a JSON report of every file")
+    p.add_argument("--scheduler", default="processes",
+                   help="processes (default), dask (a local cluster of --jobs workers) or tcp://HOST:PORT")  # fmt: skip
     args = p.parse_args(argv)
     formats = [f for f in args.to.split(",") if f]
     bad = [f for f in formats if f not in FORMATS]
@@ -41,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             p.error(str(exc))
         start = time.perf_counter()
-        results = convert_files(pairs, to, jobs=args.jobs, skeleton=args.skeleton, force=args.force)
+        results = convert_files(pairs, to, jobs=args.jobs, skeleton=args.skeleton, force=args.force,
+                                scheduler=args.scheduler)  # fmt: skip
         seconds = time.perf_counter() - start
         counts = {s: sum(r.status == s for r in results) for s in ("written", "skipped", "failed")}
         print(f"{to:>4}: {len(results)} files in {seconds:.1f} s: {counts['written']} written, "

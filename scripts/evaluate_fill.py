@@ -318,6 +318,11 @@ def main(argv: list[str] | None = None) -> int:
                 frames = max(1, int(round(length / clip.frame_time)))
                 cases += [(name, kind, length, s) for s in gap_starts(clip.n_frames, frames, margin, positions)]
     print(f"{len(cases)} gaps to fill on {args.jobs} process(es)", flush=True)
+    try:  # the code that runs: the commit now, not when the run ends
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                check=False).stdout.strip()  # fmt: skip
+    except OSError:
+        commit = ""
     records: list[dict[str, Any]] = []
     started = time.perf_counter()
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -336,11 +341,6 @@ def main(argv: list[str] | None = None) -> int:
                               for r in records[-len(METHODS):]), flush=True)  # fmt: skip
     rows = aggregate(records)
     command = "python scripts/evaluate_fill.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                check=False).stdout.strip()  # fmt: skip
-    except OSError:
-        commit = ""
     args.out.mkdir(parents=True, exist_ok=True)
     meta = {"command": command.strip(), "commit": commit, "machine": platform.platform(),
             "seconds": time.perf_counter() - started, "clips": clips}  # fmt: skip

@@ -63,9 +63,6 @@ def test_every_format_on_two_processes(folder, tmp_path):
             assert status == {"02_01.amc": "written", "markers.c3d": "failed", "walk.bvh": "written"}
             assert "one root" in next(c.message for c in results if c.status == "failed")
             assert not (out / "markers.bvh").exists()
-        elif to == "npz":  # this C3D misses markers: observations refuse to invent them unless asked
-            assert status == {"02_01.amc": "written", "markers.c3d": "failed", "walk.bvh": "written"}
-            assert "missing" in next(c.message for c in results if c.status == "failed")
         else:
             assert set(status.values()) == {"written"}, results
     walk = load_clip(folder / "walk.bvh")
@@ -73,6 +70,9 @@ def test_every_format_on_two_processes(folder, tmp_path):
     Y, spec, meta = load_observation_set(tmp_path / "npz" / "walk.npz")
     np.testing.assert_allclose(clip_from_observations(Y, spec).values, walk.values, atol=1e-9)
     assert meta["source"].endswith("walk.bvh")
+    Y, _, _ = load_observation_set(tmp_path / "npz" / "markers.npz")  # its missing markers stay missing
+    markers = load_clip(folder / "markers.c3d").values
+    assert np.isnan(Y).sum() == np.isnan(markers).sum() and np.isnan(markers).any()
     # a Parquet dataset: the tables under clips/ (the inputs' layout), their index, one dataset view
     tables = tmp_path / "parquet"
     assert np.array_equal(load_clip(tables / "clips" / "markers.parquet").values,
@@ -171,3 +171,31 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return "Z"
+
+
+@pytest.fixture(scope="module")
+def dask_scheduler():
+    """The address of a local Dask cluster of two single-threaded workers, shared by the module's tests."""
+    distributed = pytest.importorskip("distributed", reason="the optional [dask] extra is not installed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=40)  # fmt: skip
+    yield cluster.scheduler_address
+    cluster.close()
+
+
+def test_dask_converts_to_the_same_bytes_as_the_process_pool(folder, tmp_path, dask_scheduler):
+    (folder / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
+    for to in ("mcap", "npz", "parquet"):
+        runs = {}
+        for scheduler in ("processes", dask_scheduler):
+            out = tmp_path / to / ("dask" if scheduler != "processes" else "pool")
+            results = convert_files(plan_conversion([folder], to, out), to, jobs=2, scheduler=scheduler)
+            runs[scheduler] = out
+            status = {c.source.name: c.status for c in results}
+            assert status.pop("broken.bvh") == "failed" and set(status.values()) == {"written"}, results
+            assert "broken.bvh" in next(c.message for c in results if c.status == "failed")
+        pool, dask = runs["processes"], runs[dask_scheduler]
+        files = sorted(p.relative_to(pool) for p in pool.rglob("*") if p.is_file())
+        assert files == sorted(p.relative_to(dask) for p in dask.rglob("*") if p.is_file()) and files
+        for rel in files:
+            assert (pool / rel).read_bytes() == (dask / rel).read_bytes(), rel

@@ -1,0 +1,205 @@
+"""Where independent jobs run: this machine's processes or a Dask cluster (DESIGN.md §11).
+
+:func:`run_jobs` runs one function over many argument tuples on the executor that
+``scheduler`` names and hands every result (or failure) to a callback as it arrives:
+
+* ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``jobs`` workers;
+* ``"dask"``: a ``distributed.LocalCluster`` of ``jobs`` worker processes with one thread
+  each (Dask's nannies start their workers with one BLAS thread);
+* ``"tcp://HOST:PORT"`` (any address ``distributed.Client`` takes): an existing Dask
+  scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster.
+
+Dask is optional (``pip install "mocap-gpdm[dask]"`` installs ``distributed``); without it
+the two Dask schedulers are a clear error that says how to install it.
+
+A worker that dies (a segfault, the out-of-memory killer) fails only the jobs it held:
+
+* in the process pool, every job runs in a window of at most ``jobs`` submitted at a
+  time, so when the pool breaks (:class:`~concurrent.futures.process.BrokenProcessPool`)
+  the jobs in flight are known; each of them is run again alone in a fresh process,
+  which tells the one that kills its process from those that were only next to it, and
+  the others go on in a new pool;
+* on Dask, the scheduler reschedules a lost worker's task and gives up on it after
+  ``distributed.scheduler.allowed-failures`` deaths (``KilledWorker``); the jobs it gave
+  up on run again one at a time, so that only one that kills its workers alone fails.
+
+Either way the job is reported as failed with what happened, and the others finish.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from typing import Any
+
+from .errors import InputError
+
+__all__ = ["DASK_INSTALL", "SCHEDULERS", "WorkerLost", "check_scheduler", "executor", "run_jobs"]
+
+#: The named schedulers (besides a scheduler address such as ``tcp://HOST:PORT``).
+SCHEDULERS = ("processes", "dask")
+#: What to install for the Dask schedulers.
+DASK_INSTALL = 'pip install "mocap-gpdm[dask]"  (or: pip install distributed)'
+_ADDRESS_PREFIXES = ("tcp://", "tls://", "ucx://", "inproc://", "ws://", "wss://")
+
+
+class WorkerLost(RuntimeError):
+    """The worker process running a job died (a crash or the out-of-memory killer), the job with it."""
+
+
+def check_scheduler(scheduler: str) -> str:
+    """``scheduler`` if it names one (:data:`SCHEDULERS` or a scheduler address); a clear error otherwise."""
+    text = str(scheduler)
+    if text in SCHEDULERS or (text.startswith(_ADDRESS_PREFIXES) and len(text.split("://", 1)[1]) > 0):
+        return text
+    raise InputError(f"scheduler: expected processes, dask or a scheduler address such as tcp://HOST:8786, "
+                     f"got {text!r}")  # fmt: skip
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(f"the Dask schedulers need the optional package distributed: {DASK_INSTALL}") from None
+    return distributed
+
+
+@contextmanager
+def executor(scheduler: str, jobs: int, *, initializer: Callable[[], None] | None = None) -> Iterator[Executor]:
+    """A :class:`concurrent.futures.Executor` on ``scheduler`` (module docstring), shut down on exit.
+
+    ``jobs``: the workers of the process pool or of the local Dask cluster (an address's
+    cluster has its own). ``initializer``: run in each process-pool worker first.
+    """
+    scheduler = check_scheduler(scheduler)
+    if scheduler == "processes":
+        with ProcessPoolExecutor(max_workers=max(1, int(jobs)), initializer=initializer) as pool:
+            yield pool
+        return
+    distributed = _distributed()
+    cluster = None
+    try:
+        if scheduler == "dask":
+            cluster = distributed.LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
+                                               dashboard_address=":0", silence_logs=40)  # fmt: skip
+            client = distributed.Client(cluster)
+        else:
+            try:
+                client = distributed.Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise InputError(f"scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def run_jobs(
+    fn: Callable[..., Any],
+    jobs_args: Sequence[tuple[Any, ...]],
+    on_done: Callable[[int, Any, BaseException | None], None],
+    *,
+    scheduler: str = "processes",
+    jobs: int | None = None,
+    initializer: Callable[[], None] | None = None,
+) -> None:
+    """Run ``fn(*args)`` for every tuple of ``jobs_args`` and call ``on_done(i, result, error)`` as each ends.
+
+    ``error`` is None for a job that returned, the exception it raised otherwise
+    (:class:`WorkerLost` when its worker died, ``KilledWorker`` on Dask). ``fn`` must be
+    importable by the workers (a module-level function). ``jobs``: worker processes
+    (default: the machine's cores).
+    """
+    jobs = max(1, int(jobs or os.cpu_count() or 1))
+    todo = list(range(len(jobs_args)))
+    if not todo:
+        return
+    if scheduler == "processes":
+        _run_in_processes(fn, jobs_args, todo, on_done, jobs, initializer)
+        return
+    with executor(scheduler, jobs) as ex:
+        _run_on_dask(ex, fn, jobs_args, todo, on_done)
+
+
+#: How often a Dask job is submitted again after an error of the cluster's own (not the job's, not KilledWorker).
+DASK_RESUBMISSIONS = 2
+
+
+def _run_on_dask(ex: Executor, fn, jobs_args, todo: list[int], on_done) -> None:
+    """Dask: the job's own errors come back in-band (:func:`_in_band`), so that an exception the
+    future raises is the cluster's. ``KilledWorker`` (the scheduler gave up after the job's
+    workers died) makes the job a suspect: a job queued on the same worker as the one that
+    kills it gets it too, so the suspects run again one at a time at the end, and only one
+    that still kills its workers alone fails. Any other error of the cluster (a result lost
+    with a worker that died) submits the job again, up to :data:`DASK_RESUBMISSIONS` times."""
+    tries = dict.fromkeys(todo, 0)
+    suspects: list[int] = []
+    futures = {ex.submit(_in_band, fn, jobs_args[i], pure=False): i for i in todo}
+    while futures:
+        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+        for fut in done:
+            i = futures.pop(fut)
+            error = fut.exception()
+            if error is None:
+                on_done(i, *fut.result())
+            elif type(error).__name__ == "KilledWorker":
+                suspects.append(i)
+            elif tries[i] >= DASK_RESUBMISSIONS:
+                on_done(i, None, error)
+            else:
+                tries[i] += 1
+                futures[ex.submit(_in_band, fn, jobs_args[i], pure=False)] = i
+    for i in sorted(suspects):  # alone on the cluster now
+        fut = ex.submit(_in_band, fn, jobs_args[i], pure=False)
+        error = fut.exception()
+        if error is None:
+            on_done(i, *fut.result())
+        else:
+            on_done(i, None, WorkerLost(f"its workers died running it ({type(error).__name__}: {error})"))
+
+
+def _in_band(fn: Callable[..., Any], args: tuple[Any, ...]) -> tuple[Any, BaseException | None]:
+    """``(fn(*args), None)``, or ``(None, the exception it raised)``: a job's errors as its result."""
+    try:
+        return fn(*args), None
+    except Exception as exc:  # noqa: BLE001 - returned to the caller, who reports it for this job
+        return None, exc
+
+
+def _run_in_processes(fn, jobs_args, todo: list[int], on_done, jobs: int, initializer) -> None:
+    """The process pool with a window of ``jobs`` jobs in flight; a broken pool's jobs rerun alone."""
+    queue = list(reversed(todo))
+    while queue:
+        in_flight: dict[Future, int] = {}
+        broken: list[int] = []
+        with ProcessPoolExecutor(max_workers=min(jobs, len(queue)), initializer=initializer) as pool:
+            while queue or in_flight:
+                while queue and len(in_flight) < jobs:
+                    i = queue.pop()
+                    in_flight[pool.submit(fn, *jobs_args[i])] = i
+                done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i = in_flight.pop(fut)
+                    error = fut.exception()
+                    if isinstance(error, BrokenProcessPool):
+                        broken.append(i)
+                    else:
+                        on_done(i, None if error is not None else fut.result(), error)
+                if broken:  # the pool is gone: the rest of the window broke with it
+                    broken += [in_flight[f] for f in in_flight]
+                    break
+        for i in sorted(broken):  # alone in a fresh process: a job that kills it again is the culprit
+            with ProcessPoolExecutor(max_workers=1, initializer=initializer) as single:
+                fut = single.submit(fn, *jobs_args[i])
+                try:
+                    on_done(i, fut.result(), None)
+                except BrokenProcessPool:
+                    on_done(i, None, WorkerLost("its worker process died (a crash, or killed for memory)"))
+                except Exception as exc:  # noqa: BLE001 - the job's own error, reported for it
+                    on_done(i, None, exc)

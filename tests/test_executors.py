@@ -1,0 +1,81 @@
+"""Where jobs run (``mocap_gpdm.executors``): the process pool with a worker that dies, a local Dask
+cluster, a scheduler address, and clear errors."""
+
+from __future__ import annotations
+
+import builtins
+
+import pytest
+
+from mocap_gpdm.errors import InputError
+from mocap_gpdm.executors import WorkerLost, check_scheduler, run_jobs
+from tests.jobs_for_tests import square_or_die
+
+
+def _collect(args, **kwargs):
+    out = {}
+    run_jobs(square_or_die, args, lambda i, r, e: out.__setitem__(i, (r, e)), **kwargs)
+    return out
+
+
+def test_a_worker_that_dies_fails_only_its_job():
+    args = [(x, 5) for x in range(12)]
+    out = _collect(args, jobs=2)
+    assert sorted(out) == list(range(12))
+    for i, (result, error) in out.items():
+        if i == 5:
+            assert result is None and isinstance(error, WorkerLost) and "died" in str(error)
+        else:
+            assert error is None and result == i * i
+
+
+def test_a_jobs_own_error_is_its_result():
+    out = _collect([(3,), (-1,), (4,)], jobs=2)
+    assert out[0] == (9, None) and out[2] == (16, None)
+    assert isinstance(out[1][1], ValueError) and "negative" in str(out[1][1])
+
+
+@pytest.mark.parametrize("bad", ["thread", "tcp://", "dask://x", ""])
+def test_unknown_schedulers_are_clear_errors(bad):
+    with pytest.raises(InputError, match="expected processes, dask or a scheduler address"):
+        check_scheduler(bad)
+    assert check_scheduler("tcp://127.0.0.1:8786") == "tcp://127.0.0.1:8786"
+
+
+def test_without_distributed_the_dask_schedulers_say_how_to_install_it(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_distributed(name, *args, **kwargs):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ImportError("No module named 'distributed'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_distributed)
+    with pytest.raises(InputError, match=r'pip install "mocap-gpdm\[dask\]"'):
+        _collect([(1,)], scheduler="dask")
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A local Dask cluster of two single-threaded worker processes, shared by the module's tests."""
+    distributed = pytest.importorskip("distributed", reason="the optional [dask] extra is not installed")
+    import dask
+
+    # give up on a job after 2 deaths, not 4, and on a dead worker's results after 5 s, not 30: faster
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.comm.timeouts.connect": "5s"}):
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                           silence_logs=40)  # fmt: skip
+        yield cluster
+        cluster.close()
+
+
+def test_jobs_run_on_a_dask_scheduler_and_a_lost_worker_fails_only_its_job(dask_cluster):
+    out = _collect([(x, 3) for x in range(6)], scheduler=dask_cluster.scheduler_address)
+    assert {i: r for i, (r, e) in out.items() if e is None} == {i: i * i for i in range(6) if i != 3}
+    assert isinstance(out[3][1], WorkerLost) and "KilledWorker" in str(out[3][1])  # alone, it killed them again
+
+
+def test_a_local_dask_cluster_starts_and_stops_for_the_jobs():
+    pytest.importorskip("distributed", reason="the optional [dask] extra is not installed")
+    out = _collect([(x,) for x in range(4)], scheduler="dask", jobs=2)
+    assert out == {i: (i * i, None) for i in range(4)}
