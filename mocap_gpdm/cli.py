@@ -167,7 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     convert = _sub(
         sub, "convert", "convert clips or folders of clips to MCAP, rrd, BVH, npz or a Parquet dataset",
         "Convert BVH, ASF/AMC, C3D (and mocap_gpdm MCAP) files, or folders of them (searched recursively,\n"
-        "layout kept), on all cores. Outputs newer than their inputs are skipped (--force redoes them);\n"
+        "layout kept), on all cores. Outputs that DIR/manifest.json records as made from the same inputs\n"
+        "(content hashes) and options are skipped (--force redoes them);\n"
         "a file that fails is reported and the others go on (exit code 1 if any failed; a worker that\n"
         "dies fails only its files). --to parquet writes a dataset: DIR/clips/ (one table per clip) and\n"
         "DIR/index.parquet, which mocap_gpdm.io.read_dataset(DIR) opens. --scheduler dask runs the files\n"

@@ -1,12 +1,16 @@
-"""Dataset conversion: BVH, ASF/AMC, C3D (and our MCAP) files to MCAP, rerun, BVH or observation sets.
+"""Dataset conversion: BVH, ASF/AMC, C3D (and our MCAP) files to MCAP, rerun, BVH, observation sets
+or a Parquet dataset.
 
 :func:`plan_conversion` turns inputs (files and folders, searched recursively) into
 ``(input, output)`` pairs below an output folder, keeping the folders' relative layout;
-:func:`convert_files` converts them on several processes. Outputs are written
-atomically, outputs newer than their inputs (and the ASF of an AMC) are skipped, and a
-file that fails is reported with its error while the others go on. Temporaries that a
-killed run left in the output folders are removed on start, and the worker processes
-exit when the converting process dies (they are never left converting as orphans).
+:func:`convert_files` converts them on several processes or on Dask
+(:mod:`~mocap_gpdm.executors`). Outputs are written atomically; the output folder's
+manifest (:mod:`~mocap_gpdm.manifest`: the content of every input, an AMC's ASF too, and
+the options) decides which are up to date, and a killed run's finished files are kept;
+a file that fails, or whose worker dies, is reported with its error while the others go
+on. Temporaries that a killed run left in the output folders are removed on start, and
+the worker processes exit when the converting process dies (they are never left
+converting as orphans).
 
 Inputs are the formats of :data:`~mocap_gpdm.io.formats.CLIP_FORMATS` marked
 ``convert_input`` (:data:`INPUT_SUFFIXES`). The outputs (``to``) are :data:`TARGETS`, the
@@ -37,8 +41,9 @@ import time
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +54,7 @@ from .executors import check_scheduler, run_jobs
 from .io import load_clip, save_parquet, write_index
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER
+from .manifest import Manifest
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
 from .viz import write_recording
@@ -123,6 +129,8 @@ class Conversion:
 
     ``name``: the input's path below the folder it was found in (its name for a file
     given directly), without the suffix; the ``clip`` column of a Parquet table.
+    ``root``: the output folder it was planned for (its manifest's folder; a Parquet
+    dataset's folder).
     """
 
     source: Path
@@ -130,6 +138,7 @@ class Conversion:
     status: str = "planned"
     message: str = ""
     name: str = ""
+    root: Path | None = None
 
 
 def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str | os.PathLike[str]) -> list[Conversion]:
@@ -144,7 +153,8 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
     if to not in FORMATS:
         raise InputError(f"to: expected one of {', '.join(FORMATS)}, got {to!r}")
     suffix = _TARGETS_BY_NAME[to].suffix
-    out = Path(out) / CLIPS_FOLDER if to == "parquet" else Path(out)
+    root = Path(out)
+    out = root / CLIPS_FOLDER if to == "parquet" else root
     pairs: list[Conversion] = []
     for item in map(Path, inputs):
         if item.is_dir():
@@ -153,11 +163,11 @@ def plan_conversion(inputs: Iterable[str | os.PathLike[str]], to: str, out: str 
                 raise InputError(f"{item}: no {', '.join(INPUT_SUFFIXES)} files in this folder")
             for p in found:
                 rel = p.relative_to(item).with_suffix("")
-                pairs.append(Conversion(p, (out / rel).with_suffix(suffix), name=rel.as_posix()))
+                pairs.append(Conversion(p, (out / rel).with_suffix(suffix), name=rel.as_posix(), root=root))
         elif item.is_file():
             if item.suffix.lower() not in INPUT_SUFFIXES:
                 raise InputError(f"{item}: not a clip file (expected {', '.join(INPUT_SUFFIXES)})")
-            pairs.append(Conversion(item, (out / item.name).with_suffix(suffix), name=item.stem))
+            pairs.append(Conversion(item, (out / item.name).with_suffix(suffix), name=item.stem, root=root))
         else:
             raise InputError(f"{item}: no such file or folder")
     targets: dict[Path, Path] = {}
@@ -178,13 +188,6 @@ def _dependencies(source: Path, skeleton: Path | None) -> list[Path]:
         return [source, Path(skeleton) if skeleton is not None else Path(fmt.find_skeleton(source))]
     except (ValueError, OSError):
         return [source]
-
-
-def _up_to_date(c: Conversion, skeleton: Path | None) -> bool:
-    if not c.target.exists():
-        return False
-    newest = max(p.stat().st_mtime for p in _dependencies(c.source, skeleton) if p.exists())
-    return c.target.stat().st_mtime >= newest
 
 
 def _worker_init() -> None:
@@ -254,26 +257,41 @@ def convert_files(
 
     ``scheduler``: where the per-file conversions run (:func:`~mocap_gpdm.executors.run_jobs`):
     ``"processes"`` (this machine's), ``"dask"`` (a local Dask cluster) or a Dask scheduler's
-    address. A worker that dies fails only the files it held. Returns the conversions
-    with their status in input order; ``progress`` is called with each one as it finishes.
+    address. A worker that dies fails only the files it held. What is up to date is
+    decided by the output folder's manifest (:mod:`~mocap_gpdm.manifest`: the inputs'
+    content and the options, never file times); ``force`` redoes everything. Returns the
+    conversions with their status in input order; ``progress`` is called with each one as
+    it finishes.
     """
     check_scheduler(scheduler)
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     skel = Path(skeleton) if skeleton is not None else None
     for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
         remove_stale_temporaries(folder)
+    roots = {c.root if c.root is not None else c.target.parent for c in pairs}
+    manifests = {root: Manifest.load(root) for root in roots}
     done: dict[int, Conversion] = {}
     todo = []
+
+    def of(c: Conversion) -> tuple[Manifest, list[Path], dict[str, Any]]:
+        fmt = clip_format(c.source.suffix)
+        reads_skeleton = skel is not None and fmt is not None and fmt.find_skeleton is not None
+        options = {"to": to, "skeleton": str(skel.resolve()) if reads_skeleton else None, "name": c.name}
+        return manifests[c.root if c.root is not None else c.target.parent], _dependencies(c.source, skel), options
+
     for i, c in enumerate(pairs):
-        if not force and _up_to_date(c, skel):
-            done[i] = Conversion(c.source, c.target, "skipped", "up to date")
+        manifest, inputs, options = of(c)
+        if not force and manifest.up_to_date(c.target, inputs, options) is not None:
+            done[i] = replace(c, status="skipped", message="up to date")
             if progress:
                 progress(done[i])
         else:
             todo.append(i)
 
     def finish(i: int, status: str, message: str) -> None:
-        done[i] = Conversion(pairs[i].source, pairs[i].target, status, message)
+        done[i] = replace(pairs[i], status=status, message=message)
+        manifest, inputs, options = of(pairs[i])
+        manifest.record(pairs[i].target, inputs, options, status, message)
         if progress:
             progress(done[i])
 
@@ -288,13 +306,12 @@ def convert_files(
         else:
             finish(i, *result)
 
-    run_jobs(_convert_one, args, done_one, scheduler=scheduler, jobs=jobs, initializer=_worker_init)
-    if to == "parquet" and pairs:
-        for root in sorted({_dataset_root(c.target, len(Path(c.name).parts)) for c in pairs}):
+    try:
+        run_jobs(_convert_one, args, done_one, scheduler=scheduler, jobs=jobs, initializer=_worker_init)
+    finally:  # also after Ctrl-C: what finished is recorded
+        for manifest in manifests.values():
+            manifest.save()
+    if to == "parquet":
+        for root in sorted(roots):
             write_index(root)
     return [done[i] for i in range(len(pairs))]
-
-
-def _dataset_root(target: Path, depth: int) -> Path:
-    """The dataset folder of a Parquet table ``target`` planned ``depth`` folders below its ``clips/``."""
-    return target.parents[depth]

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +14,7 @@ import pytest
 
 from mocap_gpdm.convert import convert_files, load_observation_set, plan_conversion
 from mocap_gpdm.io import load_clip, read_dataset, read_index, sample_clip_path
+from mocap_gpdm.manifest import Manifest
 from mocap_gpdm.observations import clip_from_observations
 
 
@@ -87,10 +91,19 @@ def test_up_to_date_outputs_are_skipped(folder, tmp_path):
     pairs = plan_conversion([folder / "walk.bvh", folder / "cmu" / "02_01.amc"], "mcap", tmp_path / "out")
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1)] == ["written", "written"]
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1)] == ["skipped", "skipped"]
-    future = pairs[1].target.stat().st_mtime + 10
-    os.utime(folder / "cmu" / "02.asf", (future, future))  # the skeleton changed: the AMC's output is stale
+    hour = 3600
+    os.utime(folder / "walk.bvh", (time.time() + hour, time.time() + hour))  # clocks that disagree: inputs
+    for output in (c.target for c in pairs):  # "newer" than their outputs, which look an hour old
+        os.utime(output, (time.time() - hour, time.time() - hour))
+    assert [c.status for c in convert_files(pairs, "mcap", jobs=1)] == ["skipped", "skipped"]
+    with open(folder / "cmu" / "02.asf", "a") as fh:  # the skeleton changed: the AMC's output is stale
+        fh.write("# edited\n")
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1)] == ["skipped", "written"]
-    assert [c.status for c in convert_files(pairs, "mcap", jobs=1, force=True)] == ["written", "written"]
+    given = folder / "cmu" / "02.asf"  # an option that only the AMC's conversion reads
+    assert [c.status for c in convert_files(pairs, "mcap", jobs=1, skeleton=given)] == ["skipped", "written"]
+    assert [c.status for c in convert_files(pairs, "mcap", jobs=1, skeleton=given, force=True)] == ["written"] * 2
+    pairs[0].target.write_bytes(b"damaged")  # an output that is not what was written
+    assert [c.status for c in convert_files(pairs, "mcap", jobs=1, skeleton=given)] == ["written", "skipped"]
 
 
 def test_a_broken_file_does_not_stop_the_others(tmp_path):
@@ -102,7 +115,10 @@ def test_a_broken_file_does_not_stop_the_others(tmp_path):
     status = {c.source.name: (c.status, c.message) for c in results}
     assert status["good.bvh"][0] == "written"
     assert status["bad.bvh"][0] == "failed" and "bad.bvh" in status["bad.bvh"][1]
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["good.mcap"]  # nothing half-written
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "good.mcap",
+        "manifest.json",
+    ]  # nothing half-written
 
 
 def _dead_pid() -> int:
@@ -199,3 +215,33 @@ def test_dask_converts_to_the_same_bytes_as_the_process_pool(folder, tmp_path, d
         assert files == sorted(p.relative_to(dask) for p in dask.rglob("*") if p.is_file()) and files
         for rel in files:
             assert (pool / rel).read_bytes() == (dask / rel).read_bytes(), rel
+
+
+def test_a_killed_conversion_keeps_what_it_finished_and_the_next_run_does_the_rest(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    for k in range(40):
+        shutil.copy(sample_clip_path(), src / f"walk_{k:02d}.bvh")
+    out = tmp_path / "out"
+    journal = out / ".manifest.journal"
+    cmd = [shutil.which("mocap-gpdm") or "mocap-gpdm", "convert", str(src), "--to", "rrd", "--out", str(out),
+           "--jobs", "1"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if journal.exists() and journal.read_text().count("\n") >= 5:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the conversion ended before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "manifest.json").exists()  # killed before it could fold the journal in
+    finished = [p for p in out.glob("*.rrd")]
+    assert 5 <= len(finished) < 40
+    recorded = Manifest.load(out).entries
+    assert all(entry["status"] == "written" for entry in recorded.values())
+    results = convert_files(plan_conversion([src], "rrd", out), "rrd", jobs=2)
+    skipped = {c.target.name for c in results if c.status == "skipped"}
+    assert skipped == set(recorded)  # what the manifest recorded is trusted, the rest redone
+    assert {c.status for c in results} == {"skipped", "written"} and len(results) == 40
+    assert not list(out.glob(".*.tmp")) and not journal.exists() and (out / "manifest.json").exists()

@@ -5,7 +5,8 @@ level, inside functions and under ``TYPE_CHECKING`` alike: an import inside a fu
 dodge a cycle is still a dependency). The layers follow the data flow of DESIGN.md §2:
 
     errors, atomic, runlock, executors → geometry → core (Clip, Skeleton) → io, kinematics →
-    observations → model → predictions, calibration, paper, presentation → viz → training, convert →
+    observations → model → predictions, calibration, paper, presentation → viz → training, convert,
+    manifest →
     cli, cli_predict, cli_fill
 
 A module may import its own layer and the layers below it.
@@ -29,7 +30,7 @@ LAYERS = [
     {"model"},
     {"predictions", "calibration", "paper", "presentation"},
     {"viz"},
-    {"training", "convert"},
+    {"training", "convert", "manifest"},
     {"cli", "cli_predict", "cli_fill"},
 ]
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}

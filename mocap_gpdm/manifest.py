@@ -1,0 +1,150 @@
+"""What every output of a conversion was made from: ``DIR/manifest.json`` (DESIGN.md §11).
+
+An output is up to date when the manifest has it as written, from inputs of the same
+content (size and SHA-256 of every file it depends on, an AMC's ASF too), with the same
+options (the target format, the skeleton file given, the clip name, the package
+version), and the output file is still there with the size it was written with. Clock
+skew between the machines of a shared filesystem cannot make an output look newer or
+older than it is; a changed option or input redoes exactly the outputs it changes.
+Hashing is skipped for an input whose size and modification time are those recorded
+(the time is compared for equality only, never ordered).
+
+While a conversion runs, every finished file is appended to a journal next to the
+manifest (``DIR/.manifest.journal``, one JSON line each, flushed and synced), so a run
+that is killed (SIGKILL) loses at most the line it was writing: the next run replays the
+journal (ignoring a torn last line), trusts what it records, and redoes only the files
+that were unfinished. :meth:`Manifest.save` writes ``manifest.json`` atomically and
+removes the journal.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .atomic import atomic_write_text
+
+__all__ = ["MANIFEST_NAME", "Manifest", "file_record"]
+
+MANIFEST_NAME = "manifest.json"
+_JOURNAL_NAME = ".manifest.journal"
+_FORMAT, _VERSION = "mocap_gpdm.manifest", 1
+_CHUNK = 1 << 20
+
+
+def file_record(path: str | os.PathLike[str], known: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``{"path", "size", "mtime_ns", "sha256"}`` of a file; the hash is taken from ``known`` when its size
+    and modification time are the same (equal, not newer or older)."""
+    path = Path(path)
+    st = path.stat()
+    record = {"path": str(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+    if known and known.get("size") == st.st_size and known.get("mtime_ns") == st.st_mtime_ns and "sha256" in known:
+        return {**record, "sha256": known["sha256"]}
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            h.update(chunk)
+    return {**record, "sha256": h.hexdigest()}
+
+
+class Manifest:
+    """The manifest of one output folder: an entry per output, keyed by its path below the folder.
+
+    An entry: ``inputs`` (:func:`file_record` of every file the output depends on),
+    ``options``, ``status`` (``written`` or ``failed``), ``message`` and ``output_size``.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], entries: dict[str, dict[str, Any]] | None = None) -> None:
+        self.folder = Path(folder)
+        self.entries: dict[str, dict[str, Any]] = dict(entries or {})
+
+    @property
+    def path(self) -> Path:
+        return self.folder / MANIFEST_NAME
+
+    @property
+    def journal(self) -> Path:
+        return self.folder / _JOURNAL_NAME
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> Manifest:
+        """The folder's manifest with its journal replayed; empty when there is none (or it is unreadable)."""
+        manifest = cls(folder)
+        try:
+            data = json.loads(manifest.path.read_text(encoding="utf-8"))
+            if isinstance(data, dict) and data.get("format") == _FORMAT and isinstance(data.get("outputs"), dict):
+                manifest.entries = {str(k): v for k, v in data["outputs"].items() if isinstance(v, dict)}
+        except (OSError, ValueError):
+            pass  # no manifest, or a damaged one: nothing is trusted, everything is redone
+        try:
+            lines = manifest.journal.read_text(encoding="utf-8").splitlines()
+        except OSError:
+            lines = []
+        for line in lines:
+            try:
+                key, entry = json.loads(line)
+            except (ValueError, TypeError):
+                continue  # the line a killed run was writing
+            if isinstance(entry, dict):
+                manifest.entries[str(key)] = entry
+        return manifest
+
+    def key(self, target: str | os.PathLike[str]) -> str:
+        """An output's key: its path below the folder (POSIX), or its absolute path outside it."""
+        target = Path(target)
+        try:
+            return target.resolve().relative_to(self.folder.resolve()).as_posix()
+        except ValueError:
+            return str(target.resolve())
+
+    def up_to_date(self, target: str | os.PathLike[str], inputs: list[Path], options: dict[str, Any]
+                   ) -> list[dict[str, Any]] | None:  # fmt: skip
+        """The input records when ``target`` is up to date (module docstring), else None."""
+        entry = self.entries.get(self.key(target))
+        target = Path(target)
+        if not entry or entry.get("status") != "written" or entry.get("options") != _with_version(options):
+            return None
+        try:
+            if target.stat().st_size != entry.get("output_size"):
+                return None
+            known = {r.get("path"): r for r in entry.get("inputs", []) if isinstance(r, dict)}
+            records = [file_record(p, known.get(str(p))) for p in inputs]
+        except OSError:
+            return None
+        recorded = [(r.get("path"), r.get("size"), r.get("sha256")) for r in entry.get("inputs", [])]
+        if [(r["path"], r["size"], r["sha256"]) for r in records] != recorded:
+            return None
+        return records
+
+    def record(self, target: str | os.PathLike[str], inputs: list[Path], options: dict[str, Any], status: str,
+               message: str = "") -> None:  # fmt: skip
+        """Note what happened to ``target`` (in memory and, synced, in the journal)."""
+        target = Path(target)
+        entry: dict[str, Any] = {"status": status, "message": message, "options": _with_version(options)}
+        try:
+            entry["inputs"] = [file_record(p) for p in inputs if Path(p).exists()]
+            entry["output_size"] = target.stat().st_size if status == "written" else None
+        except OSError:
+            entry["status"] = "failed"
+        key = self.key(target)
+        self.entries[key] = entry
+        self.folder.mkdir(parents=True, exist_ok=True)
+        with open(self.journal, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps([key, entry]) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def save(self) -> Path:
+        """Write ``manifest.json`` atomically (the journal folded in) and remove the journal."""
+        data = {"format": _FORMAT, "version": _VERSION, "outputs": dict(sorted(self.entries.items()))}
+        atomic_write_text(self.path, json.dumps(data, indent=1) + "\n")
+        self.journal.unlink(missing_ok=True)
+        return self.path
+
+
+def _with_version(options: dict[str, Any]) -> dict[str, Any]:
+    return {**options, "mocap_gpdm": __version__}
