@@ -71,6 +71,8 @@ from typing import Any
 import numpy as np
 
 from mocap_gpdm.atomic import atomic_write_text
+from mocap_gpdm.errors import InputError
+from mocap_gpdm.executors import check_scheduler, run_jobs
 from mocap_gpdm.io import demo_clip_path, load_clip
 from mocap_gpdm.kinematics import joint_positions
 from mocap_gpdm.predictions import mpjpe_per_frame
@@ -885,6 +887,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     p.add_argument(
+        "--scheduler", default="processes",
+        help="where the fits run: processes (default), dask (a local Dask cluster of --jobs workers) or "
+        "tcp://HOST:PORT (a running Dask scheduler; pip install \"mocap-gpdm[dask]\")",
+    )  # fmt: skip
+    p.add_argument(
         "--resume", action="store_true", help="keep the fits of an earlier run with the same settings in --out"
     )
     p.add_argument(
@@ -924,6 +931,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         or args.context <= 0
     ):
         p.error("--models, --seeds, --jobs, --iters, --max-origins and --context must be positive")
+    try:
+        check_scheduler(args.scheduler)
+    except InputError as exc:
+        p.error(f"--{exc}")
     needed = {c for e in args.experiments for c in (*e.train, e.test)}
     for name in sorted(needed):
         src = CLIPS[name]
@@ -989,7 +1000,21 @@ def main(argv: list[str] | None = None) -> int:
               f"({'converged' if fit['converged'] else 'not converged'}), fit {fit['seconds']:.1f} s, forecasts "
               f"{fit['forecast_seconds']:.1f} s; MPJPE mm at the first origin: {first}", flush=True)  # fmt: skip
 
-    if args.jobs == 1 or len(todo) <= 1:
+    failures: list[str] = []
+    if args.scheduler != "processes":  # Dask: the same fits, on its workers (one thread each)
+        count = iter(range(1, len(todo) + 1))
+
+        def on_done(k: int, record: dict[str, Any] | None, error: BaseException | None) -> None:
+            if error is not None:
+                e, m, s = todo[k]
+                failures.append(f"{e.name} {m} seed {s}: {type(error).__name__}: {error}")
+                print(f"failed: {failures[-1]}", file=sys.stderr, flush=True)
+            else:
+                finished(next(count), record)
+
+        run_jobs(run_fit, [(str(args.data), e, m, s, settings) for e, m, s in todo], on_done,
+                 scheduler=args.scheduler, jobs=args.jobs)  # fmt: skip
+    elif args.jobs == 1 or len(todo) <= 1:
         for i, (e, m, s) in enumerate(todo, 1):
             finished(i, run_fit(str(args.data), e, m, s, settings))
     else:
@@ -1004,7 +1029,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["elapsed_s"] = time.perf_counter() - started
     results.save()
     print(f"wrote {args.out / 'results.json'} and {args.out / 'results.md'} in {meta['elapsed_s']:.0f} s")
-    return 0
+    return 1 if failures else 0
 
 
 _FRAMES: dict[str, int] = {}
