@@ -77,45 +77,68 @@ POINTCLOUD2_MSG = _SEP.join([
 _CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
 
 
-class _CdrWriter:
-    """The subset of XCDR1 (little endian) the two messages need; alignment counts from the payload."""
+class _CdrRows:
+    """The subset of XCDR1 (little endian) the two messages need, for ``n`` messages of one layout at once.
 
-    def __init__(self) -> None:
-        self.buf = bytearray(_CDR_LE)
+    Every field is written for all messages together (a value or a row per message), so
+    the messages are the rows of one (n, bytes) array: fields of the same types and array
+    lengths sit at the same offsets in every message, and alignment (counted from the
+    payload, after the 4-byte encapsulation header) is the same for all of them.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self.blocks: list[np.ndarray] = [np.broadcast_to(np.frombuffer(_CDR_LE, np.uint8), (self.n, 4))]
+        self.size = 4
+
+    def _put(self, block: np.ndarray) -> None:
+        block = np.ascontiguousarray(block).view(np.uint8).reshape(self.n, -1)
+        self.blocks.append(block)
+        self.size += block.shape[1]
 
     def _align(self, size: int) -> None:
-        self.buf += b"\x00" * ((-(len(self.buf) - 4)) % size)
+        pad = (-(self.size - 4)) % size
+        if pad:
+            self._put(np.zeros((self.n, pad), np.uint8))
 
-    def u8(self, v: int) -> None:
-        self.buf += struct.pack("<B", v)
+    def _scalar(self, v, dtype: str, size: int) -> None:
+        self._align(size)
+        self._put(np.broadcast_to(np.asarray(v, dtype=dtype), (self.n,)).astype(dtype).reshape(self.n, 1))
 
-    def u32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<I", v)
+    def u8(self, v) -> None:
+        self._scalar(v, "<u1", 1)
 
-    def i32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<i", v)
+    def u32(self, v) -> None:
+        self._scalar(v, "<u4", 4)
 
-    def f64(self, v: float) -> None:
-        self._align(8)
-        self.buf += struct.pack("<d", v)
+    def i32(self, v) -> None:
+        self._scalar(v, "<i4", 4)
+
+    def f64(self, v) -> None:
+        self._scalar(v, "<f8", 8)
 
     def string(self, s: str) -> None:
         raw = s.encode() + b"\x00"
         self.u32(len(raw))
-        self.buf += raw
+        self._put(np.broadcast_to(np.frombuffer(raw, np.uint8), (self.n, len(raw))))
 
     def f64_array(self, a: np.ndarray) -> None:
-        a = np.ascontiguousarray(a, dtype="<f8").reshape(-1)
-        self.u32(a.size)
-        if a.size:
+        """One float64 sequence per message: ``a`` (n, k)."""
+        a = np.asarray(a, dtype="<f8").reshape(self.n, -1)
+        self.u32(a.shape[1])
+        if a.shape[1]:
             self._align(8)
-            self.buf += a.tobytes()
+            self._put(a)
 
-    def u8_array(self, data: bytes) -> None:
-        self.u32(len(data))
-        self.buf += data
+    def u8_array(self, data: np.ndarray) -> None:
+        """One byte sequence per message: ``data`` (n, m) uint8."""
+        data = np.asarray(data, dtype=np.uint8).reshape(self.n, -1)
+        self.u32(data.shape[1])
+        self._put(data)
+
+    def rows(self) -> np.ndarray:
+        """The messages, shape (n, bytes)."""
+        return np.concatenate(self.blocks, axis=1) if self.n else np.zeros((0, self.size), np.uint8)
 
 
 class _CdrReader:
@@ -155,23 +178,28 @@ class _CdrReader:
         return np.frombuffer(self.data[start : self.pos], dtype="<f8").astype(np.float64)
 
 
-def _frame_message(index: int, time: float, values, root, positions, rotations) -> bytes:
-    w = _CdrWriter()
-    w.u32(index)
-    w.f64(time)
+def _frame_messages(times: np.ndarray, values: np.ndarray, root: np.ndarray, positions: np.ndarray,
+                    rotations: np.ndarray) -> np.ndarray:  # fmt: skip
+    """The ``mocap_gpdm/msg/Frame`` messages of every frame, shape (frames, bytes)."""
+    n = times.shape[0]
+    w = _CdrRows(n)
+    w.u32(np.arange(n))
+    w.f64(times)
     for a in (values, root, positions, rotations):
-        w.f64_array(a)
-    return bytes(w.buf)
+        w.f64_array(np.reshape(a, (n, -1)))
+    return w.rows()
 
 
-def _pointcloud_message(t_ns: int, xyz_m: np.ndarray) -> bytes:
-    w = _CdrWriter()
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+def _pointcloud_messages(t_ns: np.ndarray, xyz_m: np.ndarray) -> np.ndarray:
+    """The ``sensor_msgs/msg/PointCloud2`` messages of every frame's points ``xyz_m`` (frames, J, 3)."""
+    n, J = xyz_m.shape[0], xyz_m.shape[1]
+    w = _CdrRows(n)
+    sec, nsec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
     w.i32(sec)
     w.u32(nsec)
     w.string("world")
     w.u32(1)
-    w.u32(len(xyz_m))
+    w.u32(J)
     w.u32(3)
     for i, name in enumerate("xyz"):
         w.string(name)
@@ -180,10 +208,10 @@ def _pointcloud_message(t_ns: int, xyz_m: np.ndarray) -> bytes:
         w.u32(1)
     w.u8(0)  # little endian
     w.u32(12)
-    w.u32(12 * len(xyz_m))
-    w.u8_array(np.ascontiguousarray(xyz_m, dtype="<f4").tobytes())
-    w.u8(int(bool(np.all(np.isfinite(xyz_m)))))  # is_dense: no NaN points (missing markers)
-    return bytes(w.buf)
+    w.u32(12 * J)
+    w.u8_array(np.ascontiguousarray(xyz_m, dtype="<f4").reshape(n, -1).view(np.uint8))
+    w.u8(np.isfinite(xyz_m).reshape(n, -1).all(axis=1))  # is_dense: no NaN points (missing markers)
+    return w.rows()
 
 
 def _z_up(xyz: np.ndarray, up_axis: str) -> np.ndarray:
@@ -231,13 +259,13 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
         frame_channel = writer.register_channel(FRAME_TOPIC, message_encoding="cdr", schema_id=frame_schema)
         cloud_channel = writer.register_channel(JOINTS_TOPIC, message_encoding="cdr", schema_id=cloud_schema)
         writer.add_metadata(FORMAT, metadata)
-        for i in range(clip.n_frames):  # one message per frame is the format
-            t = i * clip.frame_time
-            t_ns = round(t * 1e9)
-            data = _frame_message(i, t, clip.values[i], root[i], positions[i], rotations[i])
-            writer.add_message(frame_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=data)
-            cloud = _pointcloud_message(t_ns, xyz_m[i])
-            writer.add_message(cloud_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=cloud)
+        times = np.arange(clip.n_frames) * clip.frame_time
+        stamps = [round(t * 1e9) for t in times.tolist()]
+        frames = _frame_messages(times, clip.values, root, positions, rotations)  # encoded for all frames at once
+        clouds = _pointcloud_messages(np.array(stamps, dtype=np.int64), xyz_m)
+        for i, t_ns in enumerate(stamps):  # one message per frame is the format; the writer takes them one by one
+            writer.add_message(frame_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=frames[i].tobytes())
+            writer.add_message(cloud_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=clouds[i].tobytes())
         writer.finish()
     return path
 
