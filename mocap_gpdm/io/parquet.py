@@ -2,8 +2,8 @@
 
 Layout of a table written by :func:`save_parquet` (one row per frame):
 
-* ``clip`` (string): the clip's name, e.g. its path below the dataset's ``clips/`` folder
-  without the suffix (``xia/neutral_16_000``);
+* ``clip`` (string, dictionary-encoded): the clip's name, e.g. its path below the dataset's
+  ``clips/`` folder without the suffix (``xia/neutral_16_000``);
 * ``frame`` (int64): the 0-based row of the clip; ``time`` (float64): ``frame · Δt`` in s;
 * one float64 column per channel, ``JOINT.CHANNEL`` (``lfemur.Xrotation``), in the file's
   units (rotations in degrees, positions in the skeleton's length unit), NaN where a
@@ -13,7 +13,9 @@ Layout of a table written by :func:`save_parquet` (one row per frame):
 * schema metadata ``mocap_gpdm.clip``: JSON with ``format``, ``version``, ``skeleton`` (the
   JSON of :func:`~mocap_gpdm.core.clip.skeleton_to_dict`), ``frame_time`` (s, exact),
   ``source``, ``n_frames`` and ``first_frame`` (a C3D's own number of its first frame; 0
-  otherwise).
+  otherwise);
+* Snappy compression, statistics for the three fixed columns (filters on ``clip``,
+  ``frame`` and ``time`` skip row groups).
 
 :func:`read_parquet` reads the channels back exactly (the skeleton from the metadata, the
 columns in its channel order; the file's claims are checked against what it holds).
@@ -88,24 +90,21 @@ def save_parquet(clip: Clip, path: str | os.PathLike[str], *, name: str | None =
     sk = clip.skeleton
     n = clip.n_frames
     name = name if name is not None else Path(clip.source).stem if clip.source else path.stem
-    metres = joint_positions(clip) * sk.metres_per_unit  # (n, J, 3)
-    columns: dict[str, pa.Array] = {
-        "clip": pa.array([name] * n, type=pa.string()),
-        "frame": pa.array(np.arange(n, dtype=np.int64)),
-        "time": pa.array(np.arange(n) * clip.frame_time),
-    }
-    for col, label in enumerate(channel_column_names(sk)):
-        columns[label] = pa.array(clip.values[:, col])
-    for j, joint in enumerate(sk.joint_names):
-        for k, axis in enumerate("xyz"):
-            columns[f"{joint}.{axis}"] = pa.array(np.ascontiguousarray(metres[:, j, k]))
-    if len(columns) != len(_FIXED) + sk.n_channels + 3 * sk.n_joints:
+    names = [*_FIXED, *channel_column_names(sk), *(f"{j}.{a}" for j in sk.joint_names for a in "xyz")]
+    if len(set(names)) != len(names):
         raise MocapFormatError(path, "joint and channel names give repeated column names; cannot write a table")
+    channels = np.ascontiguousarray(clip.values.T)  # (C, n): every column contiguous
+    metres = np.ascontiguousarray((joint_positions(clip) * sk.metres_per_unit).transpose(1, 2, 0)).reshape(-1, n)
+    arrays = [pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, dtype=np.int32)), pa.array([name])),
+              pa.array(np.arange(n, dtype=np.int64)), pa.array(np.arange(n) * clip.frame_time),
+              *map(pa.array, channels), *map(pa.array, metres)]  # fmt: skip
     meta = {"format": FORMAT, "version": VERSION, "skeleton": skeleton_json(sk), "frame_time": repr(clip.frame_time),
             "source": str(clip.source or ""), "n_frames": n, "first_frame": int(first_frame)}  # fmt: skip
-    table = pa.table(columns).replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
+    table = pa.Table.from_arrays(arrays, names=names).replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
     with atomic_path(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd")
+        # snappy and statistics of the fixed columns only: zstd and per-column statistics cost 10× the writing
+        # of a few hundred float columns, for files a tenth smaller
+        pq.write_table(table, tmp, compression="snappy", write_statistics=list(_FIXED), use_dictionary=["clip"])
     return path
 
 

@@ -1,0 +1,141 @@
+"""Cost of converting a collection, against reading and parsing the same files (issue 16).
+
+A synthetic collection of ``--files`` BVH files (default 1000) is generated from the shared
+clips (every BVH and ASF/AMC clip of ``--data``, cut into windows of 100 to 300 frames at
+random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
+
+* **floor**: every file read and parsed by ``mocap_gpdm.io.load_clip``, in this process;
+* **BVH → MCAP** and **BVH → Parquet** with ``mocap_gpdm.convert.convert_files`` on the
+  process pool with 1 and ``--jobs`` workers, and on a local Dask cluster of ``--jobs``
+  single-threaded workers (``--scheduler dask``), each into a fresh folder (so nothing is
+  skipped; the manifest's hashing is included).
+
+Printed per run: wall time, frames per second, frames per second per worker, and the
+**per-file cost**, ``wall · workers / files``, against the floor's time per file (target:
+at most 2×). Writes ``data/results/bench_convert.md``.
+
+Run ``python scripts/bench_convert.py`` (about 5 minutes on 2 cores; ``--files 200`` for a
+quick look).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from mocap_gpdm.atomic import atomic_write_text
+from mocap_gpdm.convert import convert_files, plan_conversion
+from mocap_gpdm.io import load_clip, save_bvh
+
+
+def make_collection(data: Path, folder: Path, n_files: int, seed: int = 0) -> int:
+    """Write ``n_files`` BVH windows of the shared skeletal clips into ``folder``; their total frames."""
+    sources = sorted(p for p in data.rglob("*") if p.suffix.lower() in (".bvh", ".amc"))
+    clips = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for path in sources:
+            clip = load_clip(path)
+            if clip.n_frames >= 100 and not clip.skeleton.is_marker_set:
+                clips.append(clip)
+    rng = np.random.default_rng(seed)
+    total = 0
+    for k in range(n_files):
+        clip = clips[int(rng.integers(len(clips)))]
+        length = int(rng.integers(100, min(300, clip.n_frames) + 1))
+        start = int(rng.integers(0, clip.n_frames - length + 1))
+        path = folder / f"{k // 100:02d}" / f"clip_{k:04d}.bvh"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_bvh(clip.subsample(1, start, start + length), path)
+        total += length
+    return total
+
+
+def floor(folder: Path) -> tuple[float, int]:
+    """Seconds to read and parse every file of ``folder`` (this process), and the frames read."""
+    files = sorted(folder.rglob("*.bvh"))
+    t0 = time.perf_counter()
+    frames = sum(load_clip(p).n_frames for p in files)
+    return time.perf_counter() - t0, frames
+
+
+def convert_run(folder: Path, out: Path, to: str, scheduler: str, jobs: int) -> tuple[float, int]:
+    """Wall seconds of converting ``folder`` to ``to`` in a fresh ``out``, and the files that failed."""
+    shutil.rmtree(out, ignore_errors=True)
+    pairs = plan_conversion([folder], to, out)
+    t0 = time.perf_counter()
+    results = convert_files(pairs, to, jobs=jobs, scheduler=scheduler)
+    return time.perf_counter() - t0, sum(r.status == "failed" for r in results)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, default=os.environ.get("MOCAP_GPDM_DATA"), help="shared mocap folder")
+    p.add_argument("--files", type=int, default=1000, help="files in the synthetic collection (default 1000)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel runs")
+    p.add_argument("--no-dask", action="store_true", help="leave out the Dask runs")
+    p.add_argument("--out", type=Path, default=Path("data/results/bench_convert.md"), help="results file")
+    args = p.parse_args(argv)
+    if args.data is None or not Path(args.data).is_dir():
+        p.error("--data: the shared mocap folder is needed (or set MOCAP_GPDM_DATA)")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        args.no_dask = True
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        collection = tmp / "collection"
+        t0 = time.perf_counter()
+        frames = make_collection(Path(args.data), collection, args.files)
+        print(f"{args.files} BVH files, {frames} frames, generated in {time.perf_counter() - t0:.1f} s", flush=True)
+        floor_s, _ = floor(collection)
+        per_file_floor = floor_s / args.files
+        print(f"floor (read and parse): {floor_s:.2f} s, {frames / floor_s:,.0f} frames/s, "
+              f"{1e3 * per_file_floor:.2f} ms per file", flush=True)  # fmt: skip
+        runs = [("processes", 1), ("processes", args.jobs)] + ([] if args.no_dask else [("dask", args.jobs)])
+        rows = []
+        for to in ("mcap", "parquet"):
+            for scheduler, jobs in runs:
+                wall, failed = convert_run(collection, tmp / f"{to}-{scheduler}-{jobs}", to, scheduler, jobs)
+                per_file = wall * jobs / args.files
+                row = {"to": to, "scheduler": scheduler, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
+                       "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * per_file,
+                       "ratio": per_file / per_file_floor, "failed": failed}  # fmt: skip
+                rows.append(row)
+                print(f"BVH → {to:7s} {scheduler:9s} × {jobs}: {wall:6.2f} s, {row['frames_per_s']:9,.0f} frames/s "
+                      f"({row['frames_per_s_per_worker']:8,.0f} per worker), {row['per_file_ms']:.2f} ms per file "
+                      f"per worker = {row['ratio']:.2f} × the floor" + (f", {failed} failed" if failed else ""),
+                      flush=True)  # fmt: skip
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            check=False).stdout.strip()  # fmt: skip
+    lines = ["# Converting a collection against reading it", "",
+             f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
+             f"{platform.platform()}, {os.cpu_count()} cores.", "",
+             f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file). Floor: "
+             f"read and parse every file in one process, {floor_s:.2f} s ({frames / floor_s:,.0f} frames/s, "
+             f"{1e3 * per_file_floor:.2f} ms per file). Per-file cost: wall time × workers / files (target ≤ 2× the "
+             "floor's time per file).", "",
+             "| conversion | scheduler | workers | wall s | frames/s | frames/s per worker | ms per file per worker | "
+             "× floor |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+    for r in rows:
+        lines.append(f"| BVH → {r['to']} | {r['scheduler']} | {r['jobs']} | {r['wall_s']:.2f} | "
+                     f"{r['frames_per_s']:,.0f} | {r['frames_per_s_per_worker']:,.0f} | {r['per_file_ms']:.2f} | "
+                     f"**{r['ratio']:.2f}** |")  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, "\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
