@@ -56,8 +56,7 @@ DEFAULT_ORDER = 2
 
 
 def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: float, out: str) -> None:
-    from .model.kernels import KERNEL_NAMES
-    from .model.latent import LATENT_NAMES
+    from .cli_names import KERNEL_NAMES, LATENT_NAMES
 
     p.add_argument("--latent", choices=LATENT_NAMES, default="se3", help="latent space (default: se3)")
     p.add_argument("--kernel", choices=KERNEL_NAMES, help="observation kernel (default: positive definite)")
@@ -101,7 +100,7 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mocap-gpdm``."""
-    from .convert import FORMATS
+    from .cli_names import CONVERT_FORMATS as FORMATS
 
     parser = argparse.ArgumentParser(
         prog="mocap-gpdm", description=_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter

@@ -44,7 +44,7 @@ FILL_DESCRIPTION = (
 
 def add_fill_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``mocap-gpdm fill``."""
-    from .model.latent import LATENT_NAMES
+    from .cli_names import LATENT_NAMES
 
     p.add_argument("clip", type=Path, metavar="CLIP", help="BVH, AMC, C3D or mocap_gpdm MCAP file")
     p.add_argument("--out", type=Path, required=True, metavar="FILE",

@@ -445,3 +445,22 @@ def test_predict_samples_recording_draws_bounded_sizes(trained, tmp_path, capsys
     assert "20 samples" in text and "capped on" in text and "s² = 1, c² = 30" in text
     proc = subprocess.run([rerun_command, "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_parsers_choices_are_the_registries_and_building_it_stays_light():
+    import subprocess
+    import sys
+
+    from mocap_gpdm import cli_names
+    from mocap_gpdm.convert import FORMATS
+    from mocap_gpdm.model.kernels import KERNEL_NAMES
+    from mocap_gpdm.model.latent import LATENT_NAMES
+
+    assert (cli_names.LATENT_NAMES, cli_names.KERNEL_NAMES, cli_names.CONVERT_FORMATS) == (
+        LATENT_NAMES, KERNEL_NAMES, FORMATS,
+    )  # fmt: skip
+    heavy = "('scipy.optimize', 'pyarrow', 'rerun', 'mocap_gpdm.model')"
+    code = ("import sys; from mocap_gpdm.cli import build_parser; build_parser(); "
+            f"print(sorted(m for m in {heavy} if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"  # --help and every error of the arguments answer at once
