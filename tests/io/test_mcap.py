@@ -3,44 +3,22 @@
 from __future__ import annotations
 
 import subprocess
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mocap_gpdm.core import skeleton_to_dict
 from mocap_gpdm.io import MocapFormatError, load_clip, save_mcap
 from mocap_gpdm.io.mcap import FRAME_TOPIC, JOINTS_TOPIC, _CdrReader
 from mocap_gpdm.kinematics import joint_positions
+from tests.io.clips import assert_same_clip, real_clips
 from tests.io.fuzzing import write_raw_mcap
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
 
 
-def real_clips(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*") if p.suffix.lower() in (".bvh", ".amc", ".c3d"))
-
-
-def assert_same_clip(a, b):
-    np.testing.assert_allclose(a.values, b.values, rtol=0, atol=1e-6, equal_nan=True)
-    assert np.array_equal(np.isnan(a.values), np.isnan(b.values))
-    assert a.frame_time == b.frame_time
-    da, db = skeleton_to_dict(a.skeleton), skeleton_to_dict(b.skeleton)
-    for key, value in da.items():
-        if isinstance(value, np.ndarray):
-            np.testing.assert_array_equal(value, db[key])
-        else:
-            assert value == db[key], key
-
-
 def test_round_trip_of_every_real_clip(mocap_data, tmp_path):
-    files = real_clips(mocap_data)
-    assert len(files) >= 10
-    for path in files:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the deliberately malformed C3D files warn
-            clip = load_clip(path)
+    for path, clip in real_clips(mocap_data):
         back = load_clip(save_mcap(clip, tmp_path / f"{path.stem}.mcap"))
         assert_same_clip(clip, back)
 

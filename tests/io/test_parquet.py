@@ -4,7 +4,6 @@ dataset view and index, and damaged tables refused."""
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pyarrow as pa
@@ -24,7 +23,7 @@ from mocap_gpdm.io import (
 )
 from mocap_gpdm.io.parquet import METADATA_KEY, channel_column_names
 from mocap_gpdm.kinematics import joint_positions
-from tests.io.test_mcap import assert_same_clip, real_clips
+from tests.io.clips import assert_same_clip, real_clips
 
 
 @pytest.fixture(scope="module")
@@ -33,12 +32,7 @@ def walk():
 
 
 def test_round_trip_of_every_real_clip_is_exact(mocap_data, tmp_path):
-    files = real_clips(mocap_data)
-    assert len(files) >= 10
-    for path in files:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the deliberately malformed C3D files warn
-            clip = load_clip(path)
+    for path, clip in real_clips(mocap_data):
         back = load_clip(save_parquet(clip, tmp_path / f"{path.stem}.parquet"))
         assert_same_clip(clip, back)
         assert np.array_equal(clip.values, back.values, equal_nan=True), path  # bit for bit, not just close
