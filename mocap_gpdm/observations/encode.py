@@ -407,8 +407,11 @@ def _fill_gaps(clip: Clip, max_gap: int | None, label: str, keep_missing: bool =
 
     Position gaps up to ``max_gap`` frames are filled (and marked so); the other missing
     samples (longer gaps; every NaN rotation) are refused, or with ``keep_missing``
-    interpolated only so that features can be computed, and returned as lost. Channels
-    never observed stay NaN.
+    interpolated only so that features can be computed, and returned as lost. A rotation
+    channel is held at its last observed value instead (the first one before it is seen):
+    Euler angles interpolated one by one pass through other rotations, and near gimbal
+    lock through poses half a turn away, which would move the unwrapping of the features
+    after the gap. Channels never observed stay NaN.
     """
     values = np.array(clip.values, dtype=np.float64)
     if np.isinf(values).any():
@@ -440,7 +443,12 @@ def _fill_gaps(clip: Clip, max_gap: int | None, label: str, keep_missing: bool =
         longest = int(np.argmax(stops - starts))
         if not is_rotation[col] and stops[longest] - starts[longest] > worst[0]:
             worst = (int(stops[longest] - starts[longest]), int(col), int(starts[longest]))
-        values[m, col] = np.interp(frames[m], frames[~m], values[~m, col])
+        if is_rotation[col]:  # held, not interpolated: between Euler angles near gimbal lock lie other poses
+            last = np.maximum.accumulate(np.where(~m, frames, -1))  # the observed frame at or before each
+            source = np.where(last >= 0, last, np.flatnonzero(~m)[0])
+            values[m, col] = values[source[m], col]
+        else:
+            values[m, col] = np.interp(frames[m], frames[~m], values[~m, col])
     length, col, first = worst
     if max_gap is None or length <= max_gap or keep_missing:
         return values, missing & ~lost, lost
