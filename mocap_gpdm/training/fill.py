@@ -74,6 +74,23 @@ class Gap:
             raise InputError(f"gap: frames {a}:{b} are not a range inside the clip's frames 0:{clip.n_frames}")
         return joints, (int(a), int(b))
 
+    def samples(self, clip: Clip) -> tuple[np.ndarray, tuple[int, int], np.ndarray]:
+        """:meth:`check`, and the channel samples (frames, channels) the gap declares missing.
+
+        ``Gap()`` declares none (joints ``()``, frames ``(0, 0)``); a clip with no NaN
+        sample then has nothing to fill, which is a clear error.
+        """
+        declared = np.zeros(clip.values.shape, dtype=bool)
+        if not self.joints and self.frames is None:
+            if not np.isnan(clip.values).any():
+                raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
+            return np.zeros(0, dtype=np.intp), (0, 0), declared
+        joints, (a, b) = self.check(clip)
+        sk = clip.skeleton
+        for j in joints:
+            declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
+        return joints, (a, b), declared
+
 
 def parse_frame_range(text: str) -> tuple[int, int]:
     """``"A:B"`` as the half-open range ``(A, B)`` of 0-based frame numbers."""
@@ -181,19 +198,12 @@ def fill_clip(
     n = clip.n_frames
     nan = np.isnan(clip.values)
     never = nan.all(axis=0)
-    declared = np.zeros(clip.values.shape, dtype=bool)
-    joints, (a, b) = np.zeros(0, dtype=np.intp), (0, 0)
-    if gap.joints or gap.frames is not None:
-        joints, (a, b) = gap.check(clip)
-        if gap.joints and (a, b) == (0, n):
-            raise InputError(
-                f"joints {', '.join(gap.joints)}: missing in every frame, so the clip cannot say where they are; "
-                "fill them with a model trained on other clips of the skeleton (--model)"
-            )
-        for j in joints:
-            declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
-    elif not nan.any():
-        raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
+    joints, (a, b), declared = gap.samples(clip)
+    if gap.joints and (a, b) == (0, n):
+        raise InputError(
+            f"joints {', '.join(gap.joints)}: missing in every frame, so the clip cannot say where they are; "
+            "fill them with a model trained on other clips of the skeleton (--model)"
+        )
     joint_of = channel_joints(sk)
     lost = sorted({sk.joint_names[j] for j in joint_of[never & declared.any(axis=0)]})
     if lost:
@@ -283,14 +293,7 @@ def fill_with_model(
     _check_skeleton(spec.skeleton, sk, clip.source)
     n = clip.n_frames
     nan = np.isnan(clip.values)
-    declared = np.zeros(clip.values.shape, dtype=bool)
-    joints, (a, b) = np.zeros(0, dtype=np.intp), (0, 0)
-    if gap.joints or gap.frames is not None:
-        joints, (a, b) = gap.check(clip)
-        for j in joints:
-            declared[a:b, sk.channel_starts[j] + np.arange(len(sk.channels[j]))] = True
-    elif not nan.any():
-        raise InputError("gap: give the joints, the frames or both (the clip has no missing samples to fill)")
+    joints, (a, b), declared = gap.samples(clip)
     filled = declared | nan
     every = int(encoding.get("every", 1))
     if n < 2 * every:
