@@ -147,7 +147,12 @@ def check_writable(folder: str | os.PathLike[str], files: tuple[str, ...] = ()) 
 
 
 def process_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists (another user's live process counts)."""
+    """Whether a process ``pid`` runs (another user's live process counts; a zombie does not).
+
+    A killed process whose parent died too stays a zombie until init reaps it, which in a
+    container may be never: it holds its PID but writes nothing (Linux: state ``Z`` in
+    ``/proc/PID/stat``).
+    """
     if pid <= 0:
         return False
     try:
@@ -156,7 +161,11 @@ def process_alive(pid: int) -> bool:
         return False
     except PermissionError:  # another user's live process
         return True
-    return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True  # no /proc (not Linux): it exists
+    return stat[stat.rfind(")") + 2 :][:1] != "Z"
 
 
 def remove_stale_temporaries(folder: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:

@@ -105,3 +105,21 @@ def test_temporaries_carry_the_writers_pid(tmp_path):
     with atomic_path(tmp_path / "x.bin") as tmp:
         assert f".mocap-gpdm-{os.getpid()}." in tmp.name
         tmp.write_bytes(b"1")
+
+
+def test_a_zombie_is_not_a_live_writer():
+    import subprocess
+    import sys
+    import time
+
+    from mocap_gpdm.atomic import process_alive
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.time() + 10
+    while time.time() < deadline and process_alive(child.pid):  # exited, not reaped: a zombie
+        time.sleep(0.05)
+    try:
+        assert not process_alive(child.pid)
+        assert process_alive(os.getpid())
+    finally:
+        child.wait()
