@@ -268,7 +268,11 @@ def convert_files(
     skel = Path(skeleton) if skeleton is not None else None
     for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
         remove_stale_temporaries(folder)
-    roots = {c.root if c.root is not None else c.target.parent for c in pairs}
+
+    def root_of(c: Conversion) -> Path:
+        return c.root if c.root is not None else c.target.parent
+
+    roots = {root_of(c) for c in pairs}
     manifests = {root: Manifest.load(root) for root in roots}
     done: dict[int, Conversion] = {}
     todo = []
@@ -277,7 +281,7 @@ def convert_files(
         fmt = clip_format(c.source.suffix)
         reads_skeleton = skel is not None and fmt is not None and fmt.find_skeleton is not None
         options = {"to": to, "skeleton": str(skel.resolve()) if reads_skeleton else None, "name": c.name}
-        return manifests[c.root if c.root is not None else c.target.parent], _dependencies(c.source, skel), options
+        return manifests[root_of(c)], _dependencies(c.source, skel), options
 
     for i, c in enumerate(pairs):
         manifest, inputs, options = of(c)

@@ -236,35 +236,18 @@ def warm_start(model: _Simulating, row: int, c: int, n: int) -> Array:
     return np.concatenate([take, model.latent.params_from_points(more)])
 
 
-def map_trajectory(
-    latent: LatentSpace,
-    transitions: Transitions,
-    observation: PredictiveTerm,
-    dynamics: PredictiveTerm,
-    Yn: Array,
-    starts: Sequence[Array],
-    *,
-    metric: Array,
-    weight: float = 1.0,
-    max_iter: int = 100,
-) -> tuple[Array, float, bool]:
+def map_trajectory(objective: _TrajectoryObjective, starts: Sequence[Array], *, max_iter: int = 100
+                   ) -> tuple[Array, float, bool]:  # fmt: skip
     """The most probable latent trajectory (module docstring) from each start; the best one.
 
     Parameters
     ----------
-    latent : LatentSpace
-    transitions : Transitions
-        The dynamics terms among the ``n`` states (:meth:`Transitions.of` of one sequence).
-    observation, dynamics : PredictiveTerm
-    Yn : ndarray, shape (c, D)
-        Standardised observation rows of the first ``c`` states, NaN where an entry is
-        missing (a row of NaN: a state only the dynamics place).
+    objective : _TrajectoryObjective
+        ``-log p(x | y, model)`` of the ``n`` new states (built by ``GPDM.infer``).
     starts : sequence of ndarray, shape (n, param_dim)
-        Initial parameters of the ``n ≥ c`` states.
-    metric : ndarray, shape (D, D)
-        Of the observation residuals.
-    weight : float
-        Of the dynamics terms (the training's: D/m for B-GPDM).
+        Initial parameters of the states.
+    max_iter : int
+        L-BFGS-B iteration cap per start.
 
     Returns
     -------
@@ -272,9 +255,8 @@ def map_trajectory(
     objective : float
     converged : bool
     """
-    objective = _TrajectoryObjective(latent, transitions, observation, dynamics, Yn, metric, weight)
     best = None
-    with blas_threads_for(observation.X.shape[0]):
+    with blas_threads_for(objective.observation.X.shape[0]):
         for P0 in starts:
             res = minimize(objective, P0.ravel(), jac=True, method="L-BFGS-B", options={"maxiter": int(max_iter)})
             if best is None or res.fun < best.fun:

@@ -194,6 +194,11 @@ class GPDMPredictions:
             For rows that are not a (c, D) matrix of the model's width with finite or missing
             (NaN) entries, some observed, or bad options.
         """
+        return self._infer(Y, n_future, n_starts, max_iter, metric, start_rows, init)[0]
+
+    def _infer(self, Y, n_future, n_starts, max_iter, metric, start_rows, init
+               ) -> tuple[InferenceResult, _TrajectoryObjective]:  # fmt: skip
+        """:meth:`infer`, and the objective it minimised (for a Laplace step around its optimum)."""
         if getattr(self, "params_", None) is None:
             raise InputError("model: infer needs a fitted GPDM (call fit or load a model file)")
         Y = np.asarray(Y, dtype=np.float64)
@@ -224,18 +229,14 @@ class GPDMPredictions:
                 if not rows or any(not 0 <= t < N for t in rows):
                     raise InputError(f"start_rows: expected training rows below {N}, got {rows}")
             starts = [warm_start(self, t, c, c + int(n_future)) for t in rows]
-        obs, dyn, transitions, weight = self._trajectory_terms(c + int(n_future))
-        P, value, converged = map_trajectory(self.latent, transitions, obs, dyn, Yn, starts, metric=metric,
-                                             weight=weight, max_iter=int(max_iter))  # fmt: skip
-        return InferenceResult(P, self.latent.points(P), value, tuple(rows), converged)
-
-    def _trajectory_terms(self, n: int) -> tuple[PredictiveTerm, PredictiveTerm, Transitions, float]:
-        """The predictive terms, transitions and dynamics weight of a trajectory of ``n`` new states."""
         obs = PredictiveTerm(self.observation_kernel_, self.observation_support_, self.observation_gp_,
                              self.observation_noise_)  # fmt: skip
         dyn = PredictiveTerm(self.dynamics_kernel_, self.dynamics_support_, self.dynamics_gp_, self.dynamics_noise_)
-        weight = self.y_mean_.shape[0] / self.latent.dof if self.balanced else 1.0
-        return obs, dyn, Transitions.of([0], n, self.order, self.mean_last_step), weight
+        weight = D / self.latent.dof if self.balanced else 1.0
+        transitions = Transitions.of([0], c + int(n_future), self.order, self.mean_last_step)
+        objective = _TrajectoryObjective(self.latent, transitions, obs, dyn, Yn, metric, weight)
+        P, value, converged = map_trajectory(objective, starts, max_iter=int(max_iter))
+        return InferenceResult(P, self.latent.points(P), value, tuple(rows), converged), objective
 
     def predict_missing(
         self,
@@ -273,7 +274,7 @@ class GPDMPredictions:
         inference : InferenceResult
             The rows' latent states.
         """
-        result = self.infer(Y, init=init, metric=metric, max_iter=max_iter)
+        result, objective = self._infer(Y, 0, 3, max_iter, metric, None, init)
         Yn = (np.asarray(Y, dtype=np.float64) - self.y_mean_) / self.y_std_
         X = result.points
         kernel, support, gp = self.observation_kernel_, self.observation_support_, self.observation_gp_
@@ -282,9 +283,6 @@ class GPDMPredictions:
         var = (gp.variance(Ks, kernel.diag(X))[:, None] + self.observation_noise_) / self.scales_**2
         rows = np.flatnonzero(np.isnan(Yn).any(axis=1))
         if latent_uncertainty and rows.size:
-            obs, dyn, transitions, weight = self._trajectory_terms(Yn.shape[0])
-            M = np.diag(self.scales_**2) if metric is None else np.asarray(metric, dtype=np.float64)
-            objective = _TrajectoryObjective(self.latent, transitions, obs, dyn, Yn, M, weight)
             with blas_threads_for(support.shape[0]):
                 covariance = latent_covariance(objective, result.params.ravel(), rows)
 

@@ -179,8 +179,11 @@ def test_trajectory_objective_with_missing_entries_has_the_right_gradient(fitted
     Yn = (walk_rows[95:100] - model.y_mean_) / model.y_std_
     Yn[1, 3:20] = np.nan
     Yn[2] = np.nan  # a frame only the dynamics place
-    obs, dyn, transitions, weight = model._trajectory_terms(5)
-    obj = _TrajectoryObjective(model.latent, transitions, obs, dyn, Yn, np.diag(model.scales_**2), weight)
+    obs = PredictiveTerm(model.observation_kernel_, model.observation_support_, model.observation_gp_,
+                         model.observation_noise_)  # fmt: skip
+    dyn = PredictiveTerm(model.dynamics_kernel_, model.dynamics_support_, model.dynamics_gp_, model.dynamics_noise_)
+    transitions = Transitions.of([0], 5, model.order, model.mean_last_step)
+    obj = _TrajectoryObjective(model.latent, transitions, obs, dyn, Yn, np.diag(model.scales_**2), 1.0)
     x = model.params_[40:45].ravel() + 0.02 * rng.normal(size=5 * model.latent.param_dim)
     value, grad = obj(x)
     assert np.isfinite(value)
