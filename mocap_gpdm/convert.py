@@ -53,7 +53,7 @@ from .errors import InputError
 from .executors import check_scheduler, run_jobs
 from .io import load_clip, save_parquet, write_index
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
-from .io.parquet import CLIPS_FOLDER
+from .io.parquet import CLIPS_FOLDER, index_row
 from .manifest import Manifest
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
@@ -213,8 +213,13 @@ def _worker_init() -> None:
     threading.Thread(target=watch, name="mocap-gpdm-parent-watch", daemon=True).start()
 
 
-def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "") -> tuple[str, str]:
-    """Worker: convert one file; returns ``(status, message)`` and never raises."""
+def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = ""
+                 ) -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
+    """Worker: convert one file; returns ``(status, message, index row)`` and never raises.
+
+    The index row (:func:`~mocap_gpdm.io.parquet.index_row`, Parquet tables only) goes into the
+    manifest, so that the dataset's index is written without reading the tables again.
+    """
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -222,14 +227,17 @@ def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: 
             takes_skeleton = fmt is not None and fmt.find_skeleton is not None
             clip = load_clip(source, skeleton=skeleton if takes_skeleton else None)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
+        row = None
         if to == "parquet":
-            save_parquet(clip, Path(target), name=name or Path(source).stem)
+            name = name or Path(source).stem
+            save_parquet(clip, Path(target), name=name)
+            row = index_row(clip, name)
         else:
             _TARGETS_BY_NAME[to].write(clip, Path(target))
         note = "; ".join(str(w.message) for w in caught)
-        return "written", f"{clip.n_frames} frames" + (f" (warning: {note})" if note else "")
+        return "written", f"{clip.n_frames} frames" + (f" (warning: {note})" if note else ""), row
     except Exception as exc:  # noqa: BLE001 - every failure is reported per file, the others go on
-        return "failed", str(exc) or type(exc).__name__
+        return "failed", str(exc) or type(exc).__name__, None
 
 
 def load_observation_set(path: str | os.PathLike[str]):
@@ -292,17 +300,17 @@ def convert_files(
         else:
             todo.append(i)
 
-    def finish(i: int, status: str, message: str) -> None:
+    def finish(i: int, status: str, message: str, row: dict[str, Any] | None = None) -> None:
         done[i] = replace(pairs[i], status=status, message=message)
         manifest, inputs, options = of(pairs[i])
-        manifest.record(pairs[i].target, inputs, options, status, message)
+        manifest.record(pairs[i].target, inputs, options, status, message, index_row=row)
         if progress:
             progress(done[i])
 
     args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name)
             for i in todo]  # fmt: skip
 
-    def done_one(k: int, result: tuple[str, str] | None, error: BaseException | None) -> None:
+    def done_one(k: int, result: tuple[str, str, dict[str, Any] | None] | None, error: BaseException | None) -> None:
         i = todo[k]
         if error is not None:  # the worker died with the file (a file's own errors come back as results)
             remove_stale_temporaries(pairs[i].target.parent)  # what the dead worker was writing
@@ -317,5 +325,5 @@ def convert_files(
             manifest.save()
     if to == "parquet":
         for root in sorted(roots):
-            write_index(root)
+            write_index(root, known=manifests[root].index_rows())
     return [done[i] for i in range(len(pairs))]

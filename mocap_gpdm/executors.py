@@ -14,8 +14,8 @@ the two Dask schedulers are a clear error that says how to install it.
 
 A worker that dies (a segfault, the out-of-memory killer) fails only the jobs it held:
 
-* in the process pool, every job runs in a window of at most ``jobs`` submitted at a
-  time, so when the pool breaks (:class:`~concurrent.futures.process.BrokenProcessPool`)
+* in the process pool, every job runs in a window of at most two per worker submitted
+  at a time, so when the pool breaks (:class:`~concurrent.futures.process.BrokenProcessPool`)
   the jobs in flight are known; each of them is run again alone in a fresh process,
   which tells the one that kills its process from those that were only next to it, and
   the others go on in a new pool;
@@ -173,14 +173,19 @@ def _in_band(fn: Callable[..., Any], args: tuple[Any, ...]) -> tuple[Any, BaseEx
 
 
 def _run_in_processes(fn, jobs_args, todo: list[int], on_done, jobs: int, initializer) -> None:
-    """The process pool with a window of ``jobs`` jobs in flight; a broken pool's jobs rerun alone."""
+    """The process pool with a window of two jobs per worker in flight; a broken pool's jobs rerun alone.
+
+    The second job of a worker waits in the pool's queue, so that the worker starts it while
+    this process records the first one's result (with one, the worker idled meanwhile).
+    """
+    window = 2 * jobs
     queue = list(reversed(todo))
     while queue:
         in_flight: dict[Future, int] = {}
         broken: list[int] = []
         with ProcessPoolExecutor(max_workers=min(jobs, len(queue)), initializer=initializer) as pool:
             while queue or in_flight:
-                while queue and len(in_flight) < jobs:
+                while queue and len(in_flight) < window:
                     i = queue.pop()
                     in_flight[pool.submit(fn, *jobs_args[i])] = i
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)

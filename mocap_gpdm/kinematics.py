@@ -36,6 +36,7 @@ __all__ = [
     "local_offsets",
     "forward_kinematics",
     "joint_positions",
+    "joint_positions_and_local_rotations",
     "joint_poses",
 ]
 
@@ -91,9 +92,10 @@ def _depth_levels(parents: np.ndarray) -> list[np.ndarray]:
     return np.split(order, np.cumsum(np.bincount(depth))[:-1]) if depth.size else []
 
 
-def _forward(skeleton: Skeleton, values: Array) -> tuple[Array, Array]:
-    """World rotations (F, J, 4) and positions (F, J, 3)."""
-    local_q = _local_rotations(skeleton, values)
+def _forward(skeleton: Skeleton, values: Array, local_q: Array | None = None) -> tuple[Array, Array]:
+    """World rotations (F, J, 4) and positions (F, J, 3); ``local_q`` as :func:`_local_rotations` gives it."""
+    if local_q is None:
+        local_q = _local_rotations(skeleton, values)
     off = _local_offsets(skeleton, values)
     world_q = np.empty_like(local_q)
     world_p = np.empty_like(off)
@@ -197,6 +199,21 @@ def joint_positions(clip: Clip, end_sites: bool = False) -> Array:
     esp = sk.end_site_parents
     sites = world_p[:, esp] + _rotate(world_q[:, esp], sk.end_site_offsets)
     return np.concatenate([world_p, sites], axis=1)
+
+
+def joint_positions_and_local_rotations(clip: Clip) -> tuple[Array, Array]:
+    """:func:`joint_positions` and :func:`local_rotations` together, the rotations computed once.
+
+    Returns
+    -------
+    p : ndarray, shape (F, J, 3)
+        World positions in the file's length unit.
+    q : ndarray, shape (F, J, 4)
+        Local rotations, unit quaternions (w, x, y, z).
+    """
+    _check_clip(clip)
+    local_q = _local_rotations(clip.skeleton, clip.values)
+    return _forward(clip.skeleton, clip.values, local_q)[1], local_q
 
 
 def joint_poses(clip: Clip) -> Array:

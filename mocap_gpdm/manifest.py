@@ -55,7 +55,8 @@ class Manifest:
     """The manifest of one output folder: an entry per output, keyed by its path below the folder.
 
     An entry: ``inputs`` (:func:`file_record` of every file the output depends on),
-    ``options``, ``status`` (``written`` or ``failed``), ``message`` and ``output_size``.
+    ``options``, ``status`` (``written`` or ``failed``), ``message``, ``output_size`` and,
+    for a dataset's tables, the ``index_row`` of the dataset's index.
     """
 
     def __init__(self, folder: str | os.PathLike[str], entries: dict[str, dict[str, Any]] | None = None) -> None:
@@ -121,10 +122,15 @@ class Manifest:
         return records
 
     def record(self, target: str | os.PathLike[str], inputs: list[Path], options: dict[str, Any], status: str,
-               message: str = "") -> None:  # fmt: skip
-        """Note what happened to ``target`` (in memory and, synced, in the journal)."""
+               message: str = "", *, index_row: dict[str, Any] | None = None) -> None:  # fmt: skip
+        """Note what happened to ``target`` (in memory and, synced, in the journal).
+
+        ``index_row``: what a dataset index says of the output (Parquet tables), kept with it.
+        """
         target = Path(target)
         entry: dict[str, Any] = {"status": status, "message": message, "options": _with_version(options)}
+        if index_row is not None:
+            entry["index_row"] = index_row
         try:
             entry["inputs"] = [file_record(p) for p in inputs if Path(p).exists()]
             entry["output_size"] = target.stat().st_size if status == "written" else None
@@ -137,6 +143,20 @@ class Manifest:
             fh.write(json.dumps([key, entry]) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
+
+    def index_rows(self) -> dict[str, dict[str, Any]]:
+        """The recorded index rows of the written outputs that are still there with their recorded size."""
+        rows = {}
+        for key, entry in self.entries.items():
+            row = entry.get("index_row")
+            if entry.get("status") != "written" or not isinstance(row, dict):
+                continue
+            try:
+                if (self.folder / key).stat().st_size == entry.get("output_size"):
+                    rows[key] = row
+            except OSError:
+                continue
+        return rows
 
     def save(self) -> Path:
         """Write ``manifest.json`` atomically (the journal folded in) and remove the journal."""

@@ -11,7 +11,14 @@ from scipy.spatial.transform import Rotation
 from mocap_gpdm.geometry import quaternion_from_euler, rotation_translation_from_dual_quaternion
 from mocap_gpdm.geometry.testing import assert_quaternion_equal
 from mocap_gpdm.io import Clip, Skeleton, read_bvh
-from mocap_gpdm.kinematics import forward_kinematics, joint_poses, joint_positions, local_offsets, local_rotations
+from mocap_gpdm.kinematics import (
+    forward_kinematics,
+    joint_poses,
+    joint_positions,
+    joint_positions_and_local_rotations,
+    local_offsets,
+    local_rotations,
+)
 
 with warnings.catch_warnings():  # bvhio imports PyGLM as `glm`, which PyGLM announces it will deprecate
     warnings.simplefilter("ignore", PendingDeprecationWarning)
@@ -171,6 +178,9 @@ def test_poses_agree_with_positions_and_rotations(rng):
     np.testing.assert_allclose(t2, p, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(local_rotations(clip), axis=-1), 1.0, atol=1e-12)
     np.testing.assert_allclose(np.einsum("...i,...i->...", dq[..., :4], dq[..., 4:]), 0.0, atol=1e-12)
+    both = joint_positions_and_local_rotations(clip)  # the same numbers, the rotations computed once
+    np.testing.assert_array_equal(both[0], p)
+    np.testing.assert_array_equal(both[1], local_rotations(clip))
 
 
 # --------------------------------------------------------------------------- an independent published reader

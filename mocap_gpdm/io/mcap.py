@@ -38,14 +38,14 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Message, Metadata
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 
 from .. import __version__
 from ..atomic import atomic_path
 from ..core.clip import Clip, Skeleton
 from ..errors import InputError
-from ..kinematics import joint_positions, local_rotations
+from ..kinematics import joint_positions_and_local_rotations
 from ._checks import check_finite_positions, check_frame_time
+from ._mcap_writer import McapChannel, McapSchema, mcap_file
 from ._skeleton_json import skeleton_from_json, skeleton_json
 from ._text import plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
@@ -238,8 +238,7 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
     Path
     """
     path = Path(path)
-    positions = joint_positions(clip)
-    rotations = local_rotations(clip) if clip.skeleton.n_joints else np.zeros((clip.n_frames, 0, 4))
+    positions, rotations = joint_positions_and_local_rotations(clip)
     roots = np.flatnonzero(np.asarray(clip.skeleton.parents) < 0)
     root = positions[:, roots[0]] if len(roots) else np.zeros((clip.n_frames, 3))
     xyz_m = _z_up(positions * clip.skeleton.metres_per_unit, clip.skeleton.up_axis).astype(np.float32)
@@ -248,25 +247,18 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
         "frame_time": repr(clip.frame_time),
         "source": str(clip.source or ""), "n_frames": str(clip.n_frames), "n_channels": str(clip.values.shape[1]),
     }  # fmt: skip
+    times = np.arange(clip.n_frames) * clip.frame_time
+    stamps = np.array([round(t * 1e9) for t in times.tolist()], dtype=np.int64)
+    pieces = mcap_file(
+        profile="ros2", library=f"mocap_gpdm {__version__}",
+        schemas=[McapSchema(FRAME_SCHEMA, "ros2msg", FRAME_MSG.encode()),
+                 McapSchema("sensor_msgs/msg/PointCloud2", "ros2msg", POINTCLOUD2_MSG.encode())],
+        channels=[McapChannel(FRAME_TOPIC, "cdr", 1, _frame_messages(times, clip.values, root, positions, rotations)),
+                  McapChannel(JOINTS_TOPIC, "cdr", 2, _pointcloud_messages(stamps, xyz_m))],
+        metadata=[(FORMAT, metadata)], log_times=stamps, compression="lz4",
+    )  # fmt: skip
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        # Data CRCs too (off by default): they cover the metadata record, which chunk CRCs do not.
-        writer = Writer(fh, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        writer.start(profile="ros2", library=f"mocap_gpdm {__version__}")
-        frame_schema = writer.register_schema(name=FRAME_SCHEMA, encoding="ros2msg", data=FRAME_MSG.encode())
-        cloud_schema = writer.register_schema(
-            name="sensor_msgs/msg/PointCloud2", encoding="ros2msg", data=POINTCLOUD2_MSG.encode()
-        )
-        frame_channel = writer.register_channel(FRAME_TOPIC, message_encoding="cdr", schema_id=frame_schema)
-        cloud_channel = writer.register_channel(JOINTS_TOPIC, message_encoding="cdr", schema_id=cloud_schema)
-        writer.add_metadata(FORMAT, metadata)
-        times = np.arange(clip.n_frames) * clip.frame_time
-        stamps = [round(t * 1e9) for t in times.tolist()]
-        frames = _frame_messages(times, clip.values, root, positions, rotations)  # encoded for all frames at once
-        clouds = _pointcloud_messages(np.array(stamps, dtype=np.int64), xyz_m)
-        for i, t_ns in enumerate(stamps):  # one message per frame is the format; the writer takes them one by one
-            writer.add_message(frame_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=frames[i].tobytes())
-            writer.add_message(cloud_channel, log_time=t_ns, publish_time=t_ns, sequence=i, data=clouds[i].tobytes())
-        writer.finish()
+        fh.writelines(pieces)
     return path
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,7 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
-from ..atomic import atomic_path
+from ..atomic import atomic_path, atomic_write_bytes
 from ..core.clip import Clip, Skeleton
 from ..kinematics import joint_positions
 from ._checks import check_frame_time
@@ -49,6 +50,7 @@ __all__ = [
     "CLIPS_FOLDER",
     "INDEX_NAME",
     "channel_column_names",
+    "index_row",
     "read_dataset",
     "read_index",
     "read_parquet",
@@ -101,11 +103,25 @@ def save_parquet(clip: Clip, path: str | os.PathLike[str], *, name: str | None =
     meta = {"format": FORMAT, "version": VERSION, "skeleton": skeleton_json(sk), "frame_time": repr(clip.frame_time),
             "source": str(clip.source or ""), "n_frames": n, "first_frame": int(first_frame)}  # fmt: skip
     table = pa.Table.from_arrays(arrays, names=names).replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
-    with atomic_path(path) as tmp:
-        # snappy and statistics of the fixed columns only: zstd and per-column statistics cost 10× the writing
-        # of a few hundred float columns, for files a tenth smaller
-        pq.write_table(table, tmp, compression="snappy", write_statistics=list(_FIXED), use_dictionary=["clip"])
+    sink = pa.BufferOutputStream()  # in memory, then one write: pyarrow's own file output costs a millisecond more
+    # snappy and statistics of the fixed columns only: zstd and per-column statistics cost 10× the writing
+    # of a few hundred float columns, for files a tenth smaller
+    pq.write_table(table, sink, compression="snappy", write_statistics=list(_FIXED), use_dictionary=["clip"])
+    atomic_write_bytes(path, sink.getvalue())
     return path
+
+
+def index_row(clip: Clip, name: str, first_frame: int = 0) -> dict[str, Any]:
+    """The row of :func:`write_index` for ``clip`` saved as table ``name`` (without its ``path``)."""
+    sk = clip.skeleton
+    return {"clip": name, "source": str(clip.source or ""), **_index_fields(sk, clip.n_frames, clip.frame_time),
+            "first_frame": int(first_frame)}  # fmt: skip
+
+
+def _index_fields(sk: Skeleton, n: int, frame_time: float) -> dict[str, Any]:
+    return {"n_frames": int(n), "frame_time": float(frame_time), "frame_rate": 1.0 / frame_time,
+            "duration": n * frame_time, "n_joints": sk.n_joints, "n_channels": sk.n_channels, "skeleton": sk.name,
+            "length_unit": sk.length_unit, "markers": bool(sk.is_marker_set)}  # fmt: skip
 
 
 def read_parquet(path: str | os.PathLike[str]) -> Clip:
@@ -165,35 +181,42 @@ def _tables(folder: Path) -> list[Path]:
     return sorted(p for p in clips.rglob("*.parquet") if p.is_file() and not p.name.startswith("."))
 
 
-def write_index(folder: str | os.PathLike[str]) -> Path:
+def write_index(folder: str | os.PathLike[str], known: Mapping[str, Mapping[str, Any]] | None = None) -> Path:
     """Write ``folder/index.parquet``: one row per clip table below ``folder/clips/`` (from their metadata).
 
     Columns: ``clip``, ``path`` (below ``folder``), ``source``, ``n_frames``, ``frame_time``
     (s), ``frame_rate`` (Hz), ``duration`` (s), ``n_joints``, ``n_channels``, ``skeleton``
     (its name), ``length_unit``, ``markers`` (a marker set), ``first_frame``.
+
+    ``known`` maps a table's ``path`` to its row as :func:`index_row` gave it when the table
+    was written (a conversion keeps them in its manifest); those tables are not read again.
     """
     folder = Path(folder)
-    rows: dict[str, list[Any]] = {k: [] for k in ("clip", "path", "source", "n_frames", "frame_time", "frame_rate",
-                                                  "duration", "n_joints", "n_channels", "skeleton", "length_unit",
-                                                  "markers", "first_frame")}  # fmt: skip
+    rows: dict[str, list[Any]] = {k: [] for k in _INDEX_COLUMNS}
     for table_path in _tables(folder):
-        schema = pq.read_schema(table_path)
-        meta = _metadata(str(table_path), schema)
-        sk = skeleton_from_json(str(table_path), meta["skeleton"])
-        frame_time = plain_float(meta["frame_time"])
-        name = pq.read_table(table_path, columns=["clip"]).column("clip")
-        n = int(meta["n_frames"])
-        for key, value in (("clip", name[0].as_py() if n else table_path.stem),
-                           ("path", table_path.relative_to(folder).as_posix()), ("source", meta.get("source", "")),
-                           ("n_frames", n), ("frame_time", frame_time), ("frame_rate", 1.0 / frame_time),
-                           ("duration", n * frame_time), ("n_joints", sk.n_joints), ("n_channels", sk.n_channels),
-                           ("skeleton", sk.name), ("length_unit", sk.length_unit), ("markers", sk.is_marker_set),
-                           ("first_frame", int(meta.get("first_frame", 0)))):  # fmt: skip
-            rows[key].append(value)
+        rel = table_path.relative_to(folder).as_posix()
+        row = dict(known[rel]) if known and rel in known else _read_index_row(table_path)
+        row["path"] = rel
+        for key in _INDEX_COLUMNS:
+            rows[key].append(row[key])
     path = folder / INDEX_NAME
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(rows), tmp, compression="zstd")
     return path
+
+
+_INDEX_COLUMNS = ("clip", "path", "source", "n_frames", "frame_time", "frame_rate", "duration", "n_joints",
+                  "n_channels", "skeleton", "length_unit", "markers", "first_frame")  # fmt: skip
+
+
+def _read_index_row(table_path: Path) -> dict[str, Any]:
+    meta = _metadata(str(table_path), pq.read_schema(table_path))
+    sk = skeleton_from_json(str(table_path), meta["skeleton"])
+    n = int(meta["n_frames"])
+    name = pq.read_table(table_path, columns=["clip"]).column("clip")
+    fields = _index_fields(sk, n, plain_float(meta["frame_time"]))
+    return {"clip": name[0].as_py() if n else table_path.stem, "source": meta.get("source", ""), **fields,
+            "first_frame": int(meta.get("first_frame", 0))}  # fmt: skip
 
 
 def read_index(folder: str | os.PathLike[str]) -> pa.Table:

@@ -234,7 +234,7 @@ def test_crcs_are_checked(tmp_path, small_clip, where):
         data[at] = ord("7") if data[at] != ord("7") else ord("6")
         message = "crc validation failed in DataEnd"
     elif where == "chunk":
-        at = good.index(b"zstd") + 40  # inside the compressed records
+        at = good.index(b"lz4") + 40  # inside the compressed records
         data[at] ^= 0x01
         message = "chunk"
     else:
