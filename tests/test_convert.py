@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mocap_gpdm.convert import convert_files, load_observation_set, plan_conversion
-from mocap_gpdm.io import load_clip, read_dataset, read_index, sample_clip_path
+from mocap_gpdm.io import load_clip, read_dataset, read_index, sample_clip_path, write_index
 from mocap_gpdm.manifest import Manifest
 from mocap_gpdm.observations import clip_from_observations
 
@@ -85,6 +85,11 @@ def test_every_format_on_two_processes(folder, tmp_path):
     assert index["clip"] == ["cmu/02_01", "markers", "walk"]
     assert index["path"] == ["clips/cmu/02_01.parquet", "clips/markers.parquet", "clips/walk.parquet"]
     assert read_dataset(tables).count_rows() == sum(index["n_frames"])
+    # the index came from the rows the manifest kept; read from the tables themselves it is the same file
+    kept = (tables / "index.parquet").read_bytes()
+    assert kept == write_index(tables).read_bytes()
+    convert_files(plan_conversion([folder], "parquet", tables), "parquet", jobs=1)  # skipped: manifest rows
+    assert (tables / "index.parquet").read_bytes() == kept
 
 
 def test_up_to_date_outputs_are_skipped(folder, tmp_path):

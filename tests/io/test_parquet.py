@@ -21,7 +21,7 @@ from mocap_gpdm.io import (
     save_parquet,
     write_index,
 )
-from mocap_gpdm.io.parquet import METADATA_KEY, channel_column_names
+from mocap_gpdm.io.parquet import METADATA_KEY, channel_column_names, index_row
 from mocap_gpdm.kinematics import joint_positions
 from tests.io.clips import assert_same_clip, real_clips
 
@@ -78,6 +78,17 @@ def test_a_dataset_reads_clips_of_two_skeletons_as_one_table(walk, mocap_data, t
     np.testing.assert_array_equal(femur[clip == "cmu/07_01"].astype(float), walk.values[:, 6])
     one = dataset.to_table(filter=pc.field("clip") == "Eb015pr")
     assert one.num_rows == gait.n_frames
+
+
+def test_index_rows_kept_at_writing_give_the_index_read_from_the_tables(walk, mocap_data, tmp_path):
+    gait = load_clip(mocap_data / "c3d" / "Eb015pr.c3d")
+    (tmp_path / "clips" / "cmu").mkdir(parents=True)
+    save_parquet(walk, tmp_path / "clips" / "cmu" / "07_01.parquet", name="cmu/07_01")
+    save_parquet(gait, tmp_path / "clips" / "gait.parquet", name="gait", first_frame=3)
+    read = write_index(tmp_path).read_bytes()
+    known = {"clips/cmu/07_01.parquet": index_row(walk, "cmu/07_01"), "clips/gait.parquet": index_row(gait, "gait", 3)}
+    assert write_index(tmp_path, known=known).read_bytes() == read
+    assert write_index(tmp_path, known={"clips/gait.parquet": known["clips/gait.parquet"]}).read_bytes() == read
 
 
 def test_a_folder_without_tables_is_not_a_dataset(tmp_path):
