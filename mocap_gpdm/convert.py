@@ -285,14 +285,20 @@ def convert_files(
     done: dict[int, Conversion] = {}
     todo = []
 
-    def of(c: Conversion) -> tuple[Manifest, list[Path], dict[str, Any]]:
-        fmt = clip_format(c.source.suffix)
-        reads_skeleton = skel is not None and fmt is not None and fmt.find_skeleton is not None
-        options = {"to": to, "skeleton": str(skel.resolve()) if reads_skeleton else None, "name": c.name}
-        return manifests[root_of(c)], _dependencies(c.source, skel), options
+    skel_path = str(skel.resolve()) if skel is not None else None
+    planned: dict[int, tuple[Manifest, list[Path], dict[str, Any]]] = {}
+
+    def of(i: int) -> tuple[Manifest, list[Path], dict[str, Any]]:
+        if i not in planned:
+            c = pairs[i]
+            fmt = clip_format(c.source.suffix)
+            reads_skeleton = skel is not None and fmt is not None and fmt.find_skeleton is not None
+            options = {"to": to, "skeleton": skel_path if reads_skeleton else None, "name": c.name}
+            planned[i] = manifests[root_of(c)], _dependencies(c.source, skel), options
+        return planned[i]
 
     for i, c in enumerate(pairs):
-        manifest, inputs, options = of(c)
+        manifest, inputs, options = of(i)
         if not force and manifest.up_to_date(c.target, inputs, options) is not None:
             done[i] = replace(c, status="skipped", message="up to date")
             if progress:
@@ -302,7 +308,7 @@ def convert_files(
 
     def finish(i: int, status: str, message: str, row: dict[str, Any] | None = None) -> None:
         done[i] = replace(pairs[i], status=status, message=message)
-        manifest, inputs, options = of(pairs[i])
+        manifest, inputs, options = of(i)
         manifest.record(pairs[i].target, inputs, options, status, message, index_row=row)
         if progress:
             progress(done[i])

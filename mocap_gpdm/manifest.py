@@ -10,10 +10,13 @@ Hashing is skipped for an input whose size and modification time are those recor
 (the time is compared for equality only, never ordered).
 
 While a conversion runs, every finished file is appended to a journal next to the
-manifest (``DIR/.manifest.journal``, one JSON line each, flushed and synced), so a run
-that is killed (SIGKILL) loses at most the line it was writing: the next run replays the
-journal (ignoring a torn last line), trusts what it records, and redoes only the files
-that were unfinished. :meth:`Manifest.save` writes ``manifest.json`` atomically and
+manifest (``DIR/.manifest.journal``, one JSON line each, written to the file at once and
+synced to disk at most every :data:`JOURNAL_SYNC_SECONDS`), so a run that is killed
+(SIGKILL) loses at most the line it was writing: the next run replays the journal
+(ignoring a torn last line), trusts what it records, and redoes only the files that were
+unfinished. A power failure can lose the lines of the last half second too; their outputs
+are then redone, never trusted unrecorded (an output is written, synced and renamed
+before its line). :meth:`Manifest.save` writes ``manifest.json`` atomically and
 removes the journal.
 """
 
@@ -22,18 +25,21 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
 from . import __version__
 from .atomic import atomic_write_text
 
-__all__ = ["MANIFEST_NAME", "Manifest", "file_record"]
+__all__ = ["JOURNAL_SYNC_SECONDS", "MANIFEST_NAME", "Manifest", "file_record"]
 
 MANIFEST_NAME = "manifest.json"
 _JOURNAL_NAME = ".manifest.journal"
 _FORMAT, _VERSION = "mocap_gpdm.manifest", 1
 _CHUNK = 1 << 20
+#: The journal is synced to disk when its last sync is older than this (seconds), and on save.
+JOURNAL_SYNC_SECONDS = 0.5
 
 
 def file_record(path: str | os.PathLike[str], known: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -62,6 +68,9 @@ class Manifest:
     def __init__(self, folder: str | os.PathLike[str], entries: dict[str, dict[str, Any]] | None = None) -> None:
         self.folder = Path(folder)
         self.entries: dict[str, dict[str, Any]] = dict(entries or {})
+        self._resolved: Path | None = None
+        self._journal: Any = None  # the open journal file while records are written
+        self._synced = 0.0
 
     @property
     def path(self) -> Path:
@@ -97,8 +106,10 @@ class Manifest:
     def key(self, target: str | os.PathLike[str]) -> str:
         """An output's key: its path below the folder (POSIX), or its absolute path outside it."""
         target = Path(target)
+        if self._resolved is None:
+            self._resolved = self.folder.resolve()
         try:
-            return target.resolve().relative_to(self.folder.resolve()).as_posix()
+            return target.resolve().relative_to(self._resolved).as_posix()
         except ValueError:
             return str(target.resolve())
 
@@ -138,11 +149,15 @@ class Manifest:
             entry["status"] = "failed"
         key = self.key(target)
         self.entries[key] = entry
-        self.folder.mkdir(parents=True, exist_ok=True)
-        with open(self.journal, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps([key, entry]) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        if self._journal is None:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self._journal = open(self.journal, "a", encoding="utf-8")  # noqa: SIM115 - closed by save()
+        self._journal.write(json.dumps([key, entry]) + "\n")
+        self._journal.flush()  # in the kernel's hands: survives the death of this process
+        now = time.monotonic()
+        if now - self._synced > JOURNAL_SYNC_SECONDS:
+            os.fsync(self._journal.fileno())
+            self._synced = now
 
     def index_rows(self) -> dict[str, dict[str, Any]]:
         """The recorded index rows of the written outputs that are still there with their recorded size."""
@@ -162,6 +177,9 @@ class Manifest:
         """Write ``manifest.json`` atomically (the journal folded in) and remove the journal."""
         data = {"format": _FORMAT, "version": _VERSION, "outputs": dict(sorted(self.entries.items()))}
         atomic_write_text(self.path, json.dumps(data, indent=1) + "\n")
+        if self._journal is not None:
+            self._journal.close()
+            self._journal = None
         self.journal.unlink(missing_ok=True)
         return self.path
 
