@@ -12,14 +12,22 @@ write into a folder (``train``, ``convert``) call it on start.
 
 A write that fails (permission, disk full, a folder where the file should be) raises
 :class:`OutputError`, an ``OSError`` whose message names the target path.
+
+Every temporary is synced (``fsync``) before its rename, so that a renamed file has its
+content on disk. A caller that writes many files and syncs them together afterwards
+(:func:`sync_filesystem`, as a conversion does before it records them) runs its writes
+under :func:`deferred_sync`, which leaves that sync out.
 """
 
 from __future__ import annotations
 
+import contextvars
+import ctypes
 import errno
 import os
 import re
 import stat
+import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -31,9 +39,15 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_bytes",
     "check_writable",
+    "can_defer_sync",
+    "deferred_sync",
     "remove_stale_temporaries",
     "process_alive",
+    "sync_filesystem",
 ]
+
+#: Whether atomic_path syncs its temporaries (not within deferred_sync); per thread and task.
+_SYNC_EACH = contextvars.ContextVar("mocap_gpdm_sync_each", default=True)
 
 _TAG = "mocap-gpdm"
 _TEMPORARY = re.compile(rf"^\..+\.{_TAG}-(\d+)\.[^.]+\.tmp$")
@@ -85,8 +99,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600 files; give the usual mode
         yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        if _SYNC_EACH.get():
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException as exc:
         try:
@@ -96,6 +111,42 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         if isinstance(exc, OSError) and not isinstance(exc, OutputError):
             raise OutputError(exc.errno, f"{path}: cannot write ({_reason(exc)})") from exc
         raise
+
+
+@contextmanager
+def deferred_sync() -> Iterator[None]:
+    """Within this block :func:`atomic_path` renames its temporaries without syncing them first.
+
+    Only for a caller that then calls :func:`sync_filesystem` before it relies on the files
+    (records them as written); until then a power failure may leave them empty.
+    """
+    token = _SYNC_EACH.set(False)
+    try:
+        yield
+    finally:
+        _SYNC_EACH.reset(token)
+
+
+def can_defer_sync() -> bool:
+    """Whether :func:`sync_filesystem` is available here (``syncfs`` on Linux, ``sync`` elsewhere)."""
+    return sys.platform.startswith("linux") or hasattr(os, "sync")
+
+
+def sync_filesystem(path: str | os.PathLike[str]) -> None:
+    """Write everything written to the filesystem that holds ``path`` to disk (``syncfs(2)``; ``sync(2)`` off Linux).
+
+    One call stands for a ``fsync`` of every file written before it (of this machine).
+    """
+    if sys.platform.startswith("linux"):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            if ctypes.CDLL(None, use_errno=True).syncfs(fd) != 0:
+                code = ctypes.get_errno()
+                raise OutputError(code, f"{path}: cannot sync its filesystem ({os.strerror(code)})")
+        finally:
+            os.close(fd)
+    else:
+        os.sync()
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

@@ -41,20 +41,21 @@ import time
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_path, remove_stale_temporaries
+from .atomic import atomic_path, can_defer_sync, deferred_sync, remove_stale_temporaries, sync_filesystem
 from .core.clip import Clip
 from .errors import InputError
 from .executors import check_scheduler, run_jobs
 from .io import load_clip, save_parquet, write_index
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER, index_row
-from .manifest import Manifest
+from .manifest import JOURNAL_SYNC_SECONDS, Manifest
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
 from .viz import write_recording
@@ -213,13 +214,20 @@ def _worker_init() -> None:
     threading.Thread(target=watch, name="mocap-gpdm-parent-watch", daemon=True).start()
 
 
-def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = ""
+def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "", sync: bool = True
                  ) -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
     """Worker: convert one file; returns ``(status, message, index row)`` and never raises.
 
     The index row (:func:`~mocap_gpdm.io.parquet.index_row`, Parquet tables only) goes into the
     manifest, so that the dataset's index is written without reading the tables again.
+    ``sync=False``: the output is not synced to disk here (the caller syncs its filesystem).
     """
+    with nullcontext() if sync else deferred_sync():
+        return _convert(source, target, to, skeleton, name)
+
+
+def _convert(source: str, target: str, to: str, skeleton: str | None, name: str
+             ) -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -306,15 +314,33 @@ def convert_files(
         else:
             todo.append(i)
 
+    # Group commit: on this machine's workers the outputs are not synced one by one; every half second
+    # the finished ones are synced together (one syncfs per output folder) and only then recorded.
+    grouped = scheduler in ("processes", "dask") and can_defer_sync()
+    pending: list[tuple[int, str, str, dict[str, Any] | None]] = []
+    committed = time.monotonic()
+
+    def commit() -> None:
+        nonlocal committed
+        if grouped and any(status == "written" for _, status, _, _ in pending):
+            for root in sorted({root_of(pairs[i]) for i, *_ in pending}):
+                sync_filesystem(root)
+        for i, status, message, row in pending:
+            manifest, inputs, options = of(i)
+            manifest.record(pairs[i].target, inputs, options, status, message, index_row=row)
+        pending.clear()
+        committed = time.monotonic()
+
     def finish(i: int, status: str, message: str, row: dict[str, Any] | None = None) -> None:
         done[i] = replace(pairs[i], status=status, message=message)
-        manifest, inputs, options = of(i)
-        manifest.record(pairs[i].target, inputs, options, status, message, index_row=row)
+        pending.append((i, status, message, row))
+        if not grouped or time.monotonic() - committed > JOURNAL_SYNC_SECONDS:
+            commit()
         if progress:
             progress(done[i])
 
-    args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name)
-            for i in todo]  # fmt: skip
+    args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name,
+             not grouped) for i in todo]  # fmt: skip
 
     def done_one(k: int, result: tuple[str, str, dict[str, Any] | None] | None, error: BaseException | None) -> None:
         i = todo[k]
@@ -326,9 +352,11 @@ def convert_files(
 
     try:
         run_jobs(_convert_one, args, done_one, scheduler=scheduler, jobs=jobs, initializer=_worker_init)
-    finally:  # also after Ctrl-C: what finished is recorded
+    finally:  # also after Ctrl-C: what finished is recorded (and a failed start does not hide its error)
+        commit()
         for manifest in manifests.values():
-            manifest.save()
+            if manifest.recorded:
+                manifest.save()
     if to == "parquet":
         for root in sorted(roots):
             write_index(root, known=manifests[root].index_rows())

@@ -19,9 +19,11 @@ A worker that dies (a segfault, the out-of-memory killer) fails only the jobs it
   the jobs in flight are known; each of them is run again alone in a fresh process,
   which tells the one that kills its process from those that were only next to it, and
   the others go on in a new pool;
-* on Dask, the scheduler reschedules a lost worker's task and gives up on it after
-  ``distributed.scheduler.allowed-failures`` deaths (``KilledWorker``); the jobs it gave
-  up on run again one at a time, so that only one that kills its workers alone fails.
+* on Dask, where jobs run in tasks of a few (:func:`dask_batch`), the scheduler
+  reschedules a lost worker's task and gives up on it after
+  ``distributed.scheduler.allowed-failures`` deaths (``KilledWorker``); the jobs of the
+  tasks it gave up on run again one at a time, so that only one that kills its workers
+  alone fails.
 
 Either way the job is reported as failed with what happened, and the others finish.
 """
@@ -37,7 +39,7 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["DASK_INSTALL", "SCHEDULERS", "WorkerLost", "check_scheduler", "executor", "run_jobs"]
+__all__ = ["DASK_INSTALL", "SCHEDULERS", "WorkerLost", "check_scheduler", "dask_batch", "executor", "run_jobs"]
 
 #: The named schedulers (besides a scheduler address such as ``tcp://HOST:PORT``).
 SCHEDULERS = ("processes", "dask")
@@ -124,52 +126,77 @@ def run_jobs(
         _run_in_processes(fn, jobs_args, todo, on_done, jobs, initializer)
         return
     with executor(scheduler, jobs) as ex:
-        _run_on_dask(ex, fn, jobs_args, todo, on_done)
+        _run_on_dask(ex, fn, jobs_args, todo, on_done, batch=dask_batch(len(todo), jobs))
 
 
 #: How often a Dask job is submitted again after an error of the cluster's own (not the job's, not KilledWorker).
 DASK_RESUBMISSIONS = 2
 
 
-def _run_on_dask(ex: Executor, fn, jobs_args, todo: list[int], on_done) -> None:
-    """Dask: the job's own errors come back in-band (:func:`_in_band`), so that an exception the
-    future raises is the cluster's. ``KilledWorker`` (the scheduler gave up after the job's
-    workers died) makes the job a suspect: a job queued on the same worker as the one that
-    kills it gets it too, so the suspects run again one at a time at the end, and only one
-    that still kills its workers alone fails. Any other error of the cluster (a result lost
-    with a worker that died) submits the job again, up to :data:`DASK_RESUBMISSIONS` times."""
-    tries = dict.fromkeys(todo, 0)
+#: Largest number of jobs in one Dask task (see :func:`dask_batch`).
+DASK_MAX_BATCH = 16
+
+
+def dask_batch(n_jobs: int, workers: int) -> int:
+    """How many jobs go into one Dask task: about eight tasks per worker, at most :data:`DASK_MAX_BATCH`.
+
+    A Dask task costs the scheduler and the worker about a millisecond, as much as a
+    small job itself; batches keep that off each job, and eight of them per worker keep
+    the workers' loads even.
+    """
+    return max(1, min(DASK_MAX_BATCH, int(n_jobs) // (8 * max(1, int(workers)))))
+
+
+def _run_on_dask(ex: Executor, fn, jobs_args, todo: list[int], on_done, batch: int = 1) -> None:
+    """Dask: the jobs run in tasks of ``batch`` jobs, whose own errors come back in-band
+    (:func:`_in_band`), so that an exception a task's future raises is the cluster's.
+    ``KilledWorker`` (the scheduler gave up after the task's workers died) makes its jobs
+    suspects: a job queued on the same worker as the one that kills it, or in its task,
+    gets it too, so the suspects run again one at a time at the end, and only one that
+    still kills its workers alone fails. Any other error of the cluster (a result lost
+    with a worker that died) submits the task again, up to :data:`DASK_RESUBMISSIONS` times."""
+    groups = [todo[k : k + batch] for k in range(0, len(todo), max(1, batch))]
+    tries = dict.fromkeys(range(len(groups)), 0)
     suspects: list[int] = []
-    futures = {ex.submit(_in_band, fn, jobs_args[i], pure=False): i for i in todo}
+
+    def submit(g: int) -> Future:
+        return ex.submit(_in_band, fn, [jobs_args[i] for i in groups[g]], pure=False)
+
+    futures = {submit(g): g for g in range(len(groups))}
     while futures:
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         for fut in done:
-            i = futures.pop(fut)
+            g = futures.pop(fut)
             error = fut.exception()
             if error is None:
-                on_done(i, *fut.result())
+                for i, (result, job_error) in zip(groups[g], fut.result(), strict=True):
+                    on_done(i, result, job_error)
             elif type(error).__name__ == "KilledWorker":
-                suspects.append(i)
-            elif tries[i] >= DASK_RESUBMISSIONS:
-                on_done(i, None, error)
+                suspects += groups[g]
+            elif tries[g] >= DASK_RESUBMISSIONS:
+                for i in groups[g]:
+                    on_done(i, None, error)
             else:
-                tries[i] += 1
-                futures[ex.submit(_in_band, fn, jobs_args[i], pure=False)] = i
+                tries[g] += 1
+                futures[submit(g)] = g
     for i in sorted(suspects):  # alone on the cluster now
-        fut = ex.submit(_in_band, fn, jobs_args[i], pure=False)
+        fut = ex.submit(_in_band, fn, [jobs_args[i]], pure=False)
         error = fut.exception()
         if error is None:
-            on_done(i, *fut.result())
+            on_done(i, *fut.result()[0])
         else:
             on_done(i, None, WorkerLost(f"its workers died running it ({type(error).__name__}: {error})"))
 
 
-def _in_band(fn: Callable[..., Any], args: tuple[Any, ...]) -> tuple[Any, BaseException | None]:
-    """``(fn(*args), None)``, or ``(None, the exception it raised)``: a job's errors as its result."""
-    try:
-        return fn(*args), None
-    except Exception as exc:  # noqa: BLE001 - returned to the caller, who reports it for this job
-        return None, exc
+def _in_band(fn: Callable[..., Any], jobs_args: Sequence[tuple[Any, ...]]) -> list[tuple[Any, BaseException | None]]:
+    """Per job ``(fn(*args), None)``, or ``(None, the exception it raised)``: the jobs' errors as results."""
+    out: list[tuple[Any, BaseException | None]] = []
+    for args in jobs_args:
+        try:
+            out.append((fn(*args), None))
+        except Exception as exc:  # noqa: BLE001 - returned to the caller, who reports it for this job
+            out.append((None, exc))
+    return out
 
 
 def _run_in_processes(fn, jobs_args, todo: list[int], on_done, jobs: int, initializer) -> None:

@@ -15,8 +15,9 @@ synced to disk at most every :data:`JOURNAL_SYNC_SECONDS`), so a run that is kil
 (SIGKILL) loses at most the line it was writing: the next run replays the journal
 (ignoring a torn last line), trusts what it records, and redoes only the files that were
 unfinished. A power failure can lose the lines of the last half second too; their outputs
-are then redone, never trusted unrecorded (an output is written, synced and renamed
-before its line). :meth:`Manifest.save` writes ``manifest.json`` atomically and
+are then redone, never trusted unrecorded: an output is on disk before its line is
+written (:func:`~mocap_gpdm.convert.convert_files` syncs the finished outputs together,
+every half second, and records them after). :meth:`Manifest.save` writes ``manifest.json`` atomically and
 removes the journal.
 """
 
@@ -71,6 +72,7 @@ class Manifest:
         self._resolved: Path | None = None
         self._journal: Any = None  # the open journal file while records are written
         self._synced = 0.0
+        self.recorded = False  # whether record() was called since loading
 
     @property
     def path(self) -> Path:
@@ -149,6 +151,7 @@ class Manifest:
             entry["status"] = "failed"
         key = self.key(target)
         self.entries[key] = entry
+        self.recorded = True
         if self._journal is None:
             self.folder.mkdir(parents=True, exist_ok=True)
             self._journal = open(self.journal, "a", encoding="utf-8")  # noqa: SIM115 - closed by save()

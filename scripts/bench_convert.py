@@ -6,9 +6,17 @@ random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
 
 * **floor**: every file read and parsed by ``mocap_gpdm.io.load_clip``, in this process;
 * **BVH → MCAP** and **BVH → Parquet** with ``mocap_gpdm.convert.convert_files`` on the
-  process pool with 1 and ``--jobs`` workers, and on a local Dask cluster of ``--jobs``
-  single-threaded workers (``--scheduler dask``), each into a fresh folder (so nothing is
-  skipped; the manifest's hashing is included).
+  process pool with 1 and ``--jobs`` workers, on a local Dask cluster of ``--jobs``
+  single-threaded workers that the run starts and stops (``--scheduler dask``, its start
+  included), and on such a cluster already running (``--scheduler tcp://…``, as on a
+  cluster a user keeps; started and warmed up before the timing), each into a fresh
+  folder (so nothing is skipped; the manifest's hashing is included).
+
+The floor is measured again right before every conversion, and each conversion's ratio
+is against the floor next to it (the machine's speed drifts by tens of percent over
+minutes); the disks are synced before each (a conversion's writeback is not the next
+run's). In-process, the time of the writers' parts is printed too (forward
+kinematics, encoding and writing), for the first 200 files.
 
 Printed per run: wall time, frames per second, frames per second per worker, and the
 **per-file cost**, ``wall · workers / files``, against the floor's time per file (target:
@@ -64,15 +72,54 @@ def make_collection(data: Path, folder: Path, n_files: int, seed: int = 0) -> in
 def floor(folder: Path) -> tuple[float, int]:
     """Seconds to read and parse every file of ``folder`` (this process), and the frames read."""
     files = sorted(folder.rglob("*.bvh"))
+    os.sync()  # the last conversion's writeback is not this run's
     t0 = time.perf_counter()
     frames = sum(load_clip(p).n_frames for p in files)
     return time.perf_counter() - t0, frames
+
+
+def writer_parts(folder: Path, out: Path, n: int = 200) -> dict[str, float]:
+    """Milliseconds per file, in this process, of parsing and of each writer's parts (first ``n`` files)."""
+    from mocap_gpdm.io import save_mcap, save_parquet
+    from mocap_gpdm.kinematics import joint_positions, joint_positions_and_local_rotations
+
+    files = sorted(folder.rglob("*.bvh"))[:n]
+    out.mkdir(parents=True, exist_ok=True)
+    clips = [load_clip(p) for p in files]
+    parts = {
+        "parse": lambda: [load_clip(p) for p in files],
+        "forward kinematics (positions)": lambda: [joint_positions(c) for c in clips],
+        "forward kinematics (positions and local rotations)": lambda: [
+            joint_positions_and_local_rotations(c) for c in clips
+        ],  # fmt: skip
+        "save_mcap (all of it)": lambda: [save_mcap(c, out / "a.mcap") for c in clips],
+        "save_parquet (all of it)": lambda: [save_parquet(c, out / "a.parquet") for c in clips],
+    }
+    times = {}
+    for name, fn in parts.items():
+        fn()  # warm-up
+        t0 = time.perf_counter()
+        fn()
+        times[name] = 1e3 * (time.perf_counter() - t0) / len(files)
+    return times
+
+
+def warm_cluster(jobs: int):
+    """A running local Dask cluster of ``jobs`` single-threaded workers that have imported the converter."""
+    import distributed
+
+    cluster = distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=40)  # fmt: skip
+    with distributed.Client(cluster) as client:
+        client.run(__import__, "mocap_gpdm.convert")
+    return cluster
 
 
 def convert_run(folder: Path, out: Path, to: str, scheduler: str, jobs: int) -> tuple[float, int]:
     """Wall seconds of converting ``folder`` to ``to`` in a fresh ``out``, and the files that failed."""
     shutil.rmtree(out, ignore_errors=True)
     pairs = plan_conversion([folder], to, out)
+    os.sync()
     t0 = time.perf_counter()
     results = convert_files(pairs, to, jobs=jobs, scheduler=scheduler)
     return time.perf_counter() - t0, sum(r.status == "failed" for r in results)
@@ -99,38 +146,52 @@ def main(argv: list[str] | None = None) -> int:
         frames = make_collection(Path(args.data), collection, args.files)
         print(f"{args.files} BVH files, {frames} frames, generated in {time.perf_counter() - t0:.1f} s", flush=True)
         floor_s, _ = floor(collection)
-        per_file_floor = floor_s / args.files
         print(f"floor (read and parse): {floor_s:.2f} s, {frames / floor_s:,.0f} frames/s, "
-              f"{1e3 * per_file_floor:.2f} ms per file", flush=True)  # fmt: skip
-        runs = [("processes", 1), ("processes", args.jobs)] + ([] if args.no_dask else [("dask", args.jobs)])
+              f"{1e3 * floor_s / args.files:.2f} ms per file", flush=True)  # fmt: skip
+        parts = writer_parts(collection, tmp / "parts")
+        print("in-process ms per file: " + ", ".join(f"{k} {v:.2f}" for k, v in parts.items()), flush=True)
+        runs = [("processes", 1), ("processes", args.jobs)]
+        runs += [] if args.no_dask else [("dask", args.jobs), ("running dask", args.jobs)]
+        cluster = None if args.no_dask else warm_cluster(args.jobs)
         rows = []
-        for to in ("mcap", "parquet"):
-            for scheduler, jobs in runs:
-                wall, failed = convert_run(collection, tmp / f"{to}-{scheduler}-{jobs}", to, scheduler, jobs)
-                per_file = wall * jobs / args.files
-                row = {"to": to, "scheduler": scheduler, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
-                       "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * per_file,
-                       "ratio": per_file / per_file_floor, "failed": failed}  # fmt: skip
-                rows.append(row)
-                print(f"BVH → {to:7s} {scheduler:9s} × {jobs}: {wall:6.2f} s, {row['frames_per_s']:9,.0f} frames/s "
-                      f"({row['frames_per_s_per_worker']:8,.0f} per worker), {row['per_file_ms']:.2f} ms per file "
-                      f"per worker = {row['ratio']:.2f} × the floor" + (f", {failed} failed" if failed else ""),
-                      flush=True)  # fmt: skip
+        try:
+            for to in ("mcap", "parquet"):
+                for label, jobs in runs:
+                    scheduler = cluster.scheduler_address if label == "running dask" else label
+                    near_floor, _ = floor(collection)
+                    wall, failed = convert_run(collection, tmp / f"{to}-{label}-{jobs}", to, scheduler, jobs)
+                    per_file = wall * jobs / args.files
+                    row = {"to": to, "scheduler": label, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
+                           "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * per_file,
+                           "floor_ms": 1e3 * near_floor / args.files, "ratio": per_file * args.files / near_floor,
+                           "failed": failed}  # fmt: skip
+                    rows.append(row)
+                    print(f"BVH → {to:7s} {label:12s} × {jobs}: {wall:6.2f} s, {row['frames_per_s']:9,.0f} frames/s "
+                          f"({row['frames_per_s_per_worker']:8,.0f} per worker), {row['per_file_ms']:.2f} ms per "
+                          f"file per worker = {row['ratio']:.2f} × the floor of {row['floor_ms']:.2f} ms"
+                          + (f", {failed} failed" if failed else ""), flush=True)  # fmt: skip
+        finally:
+            if cluster is not None:
+                cluster.close()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             check=False).stdout.strip()  # fmt: skip
     lines = ["# Converting a collection against reading it", "",
              f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
              f"{platform.platform()}, {os.cpu_count()} cores.", "",
              f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file). Floor: "
-             f"read and parse every file in one process, {floor_s:.2f} s ({frames / floor_s:,.0f} frames/s, "
-             f"{1e3 * per_file_floor:.2f} ms per file). Per-file cost: wall time × workers / files (target ≤ 2× the "
-             "floor's time per file).", "",
+             f"read and parse every file in one process ({floor_s:.2f} s at the start, {frames / floor_s:,.0f} "
+             f"frames/s), measured again right before each conversion, whose ratio is against that floor. Per-file "
+             "cost: wall time × workers / files (target ≤ 2× the floor's time per file). *running dask*: a local "
+             "cluster started, and its workers' imports done, before the timing (a user's own cluster, "
+             "`--scheduler tcp://…`); *dask*: the run starts and stops its cluster.", "",
              "| conversion | scheduler | workers | wall s | frames/s | frames/s per worker | ms per file per worker | "
-             "× floor |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+             "floor ms per file | × floor |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
     for r in rows:
         lines.append(f"| BVH → {r['to']} | {r['scheduler']} | {r['jobs']} | {r['wall_s']:.2f} | "
                      f"{r['frames_per_s']:,.0f} | {r['frames_per_s_per_worker']:,.0f} | {r['per_file_ms']:.2f} | "
-                     f"**{r['ratio']:.2f}** |")  # fmt: skip
+                     f"{r['floor_ms']:.2f} | **{r['ratio']:.2f}** |")  # fmt: skip
+    lines += ["", "In one process, ms per file (first 200 files):", "", "| part | ms per file |", "| --- | ---: |"]
+    lines += [f"| {k} | {v:.2f} |" for k, v in parts.items()]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")

@@ -6,7 +6,14 @@ import os
 
 import pytest
 
-from mocap_gpdm.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from mocap_gpdm.atomic import (
+    OutputError,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+    deferred_sync,
+    sync_filesystem,
+)
 
 
 def test_write_and_replace(tmp_path):
@@ -123,3 +130,23 @@ def test_a_zombie_is_not_a_live_writer():
         assert process_alive(os.getpid())
     finally:
         child.wait()
+
+
+def test_deferred_sync_leaves_out_the_fsync_and_only_inside(tmp_path, monkeypatch):
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    atomic_write_bytes(tmp_path / "a", b"1")
+    assert len(synced) == 1
+    with deferred_sync():
+        atomic_write_bytes(tmp_path / "b", b"2")
+    assert len(synced) == 1 and (tmp_path / "b").read_bytes() == b"2"
+    atomic_write_bytes(tmp_path / "c", b"3")
+    assert len(synced) == 2
+
+
+def test_sync_filesystem(tmp_path):
+    sync_filesystem(tmp_path)
+    with pytest.raises(OSError):
+        sync_filesystem(tmp_path / "missing")
+    assert issubclass(OutputError, OSError)

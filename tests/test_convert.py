@@ -92,6 +92,20 @@ def test_every_format_on_two_processes(folder, tmp_path):
     assert (tables / "index.parquet").read_bytes() == kept
 
 
+def test_outputs_are_synced_before_they_are_recorded(folder, tmp_path, monkeypatch):
+    """Group commit: the workers leave the fsync out; their outputs are synced together, then recorded."""
+    import mocap_gpdm.convert as convert_module
+
+    events = []
+    real_sync, real_record = convert_module.sync_filesystem, Manifest.record
+    monkeypatch.setattr(convert_module, "sync_filesystem", lambda root: (events.append("sync"), real_sync(root)))
+    monkeypatch.setattr(Manifest, "record", lambda self, *a, **k: (events.append("record"), real_record(self, *a, **k)))
+    results = convert_files(plan_conversion([folder], "mcap", tmp_path / "out"), "mcap", jobs=2)
+    assert {c.status for c in results} == {"written"}
+    assert events.count("record") == len(results) and events[0] == "sync"
+    assert Manifest.load(tmp_path / "out").entries.keys() == {"cmu/02_01.mcap", "markers.mcap", "walk.mcap"}
+
+
 def test_up_to_date_outputs_are_skipped(folder, tmp_path):
     pairs = plan_conversion([folder / "walk.bvh", folder / "cmu" / "02_01.amc"], "mcap", tmp_path / "out")
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1)] == ["written", "written"]

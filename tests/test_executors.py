@@ -8,7 +8,7 @@ import builtins
 import pytest
 
 from mocap_gpdm.errors import InputError
-from mocap_gpdm.executors import WorkerLost, check_scheduler, run_jobs
+from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
 from tests.jobs_for_tests import square_or_die
 
 
@@ -73,6 +73,15 @@ def test_jobs_run_on_a_dask_scheduler_and_a_lost_worker_fails_only_its_job(dask_
     out = _collect([(x, 3) for x in range(6)], scheduler=dask_cluster.scheduler_address)
     assert {i: r for i, (r, e) in out.items() if e is None} == {i: i * i for i in range(6) if i != 3}
     assert isinstance(out[3][1], WorkerLost) and "KilledWorker" in str(out[3][1])  # alone, it killed them again
+
+
+def test_dask_batches_jobs_and_a_lost_worker_still_fails_only_its_job(dask_cluster):
+    """40 jobs on two workers: tasks of two; the job that kills its worker does not take its task's partner."""
+    assert dask_batch(40, 2) == 2 and dask_batch(5, 2) == 1 and dask_batch(10**6, 2) == DASK_MAX_BATCH
+    out = _collect([(x, 7) for x in range(40)] + [(-1,)], scheduler=dask_cluster.scheduler_address, jobs=2)
+    assert {i: r for i, (r, e) in out.items() if e is None} == {i: i * i for i in range(40) if i != 7}
+    assert isinstance(out[7][1], WorkerLost)
+    assert isinstance(out[40][1], ValueError) and "negative" in str(out[40][1])  # the job's own error, in-band
 
 
 def test_a_local_dask_cluster_starts_and_stops_for_the_jobs():
