@@ -12,10 +12,12 @@ random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
   cluster a user keeps; started and warmed up before the timing), each into a fresh
   folder (so nothing is skipped; the manifest's hashing is included).
 
-The floor is measured again right before every conversion, and each conversion's ratio
-is against the floor next to it (the machine's speed drifts by tens of percent over
-minutes); the disks are synced before each (a conversion's writeback is not the next
-run's). In-process, the time of the writers' parts is printed too (forward
+The floor of ``k`` workers (parsing alone, on a process pool of ``k``: two workers on
+this machine's two virtual cores each parse slower than one alone) is measured again
+right before every conversion on ``k`` workers, after syncing the disks (a conversion's
+writeback is not the next run's); each conversion's ratio is against the fastest floor
+of its worker count in the run (the machine's speed drifts by tens of percent over
+minutes; the fastest floor gives the largest, least flattering ratios). In-process, the time of the writers' parts is printed too (forward
 kinematics, encoding and writing), for the first 200 files.
 
 Printed per run: wall time, frames per second, frames per second per worker, and the
@@ -37,6 +39,7 @@ import sys
 import tempfile
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -69,12 +72,21 @@ def make_collection(data: Path, folder: Path, n_files: int, seed: int = 0) -> in
     return total
 
 
-def floor(folder: Path) -> tuple[float, int]:
-    """Seconds to read and parse every file of ``folder`` (this process), and the frames read."""
+def _frames_of(path: Path) -> int:
+    return load_clip(path).n_frames
+
+
+def floor(folder: Path, jobs: int = 1) -> tuple[float, int]:
+    """Seconds to read and parse every file of ``folder``, and the frames read: in this process
+    (``jobs=1``) or on a process pool of ``jobs`` workers (its start included, as in a conversion)."""
     files = sorted(folder.rglob("*.bvh"))
     os.sync()  # the last conversion's writeback is not this run's
     t0 = time.perf_counter()
-    frames = sum(load_clip(p).n_frames for p in files)
+    if jobs == 1:
+        frames = sum(map(_frames_of, files))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            frames = sum(pool.map(_frames_of, files, chunksize=8))
     return time.perf_counter() - t0, frames
 
 
@@ -154,34 +166,45 @@ def main(argv: list[str] | None = None) -> int:
         runs += [] if args.no_dask else [("dask", args.jobs), ("running dask", args.jobs)]
         cluster = None if args.no_dask else warm_cluster(args.jobs)
         rows = []
+        floors: dict[int, list[float]] = {1: [floor_s]}
         try:
             for to in ("mcap", "parquet"):
                 for label, jobs in runs:
                     scheduler = cluster.scheduler_address if label == "running dask" else label
-                    near_floor, _ = floor(collection)
+                    floors.setdefault(jobs, []).append(floor(collection, jobs)[0])
                     wall, failed = convert_run(collection, tmp / f"{to}-{label}-{jobs}", to, scheduler, jobs)
                     per_file = wall * jobs / args.files
                     row = {"to": to, "scheduler": label, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
                            "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * per_file,
-                           "floor_ms": 1e3 * near_floor / args.files, "ratio": per_file * args.files / near_floor,
                            "failed": failed}  # fmt: skip
                     rows.append(row)
+                    near = 1e3 * floors[jobs][-1] * jobs / args.files
                     print(f"BVH → {to:7s} {label:12s} × {jobs}: {wall:6.2f} s, {row['frames_per_s']:9,.0f} frames/s "
                           f"({row['frames_per_s_per_worker']:8,.0f} per worker), {row['per_file_ms']:.2f} ms per "
-                          f"file per worker = {row['ratio']:.2f} × the floor of {row['floor_ms']:.2f} ms"
+                          f"file per worker (parsing alone on {jobs}: {near:.2f} ms)"
                           + (f", {failed} failed" if failed else ""), flush=True)  # fmt: skip
         finally:
             if cluster is not None:
                 cluster.close()
+    best = {jobs: 1e3 * min(f) * jobs / args.files for jobs, f in floors.items()}  # ms per file per worker
+    for r in rows:
+        r["floor_ms"] = best[r["jobs"]]
+        r["ratio"] = r["per_file_ms"] / best[r["jobs"]]
+        print(f"BVH → {r['to']:7s} {r['scheduler']:12s} × {r['jobs']}: {r['ratio']:.2f} × the floor of "
+              f"{r['floor_ms']:.2f} ms per file per worker")  # fmt: skip
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             check=False).stdout.strip()  # fmt: skip
     lines = ["# Converting a collection against reading it", "",
              f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
              f"{platform.platform()}, {os.cpu_count()} cores.", "",
              f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file). Floor: "
-             f"read and parse every file in one process ({floor_s:.2f} s at the start, {frames / floor_s:,.0f} "
-             f"frames/s), measured again right before each conversion, whose ratio is against that floor. Per-file "
-             "cost: wall time × workers / files (target ≤ 2× the floor's time per file). *running dask*: a local "
+             f"read and parse every file ({floor_s:.2f} s in one process at the start, {frames / floor_s:,.0f} "
+             "frames/s), on as many worker processes as the conversion, measured right before each conversion "
+             "after a sync of the disks; a ratio is against the fastest floor of its worker count in the run ("
+             + ", ".join(f"{len(f)} floors of {j} worker{'s' * (j > 1)}: "
+                         + " / ".join(f"{1e3 * x * j / args.files:.2f}" for x in f) + " ms per file per worker"
+                         for j, f in sorted(floors.items()))
+             + "). Per-file cost: wall time × workers / files (target ≤ 2× the floor's). *running dask*: a local "
              "cluster started, and its workers' imports done, before the timing (a user's own cluster, "
              "`--scheduler tcp://…`); *dask*: the run starts and stops its cluster.", "",
              "| conversion | scheduler | workers | wall s | frames/s | frames/s per worker | ms per file per worker | "
