@@ -4,7 +4,8 @@ A synthetic collection of ``--files`` BVH files (default 1000) is generated from
 clips (every BVH and ASF/AMC clip of ``--data``, cut into windows of 100 to 300 frames at
 random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
 
-* **floor**: every file read and parsed by ``mocap_gpdm.io.load_clip``, in this process;
+* **floor**: every file read and parsed by ``mocap_gpdm.io.load_clip`` and nothing else, in
+  this process and on a process pool of ``--jobs`` workers;
 * **BVH → MCAP** and **BVH → Parquet** with ``mocap_gpdm.convert.convert_files`` on the
   process pool with 1 and ``--jobs`` workers, on a local Dask cluster of ``--jobs``
   single-threaded workers that the run starts and stops (``--scheduler dask``, its start
@@ -16,15 +17,16 @@ The floor of ``k`` workers (parsing alone, on a process pool of ``k``: two worke
 this machine's two virtual cores each parse slower than one alone) is measured again
 right before every conversion on ``k`` workers, after syncing the disks (a conversion's
 writeback is not the next run's); each conversion's ratio is against the fastest floor
-of its worker count in the run (the machine's speed drifts by tens of percent over
-minutes; the fastest floor gives the largest, least flattering ratios). In-process, the time of the writers' parts is printed too (forward
-kinematics, encoding and writing), for the first 200 files.
+of its worker count in the run, the first one included (the machine's speed drifts by
+tens of percent over minutes; the fastest floor gives the largest, least flattering
+ratios). In-process, the time of the writers' parts is printed too (forward kinematics,
+encoding and writing), for the first 200 files.
 
 Printed per run: wall time, frames per second, frames per second per worker, and the
 **per-file cost**, ``wall · workers / files``, against the floor's time per file (target:
 at most 2×). Writes ``data/results/bench_convert.md``.
 
-Run ``python scripts/bench_convert.py`` (about 5 minutes on 2 cores; ``--files 200`` for a
+Run ``python scripts/bench_convert.py`` (about 6 minutes on 2 cores; ``--files 200`` for a
 quick look).
 """
 
