@@ -36,7 +36,7 @@ __all__ = [
     "local_offsets",
     "forward_kinematics",
     "joint_positions",
-    "joint_positions_and_local_rotations",
+    "local_and_world_poses",
     "joint_poses",
 ]
 
@@ -201,19 +201,21 @@ def joint_positions(clip: Clip, end_sites: bool = False) -> Array:
     return np.concatenate([world_p, sites], axis=1)
 
 
-def joint_positions_and_local_rotations(clip: Clip) -> tuple[Array, Array]:
-    """:func:`joint_positions` and :func:`local_rotations` together, the rotations computed once.
+def local_and_world_poses(clip: Clip) -> tuple[Array, Array, Array]:
+    """:func:`local_rotations` and :func:`forward_kinematics` together, the local rotations computed once.
 
     Returns
     -------
+    local_q : ndarray, shape (F, J, 4)
+        Local rotations, unit quaternions (w, x, y, z).
+    world_q : ndarray, shape (F, J, 4)
+        World rotations.
     p : ndarray, shape (F, J, 3)
         World positions in the file's length unit.
-    q : ndarray, shape (F, J, 4)
-        Local rotations, unit quaternions (w, x, y, z).
     """
     _check_clip(clip)
     local_q = _local_rotations(clip.skeleton, clip.values)
-    return _forward(clip.skeleton, clip.values, local_q)[1], local_q
+    return (local_q, *_forward(clip.skeleton, clip.values, local_q))
 
 
 def joint_poses(clip: Clip) -> Array:

@@ -95,7 +95,7 @@ def floor(folder: Path, jobs: int = 1) -> tuple[float, int]:
 def writer_parts(folder: Path, out: Path, n: int = 200) -> dict[str, float]:
     """Milliseconds per file, in this process, of parsing and of each writer's parts (first ``n`` files)."""
     from mocap_gpdm.io import save_mcap, save_parquet
-    from mocap_gpdm.kinematics import joint_positions, joint_positions_and_local_rotations
+    from mocap_gpdm.kinematics import joint_positions, local_and_world_poses
 
     files = sorted(folder.rglob("*.bvh"))[:n]
     out.mkdir(parents=True, exist_ok=True)
@@ -103,9 +103,7 @@ def writer_parts(folder: Path, out: Path, n: int = 200) -> dict[str, float]:
     parts = {
         "parse": lambda: [load_clip(p) for p in files],
         "forward kinematics (positions)": lambda: [joint_positions(c) for c in clips],
-        "forward kinematics (positions and local rotations)": lambda: [
-            joint_positions_and_local_rotations(c) for c in clips
-        ],  # fmt: skip
+        "forward kinematics (local and world poses)": lambda: [local_and_world_poses(c) for c in clips],  # fmt: skip
         "save_mcap (all of it)": lambda: [save_mcap(c, out / "a.mcap") for c in clips],
         "save_parquet (all of it)": lambda: [save_parquet(c, out / "a.parquet") for c in clips],
     }

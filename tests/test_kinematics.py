@@ -15,7 +15,7 @@ from mocap_gpdm.kinematics import (
     forward_kinematics,
     joint_poses,
     joint_positions,
-    joint_positions_and_local_rotations,
+    local_and_world_poses,
     local_offsets,
     local_rotations,
 )
@@ -178,9 +178,10 @@ def test_poses_agree_with_positions_and_rotations(rng):
     np.testing.assert_allclose(t2, p, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(local_rotations(clip), axis=-1), 1.0, atol=1e-12)
     np.testing.assert_allclose(np.einsum("...i,...i->...", dq[..., :4], dq[..., 4:]), 0.0, atol=1e-12)
-    both = joint_positions_and_local_rotations(clip)  # the same numbers, the rotations computed once
-    np.testing.assert_array_equal(both[0], p)
-    np.testing.assert_array_equal(both[1], local_rotations(clip))
+    local_q, world_q, world_p = local_and_world_poses(clip)  # the same numbers, the rotations computed once
+    np.testing.assert_array_equal(world_p, p)
+    np.testing.assert_array_equal(world_q, q)
+    np.testing.assert_array_equal(local_q, local_rotations(clip))
 
 
 # --------------------------------------------------------------------------- an independent published reader

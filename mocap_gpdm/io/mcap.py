@@ -12,11 +12,20 @@ as ROS 2 ``.msg`` text, so that no ROS installation is needed to read or write t
   (quaternions wxyz, flattened);
 * topic ``/mocap/joints``, schema ``sensor_msgs/msg/PointCloud2``: the joint positions in
   metres, float32, frame ``world``, turned so that z is up (ROS REP 103; a y-up file maps
-  ``(x, y, z) → (x, -z, y)``), which rerun decodes into ``Points3D``.
+  ``(x, y, z) → (x, -z, y)``), which rerun decodes into ``Points3D``;
+* topic ``/tf``, schema ``tf2_msgs/msg/TFMessage`` (DESIGN.md §13): per frame one transform
+  per joint, child frame the joint's name, parent frame its parent's name (a root's:
+  ``world``), in metres with z up, composing to the joint positions of ``/mocap/joints``
+  (float64); rerun makes it a tree of ``Transform3D`` frames, Foxglove a transform tree.
 
-Message log times are the frame times in nanoseconds from 0. ``rerun FILE.mcap`` (or
-``rerun mcap convert FILE.mcap -o FILE.rrd``) shows the joints moving as points over the
-``message_log_time`` timeline and the frames as queryable ``mocap_gpdm.msg.Frame`` structs.
+Message log and publish times, and the header stamps, are the frame times from
+:data:`EPOCH_NS` (2000-01-01 00:00:00 UTC; ``start_ns`` chooses another start). ``rerun
+FILE.mcap`` (or ``rerun mcap convert FILE.mcap -o FILE.rrd``) shows the joints moving as
+points and as a transform tree over the ``message_log_time`` timeline, and the frames as
+queryable ``mocap_gpdm.msg.Frame`` structs. Chunks are lz4-compressed (the float64
+channels compress by a quarter; zstd gains 8 % more for four times the time);
+the records are laid out by :mod:`~mocap_gpdm.io._mcap_writer` and the ROS 2 messages
+encoded by :mod:`~mocap_gpdm.io._ros2`, for all frames at once.
 
 A written file is covered by CRCs (chunk CRCs, the data-section CRC, which also covers the
 metadata record, and the summary CRC); :func:`read_mcap` checks them all and the records
@@ -43,17 +52,29 @@ from .. import __version__
 from ..atomic import atomic_path
 from ..core.clip import Clip, Skeleton
 from ..errors import InputError
-from ..kinematics import joint_positions_and_local_rotations
+from ..geometry.quaternion import _qconj, _qmul, _rotate
+from ..kinematics import local_and_world_poses
 from ._checks import check_finite_positions, check_frame_time
 from ._mcap_writer import McapChannel, McapSchema, mcap_file
+from ._ros2 import POINTCLOUD2_MSG, TFMESSAGE_MSG, _CdrReader, _CdrRows, pointcloud_messages, tf_messages
 from ._skeleton_json import skeleton_from_json, skeleton_json
 from ._text import plain_float, plain_int, read_bytes
 from .errors import MocapFormatError
 
-__all__ = ["save_mcap", "read_mcap", "FRAME_TOPIC", "JOINTS_TOPIC", "MAX_CHUNK_BYTES"]
+__all__ = [
+    "save_mcap",
+    "read_mcap",
+    "tf_frame_names",
+    "EPOCH_NS",
+    "FRAME_TOPIC",
+    "JOINTS_TOPIC",
+    "TF_TOPIC",
+    "MAX_CHUNK_BYTES",
+    "WORLD_FRAME",
+]
 
 FORMAT, VERSION = "mocap_gpdm.clip", "1"
-FRAME_TOPIC, JOINTS_TOPIC = "/mocap/frame", "/mocap/joints"
+FRAME_TOPIC, JOINTS_TOPIC, TF_TOPIC = "/mocap/frame", "/mocap/joints", "/tf"
 FRAME_SCHEMA = "mocap_gpdm/msg/Frame"
 FRAME_MSG = """\
 # One frame of a mocap clip (mocap_gpdm): raw channel values and what they mean.
@@ -64,118 +85,6 @@ float64[] root_translation
 float64[] joint_positions
 float64[] local_rotations
 """
-_SEP = "\n" + "=" * 80 + "\n"
-POINTCLOUD2_MSG = _SEP.join([
-    "std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\n"
-    "bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense",
-    "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id",
-    "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec",
-    "MSG: sensor_msgs/PointField\nuint8 INT8=1\nuint8 UINT8=2\nuint8 INT16=3\nuint8 UINT16=4\n"
-    "uint8 INT32=5\nuint8 UINT32=6\nuint8 FLOAT32=7\nuint8 FLOAT64=8\n"
-    "string name\nuint32 offset\nuint8 datatype\nuint32 count",
-])  # fmt: skip
-_CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
-
-
-class _CdrRows:
-    """The subset of XCDR1 (little endian) the two messages need, for ``n`` messages of one layout at once.
-
-    Every field is written for all messages together (a value or a row per message), so
-    the messages are the rows of one (n, bytes) array: fields of the same types and array
-    lengths sit at the same offsets in every message, and alignment (counted from the
-    payload, after the 4-byte encapsulation header) is the same for all of them.
-    """
-
-    def __init__(self, n: int) -> None:
-        self.n = int(n)
-        self.blocks: list[np.ndarray] = [np.broadcast_to(np.frombuffer(_CDR_LE, np.uint8), (self.n, 4))]
-        self.size = 4
-
-    def _put(self, block: np.ndarray) -> None:
-        block = np.ascontiguousarray(block).view(np.uint8).reshape(self.n, -1)
-        self.blocks.append(block)
-        self.size += block.shape[1]
-
-    def _align(self, size: int) -> None:
-        pad = (-(self.size - 4)) % size
-        if pad:
-            self._put(np.zeros((self.n, pad), np.uint8))
-
-    def _scalar(self, v, dtype: str, size: int) -> None:
-        self._align(size)
-        self._put(np.broadcast_to(np.asarray(v, dtype=dtype), (self.n,)).astype(dtype).reshape(self.n, 1))
-
-    def u8(self, v) -> None:
-        self._scalar(v, "<u1", 1)
-
-    def u32(self, v) -> None:
-        self._scalar(v, "<u4", 4)
-
-    def i32(self, v) -> None:
-        self._scalar(v, "<i4", 4)
-
-    def f64(self, v) -> None:
-        self._scalar(v, "<f8", 8)
-
-    def string(self, s: str) -> None:
-        raw = s.encode() + b"\x00"
-        self.u32(len(raw))
-        self._put(np.broadcast_to(np.frombuffer(raw, np.uint8), (self.n, len(raw))))
-
-    def f64_array(self, a: np.ndarray) -> None:
-        """One float64 sequence per message: ``a`` (n, k)."""
-        a = np.asarray(a, dtype="<f8").reshape(self.n, -1)
-        self.u32(a.shape[1])
-        if a.shape[1]:
-            self._align(8)
-            self._put(a)
-
-    def u8_array(self, data: np.ndarray) -> None:
-        """One byte sequence per message: ``data`` (n, m) uint8."""
-        data = np.asarray(data, dtype=np.uint8).reshape(self.n, -1)
-        self.u32(data.shape[1])
-        self._put(data)
-
-    def rows(self) -> np.ndarray:
-        """The messages, shape (n, bytes)."""
-        return np.concatenate(self.blocks, axis=1) if self.n else np.zeros((0, self.size), np.uint8)
-
-
-class _CdrReader:
-    """Reads the frame message back; every read checks that the message holds the bytes it needs."""
-
-    def __init__(self, data: bytes) -> None:
-        if bytes(data[:4]) != _CDR_LE:
-            raise InputError("not little-endian CDR")
-        self.data, self.pos = memoryview(data), 4
-
-    def _align(self, size: int) -> None:
-        self.pos += (-(self.pos - 4)) % size
-
-    def _take(self, size: int) -> int:
-        start, self.pos = self.pos, self.pos + size
-        if self.pos > len(self.data):
-            raise InputError(f"message of {len(self.data)} bytes ends inside a field at byte {start}")
-        return start
-
-    def u32(self) -> int:
-        self._align(4)
-        (v,) = struct.unpack_from("<I", self.data, self._take(4))
-        return v
-
-    def f64(self) -> float:
-        self._align(8)
-        (v,) = struct.unpack_from("<d", self.data, self._take(8))
-        return v
-
-    def f64_array(self) -> np.ndarray:
-        n = self.u32()
-        if n:
-            self._align(8)
-        if self.pos + 8 * n > len(self.data):
-            raise InputError(f"message of {len(self.data)} bytes is shorter than its array of {n} float64")
-        start = self._take(8 * n)
-        return np.frombuffer(self.data[start : self.pos], dtype="<f8").astype(np.float64)
 
 
 def _frame_messages(times: np.ndarray, values: np.ndarray, root: np.ndarray, positions: np.ndarray,
@@ -190,30 +99,6 @@ def _frame_messages(times: np.ndarray, values: np.ndarray, root: np.ndarray, pos
     return w.rows()
 
 
-def _pointcloud_messages(t_ns: np.ndarray, xyz_m: np.ndarray) -> np.ndarray:
-    """The ``sensor_msgs/msg/PointCloud2`` messages of every frame's points ``xyz_m`` (frames, J, 3)."""
-    n, J = xyz_m.shape[0], xyz_m.shape[1]
-    w = _CdrRows(n)
-    sec, nsec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
-    w.i32(sec)
-    w.u32(nsec)
-    w.string("world")
-    w.u32(1)
-    w.u32(J)
-    w.u32(3)
-    for i, name in enumerate("xyz"):
-        w.string(name)
-        w.u32(4 * i)
-        w.u8(7)  # FLOAT32
-        w.u32(1)
-    w.u8(0)  # little endian
-    w.u32(12)
-    w.u32(12 * J)
-    w.u8_array(np.ascontiguousarray(xyz_m, dtype="<f4").reshape(n, -1).view(np.uint8))
-    w.u8(np.isfinite(xyz_m).reshape(n, -1).all(axis=1))  # is_dense: no NaN points (missing markers)
-    return w.rows()
-
-
 def _z_up(xyz: np.ndarray, up_axis: str) -> np.ndarray:
     """Rotate positions (..., 3) so that the file's up axis becomes z (a proper rotation)."""
     x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
@@ -224,7 +109,42 @@ def _z_up(xyz: np.ndarray, up_axis: str) -> np.ndarray:
     return xyz
 
 
-def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
+#: Where the log times of a written file start: 2000-01-01 00:00:00 UTC, in ns since the Unix epoch.
+EPOCH_NS = 946_684_800 * 10**9
+#: The fixed frame of ``/mocap/joints`` and the parent of the roots' transforms in ``/tf``.
+WORLD_FRAME = "world"
+_Z_UP = {"x": np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0]), "y": np.array([np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0]),
+         "z": np.array([1.0, 0.0, 0.0, 0.0])}  # fmt: skip
+
+
+def tf_frame_names(skeleton: Skeleton) -> tuple[list[str], list[str]]:
+    """``(parent frame ids, child frame ids)`` of the joints' transforms in ``/tf``.
+
+    A joint's frame is its name (``joint_J`` for an empty one), a root's parent is
+    :data:`WORLD_FRAME` (``world_`` and more underscores while a joint has that name).
+    """
+    children = [name or f"joint_{j}" for j, name in enumerate(skeleton.joint_names)]
+    world = WORLD_FRAME
+    while world in children:
+        world += "_"
+    return [world if p < 0 else children[p] for p in skeleton.parents], children
+
+
+def _tf_poses(world_q: np.ndarray, xyz_m: np.ndarray, parents: np.ndarray, up_axis: str
+              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Every joint's pose in its parent's frame (a root's in the z-up world): translations (F, J, 3) m, rotations."""
+    q = _qmul(np.broadcast_to(_Z_UP[up_axis], world_q.shape), world_q)  # world rotations, z up
+    parents = np.asarray(parents)
+    child = np.flatnonzero(parents >= 0)
+    t, r = xyz_m.copy(), q.copy()
+    if child.size:
+        inv = _qconj(q[:, parents[child]])
+        t[:, child] = _rotate(inv, xyz_m[:, child] - xyz_m[:, parents[child]])
+        r[:, child] = _qmul(inv, q[:, child])
+    return t, r
+
+
+def save_mcap(clip: Clip, path: str | os.PathLike[str], *, start_ns: int = EPOCH_NS) -> Path:
     """Write ``clip`` as an MCAP file (layout in the module docstring), atomically.
 
     Parameters
@@ -232,29 +152,41 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str]) -> Path:
     clip : Clip
     path : str or PathLike
         Destination, replaced if it exists.
+    start_ns : int
+        Log time of the first frame, ns since the Unix epoch (default :data:`EPOCH_NS`,
+        2000-01-01 UTC); frame ``i`` is at ``start_ns + round(i · frame_time · 1e9)``.
 
     Returns
     -------
     Path
     """
     path = Path(path)
-    positions, rotations = joint_positions_and_local_rotations(clip)
-    roots = np.flatnonzero(np.asarray(clip.skeleton.parents) < 0)
+    start_ns = int(start_ns)
+    if not 0 <= start_ns <= 2**62:
+        raise InputError(f"start_ns: expected ns since 1970 in [0, 2^62], got {start_ns}")
+    sk = clip.skeleton
+    rotations, world_q, positions = local_and_world_poses(clip)
+    roots = np.flatnonzero(np.asarray(sk.parents) < 0)
     root = positions[:, roots[0]] if len(roots) else np.zeros((clip.n_frames, 3))
-    xyz_m = _z_up(positions * clip.skeleton.metres_per_unit, clip.skeleton.up_axis).astype(np.float32)
+    xyz = _z_up(positions * sk.metres_per_unit, sk.up_axis)
     metadata = {
-        "format": FORMAT, "version": VERSION, "skeleton": skeleton_json(clip.skeleton),
+        "format": FORMAT, "version": VERSION, "skeleton": skeleton_json(sk),
         "frame_time": repr(clip.frame_time),
         "source": str(clip.source or ""), "n_frames": str(clip.n_frames), "n_channels": str(clip.values.shape[1]),
     }  # fmt: skip
     times = np.arange(clip.n_frames) * clip.frame_time
-    stamps = np.array([round(t * 1e9) for t in times.tolist()], dtype=np.int64)
+    stamps = start_ns + np.array([round(t * 1e9) for t in times.tolist()], dtype=np.int64)
+    parent_frames, child_frames = tf_frame_names(sk)
+    translations, tf_rotations = _tf_poses(world_q, xyz, sk.parents, sk.up_axis)
     pieces = mcap_file(
         profile="ros2", library=f"mocap_gpdm {__version__}",
         schemas=[McapSchema(FRAME_SCHEMA, "ros2msg", FRAME_MSG.encode()),
-                 McapSchema("sensor_msgs/msg/PointCloud2", "ros2msg", POINTCLOUD2_MSG.encode())],
+                 McapSchema("sensor_msgs/msg/PointCloud2", "ros2msg", POINTCLOUD2_MSG.encode()),
+                 McapSchema("tf2_msgs/msg/TFMessage", "ros2msg", TFMESSAGE_MSG.encode())],
         channels=[McapChannel(FRAME_TOPIC, "cdr", 1, _frame_messages(times, clip.values, root, positions, rotations)),
-                  McapChannel(JOINTS_TOPIC, "cdr", 2, _pointcloud_messages(stamps, xyz_m))],
+                  McapChannel(JOINTS_TOPIC, "cdr", 2, pointcloud_messages(stamps, xyz.astype(np.float32), WORLD_FRAME)),
+                  McapChannel(TF_TOPIC, "cdr", 3, tf_messages(stamps, parent_frames, child_frames, translations,
+                                                              tf_rotations))],
         metadata=[(FORMAT, metadata)], log_times=stamps, compression="lz4",
     )  # fmt: skip
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:

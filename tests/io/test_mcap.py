@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from mocap_gpdm.io import MocapFormatError, load_clip, save_mcap
-from mocap_gpdm.io.mcap import FRAME_TOPIC, JOINTS_TOPIC, _CdrReader
+from mocap_gpdm.io._ros2 import _CdrReader
+from mocap_gpdm.io.mcap import EPOCH_NS, FRAME_TOPIC, JOINTS_TOPIC
 from mocap_gpdm.kinematics import joint_positions
 from tests.io.clips import assert_same_clip, real_clips
 from tests.io.fuzzing import write_raw_mcap
@@ -38,7 +39,7 @@ def test_joint_positions_in_metres_with_z_up(tmp_path):
     n = clip.skeleton.n_joints
     points = np.frombuffer(data[-1 - 12 * n : -1], dtype="<f4").reshape(n, 3)
     np.testing.assert_allclose(points, expected[3], rtol=1e-6, atol=1e-6)
-    assert messages[3].log_time == round(3 * clip.frame_time * 1e9)
+    assert messages[3].log_time == EPOCH_NS + round(3 * clip.frame_time * 1e9)  # 2000-01-01 UTC, not 1970
     with open(path, "rb") as fh:
         frames = [m for _, _, m in make_reader(fh).iter_messages(topics=[FRAME_TOPIC])]
     r = _CdrReader(frames[5].data)

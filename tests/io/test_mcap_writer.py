@@ -59,12 +59,12 @@ def test_a_saved_clip_is_what_the_library_writes_for_its_messages(tmp_path):
     """save_mcap's file, read back by the mcap library and written again by its Writer, is the same file."""
     from mcap.reader import make_reader
 
-    clip = load_clip(SAMPLE)  # 480 frames: two chunks
+    clip = load_clip(SAMPLE)  # 480 frames: several chunks
     data = save_mcap(clip, tmp_path / "walk.mcap").read_bytes()
     reader = make_reader(io.BytesIO(data))
     summary = reader.get_summary()
     header = reader.get_header()
-    assert len(summary.chunk_indexes) == 2
+    assert len(summary.chunk_indexes) > 1
     rows: dict[int, list[bytes]] = {}
     times = []
     for _, channel, message in reader.iter_messages(log_time_order=False):

@@ -1,0 +1,272 @@
+"""ROS 2 messages for the MCAP files: the CDR encoding of every frame at once, and the definitions.
+
+Only what :func:`~mocap_gpdm.io.save_mcap` writes is here: ``sensor_msgs/msg/PointCloud2``
+(the joints as points), ``tf2_msgs/msg/TFMessage`` (the joints as a transform tree), and the
+XCDR1 little-endian encoding (``_CdrRows``, ``_CdrReader``) that the project's own frame
+message uses too. A message of one layout is encoded for all frames together: its fields sit
+at the same offsets in every frame's message, so the messages are the rows of one array.
+
+The ``.msg`` texts are those of ROS 2 Humble, with their dependencies appended in the
+``ros2msg`` schema encoding of MCAP (``tests/io/test_ros2.py`` checks them against the
+``rosbags`` typestore, and every written message against ``mcap_ros2``'s decoder).
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["POINTCLOUD2_MSG", "TFMESSAGE_MSG", "pointcloud_messages", "tf_messages"]
+
+#: ``rosbags``' ROS 2 Humble typestore's ``generate_msgdef`` of each type, verbatim.
+POINTCLOUD2_MSG = (
+    "std_msgs/Header header\n"
+    "uint32 height\n"
+    "uint32 width\n"
+    "sensor_msgs/PointField[] fields\n"
+    "bool is_bigendian\n"
+    "uint32 point_step\n"
+    "uint32 row_step\n"
+    "uint8[] data\n"
+    "bool is_dense\n"
+    "================================================================================\n"
+    "MSG: std_msgs/Header\n"
+    "builtin_interfaces/Time stamp\n"
+    "string frame_id\n"
+    "================================================================================\n"
+    "MSG: builtin_interfaces/Time\n"
+    "int32 sec\n"
+    "uint32 nanosec\n"
+    "================================================================================\n"
+    "MSG: sensor_msgs/PointField\n"
+    "uint8 INT8=1\n"
+    "uint8 UINT8=2\n"
+    "uint8 INT16=3\n"
+    "uint8 UINT16=4\n"
+    "uint8 INT32=5\n"
+    "uint8 UINT32=6\n"
+    "uint8 FLOAT32=7\n"
+    "uint8 FLOAT64=8\n"
+    "string name\n"
+    "uint32 offset\n"
+    "uint8 datatype\n"
+    "uint32 count\n"
+)
+TFMESSAGE_MSG = (
+    "geometry_msgs/TransformStamped[] transforms\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/TransformStamped\n"
+    "std_msgs/Header header\n"
+    "string child_frame_id\n"
+    "geometry_msgs/Transform transform\n"
+    "================================================================================\n"
+    "MSG: std_msgs/Header\n"
+    "builtin_interfaces/Time stamp\n"
+    "string frame_id\n"
+    "================================================================================\n"
+    "MSG: builtin_interfaces/Time\n"
+    "int32 sec\n"
+    "uint32 nanosec\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Transform\n"
+    "geometry_msgs/Vector3 translation\n"
+    "geometry_msgs/Quaternion rotation\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Vector3\n"
+    "float64 x\n"
+    "float64 y\n"
+    "float64 z\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Quaternion\n"
+    "float64 x\n"
+    "float64 y\n"
+    "float64 z\n"
+    "float64 w\n"
+)
+CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
+
+
+class _CdrRows:
+    """The subset of XCDR1 (little endian) the messages need, for ``n`` messages of one layout at once.
+
+    Every field is written for all messages together (a value or a row per message), so
+    the messages are the rows of one (n, bytes) array: fields of the same types and array
+    lengths sit at the same offsets in every message, and alignment (counted from the
+    payload, after the 4-byte encapsulation header) is the same for all of them.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self.blocks: list[np.ndarray] = [np.broadcast_to(np.frombuffer(CDR_LE, np.uint8), (self.n, 4))]
+        self.size = 4
+
+    def _put(self, block: np.ndarray) -> None:
+        block = np.ascontiguousarray(block).view(np.uint8).reshape(self.n, -1)
+        self.blocks.append(block)
+        self.size += block.shape[1]
+
+    def _align(self, size: int) -> None:
+        pad = (-(self.size - 4)) % size
+        if pad:
+            self._put(np.zeros((self.n, pad), np.uint8))
+
+    def _scalar(self, v, dtype: str, size: int) -> None:
+        self._align(size)
+        self._put(np.broadcast_to(np.asarray(v, dtype=dtype), (self.n,)).astype(dtype).reshape(self.n, 1))
+
+    def u8(self, v) -> None:
+        self._scalar(v, "<u1", 1)
+
+    def u32(self, v) -> None:
+        self._scalar(v, "<u4", 4)
+
+    def i32(self, v) -> None:
+        self._scalar(v, "<i4", 4)
+
+    def f64(self, v) -> None:
+        self._scalar(v, "<f8", 8)
+
+    def string(self, s: str) -> None:
+        raw = s.encode() + b"\x00"
+        self.u32(len(raw))
+        self._put(np.broadcast_to(np.frombuffer(raw, np.uint8), (self.n, len(raw))))
+
+    def f64_array(self, a: np.ndarray) -> None:
+        """One float64 sequence per message: ``a`` (n, k)."""
+        a = np.asarray(a, dtype="<f8").reshape(self.n, -1)
+        self.u32(a.shape[1])
+        if a.shape[1]:
+            self._align(8)
+            self._put(a)
+
+    def u8_array(self, data: np.ndarray) -> None:
+        """One byte sequence per message: ``data`` (n, m) uint8."""
+        data = np.asarray(data, dtype=np.uint8).reshape(self.n, -1)
+        self.u32(data.shape[1])
+        self._put(data)
+
+    def rows(self) -> np.ndarray:
+        """The messages, shape (n, bytes)."""
+        return np.concatenate(self.blocks, axis=1) if self.n else np.zeros((0, self.size), np.uint8)
+
+
+class _CdrReader:
+    """Reads a message back; every read checks that the message holds the bytes it needs."""
+
+    def __init__(self, data: bytes) -> None:
+        if bytes(data[:4]) != CDR_LE:
+            raise InputError("not little-endian CDR")
+        self.data, self.pos = memoryview(data), 4
+
+    def _align(self, size: int) -> None:
+        self.pos += (-(self.pos - 4)) % size
+
+    def _take(self, size: int) -> int:
+        start, self.pos = self.pos, self.pos + size
+        if self.pos > len(self.data):
+            raise InputError(f"message of {len(self.data)} bytes ends inside a field at byte {start}")
+        return start
+
+    def u32(self) -> int:
+        self._align(4)
+        (v,) = struct.unpack_from("<I", self.data, self._take(4))
+        return v
+
+    def f64(self) -> float:
+        self._align(8)
+        (v,) = struct.unpack_from("<d", self.data, self._take(8))
+        return v
+
+    def f64_array(self) -> np.ndarray:
+        n = self.u32()
+        if n:
+            self._align(8)
+        if self.pos + 8 * n > len(self.data):
+            raise InputError(f"message of {len(self.data)} bytes is shorter than its array of {n} float64")
+        start = self._take(8 * n)
+        return np.frombuffer(self.data[start : self.pos], dtype="<f8").astype(np.float64)
+
+
+def _stamps(t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``builtin_interfaces/Time`` (sec, nanosec) of times in ns."""
+    return np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
+
+
+def pointcloud_messages(t_ns: np.ndarray, xyz_m: np.ndarray, frame_id: str) -> np.ndarray:
+    """``sensor_msgs/msg/PointCloud2`` messages of the points ``xyz_m`` (frames, P, 3) in m; rows (frames, bytes)."""
+    n, P = xyz_m.shape[0], xyz_m.shape[1]
+    w = _CdrRows(n)
+    sec, nsec = _stamps(t_ns)
+    w.i32(sec)
+    w.u32(nsec)
+    w.string(frame_id)
+    w.u32(1)
+    w.u32(P)
+    w.u32(3)
+    for i, name in enumerate("xyz"):
+        w.string(name)
+        w.u32(4 * i)
+        w.u8(7)  # FLOAT32
+        w.u32(1)
+    w.u8(0)  # little endian
+    w.u32(12)
+    w.u32(12 * P)
+    w.u8_array(np.ascontiguousarray(xyz_m, dtype="<f4").reshape(n, -1).view(np.uint8))
+    w.u8(np.isfinite(xyz_m).reshape(n, -1).all(axis=1))  # is_dense: no NaN points (missing markers)
+    return w.rows()
+
+
+def tf_messages(t_ns: np.ndarray, parent_frames: list[str], child_frames: list[str], translations: np.ndarray,
+                rotations: np.ndarray) -> np.ndarray:  # fmt: skip
+    """``tf2_msgs/msg/TFMessage`` messages, one per frame with one transform per joint; rows (frames, bytes).
+
+    Parameters
+    ----------
+    t_ns : ndarray, shape (frames,)
+        Header stamps, ns.
+    parent_frames, child_frames : list of str, length J
+        ``header.frame_id`` and ``child_frame_id`` of each transform.
+    translations : ndarray, shape (frames, J, 3)
+        The child frame's origin in the parent frame (m).
+    rotations : ndarray, shape (frames, J, 4)
+        The child frame's orientation in the parent frame, unit quaternions (w, x, y, z); written
+        in ROS order (x, y, z, w).
+    """
+    n, J = translations.shape[0], translations.shape[1]
+    names, formats, offsets = ["header", "count"], ["V4", "<u4"], [0, 4]
+    pos = 8
+
+    def field(name: str, fmt: str, size: int, align: int) -> None:
+        nonlocal pos
+        pos += (-(pos - 4)) % align
+        names.append(name)
+        formats.append(fmt)
+        offsets.append(pos)
+        pos += size
+
+    texts = []
+    for j in range(J):
+        field(f"stamp{j}", "<i4,<u4", 8, 4)
+        for kind, text in (("parent", parent_frames[j]), ("child", child_frames[j])):
+            raw = text.encode() + b"\x00"
+            texts.append((f"{kind}{j}", raw))
+            field(f"{kind}_len{j}", "<u4", 4, 4)
+            field(f"{kind}{j}", f"S{len(raw)}", len(raw), 1)
+        field(f"transform{j}", "(7,)<f8", 56, 8)
+    rows = np.zeros(n, dtype=np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": pos}))
+    rows["header"] = np.frombuffer(CDR_LE, dtype="V4")[0]
+    rows["count"] = J
+    sec, nsec = _stamps(t_ns)
+    stamp = np.empty(n, dtype="<i4,<u4")
+    stamp["f0"], stamp["f1"] = sec, nsec
+    pose = np.concatenate([translations, rotations[..., 1:], rotations[..., :1]], axis=-1)  # x y z, qx qy qz qw
+    for name, raw in texts:
+        rows[name.replace("parent", "parent_len").replace("child", "child_len")] = len(raw)
+        rows[name] = raw
+    for j in range(J):
+        rows[f"stamp{j}"] = stamp
+        rows[f"transform{j}"] = pose[:, j]
+    return rows.view(np.uint8).reshape(n, pos)
