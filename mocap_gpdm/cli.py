@@ -100,6 +100,7 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mocap-gpdm``."""
+    from .cli_names import BVH_UNITS
     from .cli_names import CONVERT_FORMATS as FORMATS
 
     parser = argparse.ArgumentParser(
@@ -183,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("--jobs", type=int, metavar="N", help="processes (default: all cores)")
     convert.add_argument("--skeleton", type=Path, help="ASF skeleton for AMC clips (default: found next to each)")
     convert.add_argument("--force", action="store_true", help="convert even when the output is up to date")
+    convert.add_argument("--unit", choices=BVH_UNITS, default="file",
+                         help="length unit of --to bvh: file (the input's), m (for Blender) or cm")  # fmt: skip
     convert.add_argument(
         "--scheduler", default="processes", metavar="WHERE",
         help="processes (default), dask (a local cluster of --jobs workers) or tcp://HOST:PORT",
@@ -514,6 +517,8 @@ def _convert(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise _UserError(f"--jobs: expected a positive number of processes, got {args.jobs}")
     check_scheduler(args.scheduler)
+    if args.unit != "file" and args.to != "bvh":
+        raise _UserError(f"--unit: a length unit is for --to bvh, not --to {args.to}")
     pairs = plan_conversion(args.inputs, args.to, args.out)
     check_output_folder(args.out)
     failed = []
@@ -525,7 +530,7 @@ def _convert(args: argparse.Namespace) -> int:
                 failed.append(c)
 
         results = convert_files(pairs, args.to, jobs=args.jobs, skeleton=args.skeleton, force=args.force,
-                                progress=progress, scheduler=args.scheduler)  # fmt: skip
+                                progress=progress, scheduler=args.scheduler, unit=args.unit)  # fmt: skip
     for c in sorted(failed, key=lambda c: str(c.source)):
         message = c.message if c.message.startswith(str(c.source)) else f"{c.source}: {c.message}"
         print(f"mocap-gpdm convert: failed: {message}", file=sys.stderr)

@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .cli_names import BVH_UNITS
+
 __all__ = ["PREDICT_SUMMARY", "PREDICT_DESCRIPTION", "MAX_SAMPLES", "MAX_SAMPLE_FRAMES", "add_predict_arguments",
            "predict"]  # fmt: skip
 
@@ -81,6 +83,8 @@ def add_predict_arguments(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--rrd", type=Path, metavar="FILE", help="write a recording of the prediction (and its samples)")
     p.add_argument("--bvh", type=Path, metavar="FILE", help="write the prediction (the most probable one) as BVH")
+    p.add_argument("--unit", choices=BVH_UNITS, default="file",
+                   help="length unit of --bvh: file (the clip's, default), m (Blender's scale) or cm")  # fmt: skip
     p.add_argument(
         "--npz", type=Path, metavar="FILE",
         help="write joint positions (samples, frames, joints, 3) in metres (S = 1: the prediction) with "
@@ -102,6 +106,8 @@ def predict(args: argparse.Namespace) -> int:
         raise InputError("--start and --skeleton go with --from CLIP")
     if args.source is not None and args.start is None:
         raise InputError("--from: give the frame to forecast from with --start K")
+    if args.unit != "file" and args.bvh is None:
+        raise InputError("--unit is the length unit of --bvh FILE")
     n_samples = _check_samples(args)
     for path in (args.bvh, args.rrd, args.npz):
         if path is not None:
@@ -122,7 +128,7 @@ def predict(args: argparse.Namespace) -> int:
     clip = forecast.predicted
     written = []
     if args.bvh:
-        save_bvh(clip, args.bvh)
+        save_bvh(clip, args.bvh, unit=args.unit)
         written.append(str(args.bvh))
     if args.npz:
         record = {}

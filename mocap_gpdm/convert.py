@@ -52,7 +52,8 @@ from .atomic import atomic_path, can_defer_sync, deferred_sync, remove_stale_tem
 from .core.clip import Clip
 from .errors import InputError
 from .executors import check_scheduler, run_jobs
-from .io import load_clip, save_parquet, write_index
+from .io import load_clip, save_bvh, save_parquet, write_index
+from .io.bvh import BVH_UNITS
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER, index_row
 from .manifest import JOURNAL_SYNC_SECONDS, Manifest
@@ -214,19 +215,20 @@ def _worker_init() -> None:
     threading.Thread(target=watch, name="mocap-gpdm-parent-watch", daemon=True).start()
 
 
-def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "", sync: bool = True
-                 ) -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
+def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "", sync: bool = True,
+                 unit: str = "file") -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
     """Worker: convert one file; returns ``(status, message, index row)`` and never raises.
 
     The index row (:func:`~mocap_gpdm.io.parquet.index_row`, Parquet tables only) goes into the
     manifest, so that the dataset's index is written without reading the tables again.
     ``sync=False``: the output is not synced to disk here (the caller syncs its filesystem).
+    ``unit``: the length unit of BVH outputs (:func:`~mocap_gpdm.io.save_bvh`).
     """
     with nullcontext() if sync else deferred_sync():
-        return _convert(source, target, to, skeleton, name)
+        return _convert(source, target, to, skeleton, name, unit)
 
 
-def _convert(source: str, target: str, to: str, skeleton: str | None, name: str
+def _convert(source: str, target: str, to: str, skeleton: str | None, name: str, unit: str
              ) -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -240,6 +242,8 @@ def _convert(source: str, target: str, to: str, skeleton: str | None, name: str
             name = name or Path(source).stem
             save_parquet(clip, Path(target), name=name)
             row = index_row(clip, name)
+        elif to == "bvh":
+            save_bvh(clip, Path(target), unit=unit)
         else:
             _TARGETS_BY_NAME[to].write(clip, Path(target))
         note = "; ".join(str(w.message) for w in caught)
@@ -268,8 +272,12 @@ def convert_files(
     force: bool = False,
     progress: Callable[[Conversion], None] | None = None,
     scheduler: str = "processes",
+    unit: str = "file",
 ) -> list[Conversion]:
     """Convert planned pairs (:func:`plan_conversion`) on ``jobs`` workers (default: all cores).
+
+    ``unit``: the length unit of BVH outputs, ``"file"`` (the input's), ``"m"`` or ``"cm"``
+    (:func:`~mocap_gpdm.io.save_bvh`; Blender imports ``"m"`` at the right size).
 
     ``scheduler``: where the per-file conversions run (:func:`~mocap_gpdm.executors.run_jobs`):
     ``"processes"`` (this machine's), ``"dask"`` (a local Dask cluster) or a Dask scheduler's
@@ -280,6 +288,10 @@ def convert_files(
     it finishes.
     """
     check_scheduler(scheduler)
+    if unit not in BVH_UNITS:
+        raise InputError(f"unit: expected one of {', '.join(BVH_UNITS)}, got {unit!r}")
+    if unit != "file" and to != "bvh":
+        raise InputError(f"unit: a length unit is for BVH outputs, not {to}")
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     skel = Path(skeleton) if skeleton is not None else None
     for folder in sorted({c.target.parent for c in pairs}):  # what a killed run left behind
@@ -302,6 +314,8 @@ def convert_files(
             fmt = clip_format(c.source.suffix)
             reads_skeleton = skel is not None and fmt is not None and fmt.find_skeleton is not None
             options = {"to": to, "skeleton": skel_path if reads_skeleton else None, "name": c.name}
+            if to == "bvh":
+                options["unit"] = unit
             planned[i] = manifests[root_of(c)], _dependencies(c.source, skel), options
         return planned[i]
 
@@ -340,7 +354,7 @@ def convert_files(
             progress(done[i])
 
     args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name,
-             not grouped) for i in todo]  # fmt: skip
+             not grouped, unit) for i in todo]  # fmt: skip
 
     def done_one(k: int, result: tuple[str, str, dict[str, Any] | None] | None, error: BaseException | None) -> None:
         i = todo[k]

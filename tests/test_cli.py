@@ -453,11 +453,12 @@ def test_the_parsers_choices_are_the_registries_and_building_it_stays_light():
 
     from mocap_gpdm import cli_names
     from mocap_gpdm.convert import FORMATS
+    from mocap_gpdm.io.bvh import BVH_UNITS
     from mocap_gpdm.model.kernels import KERNEL_NAMES
     from mocap_gpdm.model.latent import LATENT_NAMES
 
-    assert (cli_names.LATENT_NAMES, cli_names.KERNEL_NAMES, cli_names.CONVERT_FORMATS) == (
-        LATENT_NAMES, KERNEL_NAMES, FORMATS,
+    assert (cli_names.LATENT_NAMES, cli_names.KERNEL_NAMES, cli_names.CONVERT_FORMATS, cli_names.BVH_UNITS) == (
+        LATENT_NAMES, KERNEL_NAMES, FORMATS, BVH_UNITS,
     )  # fmt: skip
     heavy = "('scipy.optimize', 'pyarrow', 'rerun', 'mocap_gpdm.model')"
     code = ("import sys; from mocap_gpdm.cli import build_parser; build_parser(); "

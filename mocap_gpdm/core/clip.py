@@ -42,7 +42,7 @@ JSON-able values and numpy arrays (the form model files store, through
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -273,6 +273,31 @@ class Clip:
     def with_values(self, values: npt.ArrayLike) -> Clip:
         """The same skeleton and frame time with other channel values."""
         return Clip(self.skeleton, np.asarray(values, dtype=np.float64), self.frame_time, self.source)
+
+    def in_length_unit(self, unit: str) -> Clip:
+        """The clip with its lengths in ``unit`` (a key of :data:`LENGTH_UNITS_TO_METRES`, e.g. ``"m"``).
+
+        Offsets, end-site offsets and position channels are scaled by
+        ``metres_per_unit / LENGTH_UNITS_TO_METRES[unit]``; rotations stay. The joint
+        positions scale by the same factor, so they are the same in metres.
+
+        Raises
+        ------
+        InputError
+            For an unknown target unit, or a clip whose own length unit is unknown.
+        """
+        if unit not in LENGTH_UNITS_TO_METRES:
+            raise InputError(f"unit: expected one of {sorted(LENGTH_UNITS_TO_METRES)}, got {unit!r}")
+        sk = self.skeleton
+        if sk.length_unit == "unknown":
+            raise InputError(f"{self.source or 'clip'}: its length unit is unknown, so it cannot be given in {unit}")
+        factor = sk.metres_per_unit / LENGTH_UNITS_TO_METRES[unit]
+        values = self.values.copy()
+        cols = [c for j in range(sk.n_joints) for c in sk.channel_columns(j, "position")]
+        values[:, cols] *= factor
+        scaled = replace(sk, offsets=sk.offsets * factor, end_site_offsets=sk.end_site_offsets * factor,
+                         length_unit=unit, metres_per_unit=LENGTH_UNITS_TO_METRES[unit])  # fmt: skip
+        return Clip(scaled, values, self.frame_time, self.source)
 
 
 def skeleton_to_dict(skeleton: Skeleton) -> dict[str, Any]:

@@ -169,15 +169,17 @@ def mcap_file(
         # the chunk ends with the first message after which its records exceed chunk_size
         stop = int(np.searchsorted(ends, chunk_size - len(head) + base, side="right")) + 1
         stop = min(stop, n_messages)
-        body = head + records[base : int(ends[stop - 1])].tobytes()
+        body = b"".join((head, memoryview(records[base : int(ends[stop - 1])])))  # one copy
         times = msg_time[start:stop]
         t0, t1 = int(times.min()), int(times.max())
         packed = _compress(body, compression)
-        chunk = _record("chunk", struct.pack("<QQQI", t0, t1, len(body), zlib.crc32(body)) + _string(compression)
-                        + struct.pack("<Q", len(packed)) + packed)  # fmt: skip
+        fields = struct.pack("<QQQI", t0, t1, len(body), zlib.crc32(body)) + _string(compression)
+        fields += struct.pack("<Q", len(packed))
+        chunk_head = struct.pack("<BQ", _OP["chunk"], len(fields) + len(packed)) + fields
         chunk_start = offset
-        offset += len(chunk)
-        data_section.append(chunk)
+        chunk_length = len(chunk_head) + len(packed)
+        offset += chunk_length
+        data_section += [chunk_head, packed]  # the compressed records are not copied again
         # message indexes, one per channel in the order the channels first appear in the chunk
         within = ends[start:stop] - sizes[start:stop] - base + len(head)
         chans = msg_channel[start:stop]
@@ -191,7 +193,7 @@ def mcap_file(
             data_section.append(rec)
             offset += len(rec)
         chunk_indexes.append(_record(
-            "chunk_index", struct.pack("<QQQQ", t0, t1, chunk_start, len(chunk))
+            "chunk_index", struct.pack("<QQQQ", t0, t1, chunk_start, chunk_length)
             + struct.pack("<I", len(index_offsets)) + index_offsets + struct.pack("<Q", offset - index_start)
             + _string(compression) + struct.pack("<QQ", len(packed), len(body))
         ))  # fmt: skip

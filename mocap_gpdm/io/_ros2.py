@@ -236,37 +236,32 @@ def tf_messages(t_ns: np.ndarray, parent_frames: list[str], child_frames: list[s
         in ROS order (x, y, z, w).
     """
     n, J = translations.shape[0], translations.shape[1]
-    names, formats, offsets = ["header", "count"], ["V4", "<u4"], [0, 4]
-    pos = 8
+    # One frame's message with zero stamps and poses, and where each transform's stamp and pose go:
+    # the layout is the same in every frame, so all frames are filled by two indexed assignments.
+    template = bytearray(CDR_LE) + struct.pack("<I", J)
+    stamp_at, pose_at = [], []
 
-    def field(name: str, fmt: str, size: int, align: int) -> None:
-        nonlocal pos
-        pos += (-(pos - 4)) % align
-        names.append(name)
-        formats.append(fmt)
-        offsets.append(pos)
-        pos += size
+    def align(size: int) -> None:
+        template.extend(b"\x00" * ((-(len(template) - 4)) % size))
 
-    texts = []
     for j in range(J):
-        field(f"stamp{j}", "<i4,<u4", 8, 4)
-        for kind, text in (("parent", parent_frames[j]), ("child", child_frames[j])):
+        align(4)
+        stamp_at.append(len(template))
+        template += b"\x00" * 8
+        for text in (parent_frames[j], child_frames[j]):
             raw = text.encode() + b"\x00"
-            texts.append((f"{kind}{j}", raw))
-            field(f"{kind}_len{j}", "<u4", 4, 4)
-            field(f"{kind}{j}", f"S{len(raw)}", len(raw), 1)
-        field(f"transform{j}", "(7,)<f8", 56, 8)
-    rows = np.zeros(n, dtype=np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": pos}))
-    rows["header"] = np.frombuffer(CDR_LE, dtype="V4")[0]
-    rows["count"] = J
+            align(4)
+            template += struct.pack("<I", len(raw)) + raw
+        align(8)
+        pose_at.append(len(template))
+        template += b"\x00" * 56
+    rows = np.tile(np.frombuffer(bytes(template), np.uint8), (n, 1))
     sec, nsec = _stamps(t_ns)
     stamp = np.empty(n, dtype="<i4,<u4")
     stamp["f0"], stamp["f1"] = sec, nsec
+    stamp_bytes = stamp.view(np.uint8).reshape(n, 8)
+    rows[:, (np.asarray(stamp_at)[:, None] + np.arange(8)).ravel()] = np.tile(stamp_bytes, J)
     pose = np.concatenate([translations, rotations[..., 1:], rotations[..., :1]], axis=-1)  # x y z, qx qy qz qw
-    for name, raw in texts:
-        rows[name.replace("parent", "parent_len").replace("child", "child_len")] = len(raw)
-        rows[name] = raw
-    for j in range(J):
-        rows[f"stamp{j}"] = stamp
-        rows[f"transform{j}"] = pose[:, j]
-    return rows.view(np.uint8).reshape(n, pos)
+    pose_bytes = np.ascontiguousarray(pose, dtype="<f8").view(np.uint8).reshape(n, J * 56)
+    rows[:, (np.asarray(pose_at)[:, None] + np.arange(56)).ravel()] = pose_bytes
+    return rows

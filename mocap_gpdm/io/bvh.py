@@ -53,7 +53,7 @@ from ._checks import check_finite_positions, check_frame_time
 from ._text import plain_float, plain_floats, plain_int, read_text
 from .errors import MocapFormatError
 
-__all__ = ["read_bvh", "write_bvh", "save_bvh", "bvh_clip_from_clip", "infer_length_unit", "infer_up_axis"]
+__all__ = ["BVH_UNITS", "read_bvh", "write_bvh", "save_bvh", "bvh_clip_from_clip", "infer_length_unit", "infer_up_axis"]
 
 _CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 
@@ -532,7 +532,11 @@ def write_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def save_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
+#: What ``save_bvh(unit=...)`` takes: metres, centimetres, or the file's own unit.
+BVH_UNITS = ("m", "cm", "file")
+
+
+def save_bvh(clip: Clip, path: str | os.PathLike[str], *, unit: str = "file") -> None:
     """Write a clip as a BVH file, atomically (temporary file, then rename).
 
     BVH-shaped clips (from :func:`read_bvh`) are written as they are and read back
@@ -545,10 +549,19 @@ def save_bvh(clip: Clip, path: str | os.PathLike[str]) -> None:
     clip : Clip
     path : str or PathLike
         Destination; replaced if it exists.
+    unit : {"file", "m", "cm"}
+        The length unit of the written offsets and root positions: the clip's own
+        (``"file"``), or metres or centimetres (:meth:`Clip.in_length_unit`). BVH has no
+        unit field; Blender's importer reads one unit as one metre at its default scale,
+        so ``"m"`` imports at the right size (``"cm"``: import with scale 0.01).
 
     Raises
     ------
     ValueError
-        For clips BVH cannot hold (several roots, missing values).
+        For clips BVH cannot hold (several roots, missing values), an unknown ``unit``,
+        or ``"m"``/``"cm"`` for a clip whose length unit is unknown.
     """
-    write_bvh(bvh_clip_from_clip(clip), path)
+    if unit not in BVH_UNITS:
+        raise InputError(f"unit: expected one of {', '.join(BVH_UNITS)}, got {unit!r}")
+    clip = bvh_clip_from_clip(clip)
+    write_bvh(clip if unit == "file" else clip.in_length_unit(unit), path)
