@@ -251,6 +251,20 @@ def test_convert_reports_failures_and_exits_1(tmp_path, capsys):
     assert "0 written, 1 up to date" in capsys.readouterr().out
 
 
+def test_convert_and_predict_write_bvh_in_metres(trained, tmp_path, capsys):
+    from mocap_gpdm.io import read_bvh
+
+    assert main(["convert", str(SAMPLE), "--to", "bvh", "--unit", "m", "--out", str(tmp_path / "m")]) == 0
+    assert read_bvh(tmp_path / "m" / "sample_walk.bvh").skeleton.length_unit == "m"
+    assert main(["convert", str(SAMPLE), "--to", "mcap", "--unit", "m", "--out", str(tmp_path / "x")]) == 2
+    assert "--unit: a length unit is for --to bvh, not --to mcap" in capsys.readouterr().err
+    out = tmp_path / "next.bvh"
+    assert main(["predict", str(trained / "model.npz"), "--frames", "5", "--bvh", str(out), "--unit", "cm"]) == 0
+    assert read_bvh(out).skeleton.length_unit == "cm"
+    assert main(["predict", str(trained / "model.npz"), "--frames", "5", "--unit", "cm"]) == 2
+    assert "--unit is the length unit of --bvh FILE" in capsys.readouterr().err
+
+
 def test_rerun_verifies_every_recording_the_cli_writes(trained, tmp_path, rerun_command):
     files = [trained / "recording.rrd", tmp_path / "p.rrd", tmp_path / "clip.rrd", tmp_path / "model.rrd"]
     assert main(["predict", str(trained / "model.npz"), "--frames", "5", "--rrd", str(files[1])]) == 0

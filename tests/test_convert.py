@@ -264,3 +264,18 @@ def test_a_killed_conversion_keeps_what_it_finished_and_the_next_run_does_the_re
     assert skipped == set(recorded)  # what the manifest recorded is trusted, the rest redone
     assert {c.status for c in results} == {"skipped", "written"} and len(results) == 40
     assert not list(out.glob(".*.tmp")) and not journal.exists() and (out / "manifest.json").exists()
+
+
+def test_bvh_unit_is_an_option_of_the_output(folder, tmp_path):
+    """--unit m scales what is written (the joints' heights in metres) and a changed unit redoes the file."""
+    from mocap_gpdm.errors import InputError
+    from mocap_gpdm.io import read_bvh
+
+    pairs = plan_conversion([folder / "cmu" / "02_01.amc"], "bvh", tmp_path / "out")
+    assert [c.status for c in convert_files(pairs, "bvh", jobs=1, unit="m")] == ["written"]
+    assert read_bvh(pairs[0].target).skeleton.length_unit == "m"
+    assert [c.status for c in convert_files(pairs, "bvh", jobs=1, unit="m")] == ["skipped"]
+    assert [c.status for c in convert_files(pairs, "bvh", jobs=1, unit="cm")] == ["written"]
+    assert read_bvh(pairs[0].target).skeleton.length_unit == "cm"
+    with pytest.raises(InputError, match="a length unit is for BVH outputs, not mcap"):
+        convert_files(plan_conversion([folder], "mcap", tmp_path / "m"), "mcap", unit="m")

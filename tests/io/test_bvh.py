@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -501,3 +502,41 @@ def test_many_joints_load_in_near_linear_time(tmp_path, chain):
     joint_positions(clip)
     assert time.perf_counter() - start < 10.0
     assert clip.skeleton.n_joints == 8000 and clip.skeleton.channel_starts[-1] == 3 * 8000
+
+
+@pytest.mark.parametrize(("unit", "metres"), [("m", 1.0), ("cm", 0.01)])
+def test_bvh_in_metres_or_centimetres_has_the_same_joints_in_metres(tmp_path, unit, metres):
+    """A CMU clip (ASF/AMC, in CMU's unit of in/0.45) written for Blender: offsets and root channels in
+    ``unit``, the joints where the clip's forward kinematics puts them, in metres."""
+    from mocap_gpdm.io import demo_clip_path, load_clip
+
+    clip = load_clip(demo_clip_path()).subsample(20)
+    path = tmp_path / f"walk_{unit}.bvh"
+    save_bvh(clip, path, unit=unit)
+    back = read_bvh(path)
+    assert back.skeleton.length_unit == unit  # the figure's height, 1.7 m or 170 cm, says so
+    expected = joint_positions(clip) * clip.skeleton.metres_per_unit
+    names = list(back.skeleton.joint_names)
+    got = joint_positions(back)[:, [names.index(n) for n in clip.skeleton.joint_names]] * metres
+    np.testing.assert_allclose(got, expected, atol=1e-6)
+    as_file = bvh_clip_from_clip(clip)  # the written offsets and root channels are the file's, scaled
+    factor = clip.skeleton.metres_per_unit / metres
+    np.testing.assert_allclose(back.skeleton.offsets, as_file.skeleton.offsets * factor, rtol=1e-6, atol=1e-9)
+    root = as_file.skeleton.channel_columns(0, "position")
+    np.testing.assert_allclose(back.values[:, root], as_file.values[:, root] * factor, rtol=1e-6, atol=1e-6)
+    rot = as_file.skeleton.channel_columns(1, "rotation")
+    np.testing.assert_allclose(back.values[:, rot], as_file.values[:, rot], atol=1e-5)  # angles unchanged
+
+
+def test_bvh_units_are_checked(tmp_path):
+    from mocap_gpdm.errors import InputError
+    from mocap_gpdm.io import demo_clip_path, load_clip
+
+    clip = load_clip(demo_clip_path()).subsample(40)
+    with pytest.raises(InputError, match="unit: expected one of m, cm, file, got 'mm'"):
+        save_bvh(clip, tmp_path / "a.bvh", unit="mm")
+    unknown = type(clip)(dataclasses.replace(clip.skeleton, length_unit="unknown"), clip.values, clip.frame_time, "x")
+    with pytest.raises(InputError, match="x: its length unit is unknown, so it cannot be given in m"):
+        save_bvh(unknown, tmp_path / "b.bvh", unit="m")
+    assert not (tmp_path / "b.bvh").exists()
+    save_bvh(unknown, tmp_path / "c.bvh")  # its own unit needs no scale
