@@ -515,11 +515,14 @@ def test_bvh_in_metres_or_centimetres_has_the_same_joints_in_metres(tmp_path, un
     save_bvh(clip, path, unit=unit)
     back = read_bvh(path)
     assert back.skeleton.length_unit == unit  # the figure's height, 1.7 m or 170 cm, says so
-    expected = joint_positions(clip) * clip.skeleton.metres_per_unit
-    names = list(back.skeleton.joint_names)
-    got = joint_positions(back)[:, [names.index(n) for n in clip.skeleton.joint_names]] * metres
-    np.testing.assert_allclose(got, expected, atol=1e-6)
-    as_file = bvh_clip_from_clip(clip)  # the written offsets and root channels are the file's, scaled
+    as_file = bvh_clip_from_clip(clip)  # what --unit file writes (ASF bone tips become BVH joints and end sites)
+    assert back.skeleton.joint_names == as_file.skeleton.joint_names
+    expected = joint_positions(as_file, end_sites=True) * clip.skeleton.metres_per_unit
+    np.testing.assert_allclose(joint_positions(back, end_sites=True) * metres, expected, atol=1e-6)
+    tips = joint_positions(clip) * clip.skeleton.metres_per_unit  # every ASF bone tip is among them
+    dist = np.linalg.norm(tips[:, :, None] - expected[:, None], axis=-1).min(axis=2)
+    assert dist.max() < 1e-6
+    # the written offsets and root channels are the file's, scaled
     factor = clip.skeleton.metres_per_unit / metres
     np.testing.assert_allclose(back.skeleton.offsets, as_file.skeleton.offsets * factor, rtol=1e-6, atol=1e-9)
     root = as_file.skeleton.channel_columns(0, "position")
