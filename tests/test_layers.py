@@ -7,7 +7,7 @@ dodge a cycle is still a dependency). The layers follow the data flow of DESIGN.
     errors, atomic, runlock, executors → geometry → core (Clip, Skeleton) → io, kinematics →
     observations → model → predictions, calibration, paper, presentation → viz → training, convert,
     manifest →
-    cli, cli_predict, cli_fill, cli_names
+    cli, cli_predict, cli_fill, cli_names, rerun_loader
 
 A module may import its own layer and the layers below it.
 """
@@ -31,7 +31,7 @@ LAYERS = [
     {"predictions", "calibration", "paper", "presentation"},
     {"viz"},
     {"training", "convert", "manifest"},
-    {"cli", "cli_predict", "cli_fill", "cli_names"},
+    {"cli", "cli_predict", "cli_fill", "cli_names", "rerun_loader"},
 ]
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 

@@ -14,11 +14,12 @@ from .blueprint import clip_blueprint, forecast_blueprint, model_blueprint
 from .forecast import log_forecast
 from .latent import log_latent
 from .meshes import export_glb, skeleton_mesh
-from .recording import write_recording
+from .recording import stream_recording, write_recording
 from .skeleton import log_centre, log_clip
 
 __all__ = [
     "write_recording",
+    "stream_recording",
     "log_clip",
     "log_centre",
     "log_latent",

@@ -45,7 +45,18 @@ JOINT_SPREAD_VIEW_NAME = "joint 2σ per frame (m)"
 LATENT_SPREAD_VIEW_NAME = "latent 2σ per frame"
 
 
-def eye_controls(eye: Eye | None):
+def under(prefix: str, path: str) -> str:
+    """``path`` below the entity ``prefix`` (``""``: the path itself), e.g. ``under("/walk", "world")``."""
+    prefix = prefix.strip("/")
+    return f"{prefix}/{path}" if prefix else path
+
+
+def _contents(prefix: str, *expressions: str) -> list[str]:
+    """Query expressions ``"+ PATH/**"`` with their paths below ``prefix``."""
+    return [f"{e[:2]}{under(prefix, e[2:])}" for e in expressions]
+
+
+def eye_controls(eye: Eye | None, prefix: str = ""):
     """An :class:`~mocap_gpdm.presentation.Eye` as rerun's orbital ``EyeControls3D`` (None: the viewer's)."""
     import rerun.blueprint as rrb
 
@@ -53,7 +64,8 @@ def eye_controls(eye: Eye | None):
         return None
     numbers = {"position": eye.position, "look_target": eye.look_target, "eye_up": eye.up}
     numbers = {k: v.tolist() for k, v in numbers.items() if v is not None}
-    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=eye.tracking_entity, **numbers)
+    tracking = under(prefix, eye.tracking_entity) if eye.tracking_entity else eye.tracking_entity
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=tracking, **numbers)
 
 
 def _panels():
@@ -63,11 +75,12 @@ def _panels():
             rrb.TimePanel(state="collapsed", timeline="frame")]  # fmt: skip
 
 
-def clip_blueprint(name: str = "observed", eye: Eye | None = None):
+def clip_blueprint(name: str = "observed", eye: Eye | None = None, prefix: str = ""):
     """Blueprint of a recording of one clip logged under ``world/<name>``.
 
     ``eye``: the camera (:attr:`ClipScene.eye <mocap_gpdm.presentation.ClipScene>`; default:
-    one that only follows ``world/<name>/centre``).
+    one that only follows ``world/<name>/centre``). ``prefix``: the entity path every
+    entity was logged below (rerun's ``--entity-path-prefix``); origins follow it.
     """
     import rerun.blueprint as rrb
 
@@ -75,18 +88,18 @@ def clip_blueprint(name: str = "observed", eye: Eye | None = None):
         rrb.Horizontal(
             rrb.Spatial3DView(
                 name=name,
-                origin="world",
-                contents=["+ world/**"],
-                eye_controls=eye_controls(eye if eye is not None else Eye(f"world/{name}/centre")),
+                origin=under(prefix, "world"),
+                contents=_contents(prefix, "+ world/**"),
+                eye_controls=eye_controls(eye if eye is not None else Eye(f"world/{name}/centre"), prefix),
             ),
-            rrb.TextDocumentView(name="clip", origin="settings"),
+            rrb.TextDocumentView(name="clip", origin=under(prefix, "settings")),
             column_shares=[4, 1],
         ),
         *_panels(),
     )
 
 
-def model_blueprint(layout: ModelLayout):
+def model_blueprint(layout: ModelLayout, prefix: str = ""):
     """Blueprint of a recording of a trained model (entities of :func:`~mocap_gpdm.viz.write_recording`).
 
     ``layout``: :attr:`ModelScene.layout <mocap_gpdm.presentation.ModelScene>`, or
@@ -94,7 +107,7 @@ def model_blueprint(layout: ModelLayout):
     recording's numbers. Its ``latent_view`` titles the latent view, its eyes are the
     cameras (the skeleton views' follow their body centres), and its ``error_range`` (mm)
     fixes the y axis of the error plot, so that the forecast's larger errors are in view
-    from the start.
+    from the start. ``prefix``: as for :func:`clip_blueprint`.
     """
     import rerun.blueprint as rrb
 
@@ -104,31 +117,33 @@ def model_blueprint(layout: ModelLayout):
             rrb.Horizontal(
                 rrb.Spatial3DView(
                     name="observed",
-                    origin="world",
-                    contents=["+ world/observed/**"],
-                    eye_controls=eye_controls(layout.observed_eye),
+                    origin=under(prefix, "world"),
+                    contents=_contents(prefix, "+ world/observed/**"),
+                    eye_controls=eye_controls(layout.observed_eye, prefix),
                 ),
                 rrb.Spatial3DView(
                     name="model: reconstruction, then forecast",
-                    origin="world",
-                    contents=list(MODEL_CONTENTS),
-                    eye_controls=eye_controls(layout.model_eye),
+                    origin=under(prefix, "world"),
+                    contents=_contents(prefix, *MODEL_CONTENTS),
+                    eye_controls=eye_controls(layout.model_eye, prefix),
                 ),
                 rrb.Spatial3DView(
                     name=layout.latent_view,
-                    origin="latent",
-                    contents=["+ latent/**"],
-                    eye_controls=eye_controls(layout.latent_eye),
+                    origin=under(prefix, "latent"),
+                    contents=_contents(prefix, "+ latent/**"),
+                    eye_controls=eye_controls(layout.latent_eye, prefix),
                 ),
             ),
             rrb.Horizontal(
                 rrb.TimeSeriesView(
                     name=ERROR_VIEW_NAME,
-                    origin="metrics",
+                    origin=under(prefix, "metrics"),
                     axis_y=rrb.ScalarAxis(range=error_range) if error_range else None,
                 ),
-                rrb.BarChartView(name="training objective per iteration", origin="train/objective_curve"),
-                rrb.TextDocumentView(name="settings", origin="settings"),
+                rrb.BarChartView(
+                    name="training objective per iteration", origin=under(prefix, "train/objective_curve")
+                ),
+                rrb.TextDocumentView(name="settings", origin=under(prefix, "settings")),
             ),
             row_shares=[3, 1],
         ),
@@ -136,11 +151,11 @@ def model_blueprint(layout: ModelLayout):
     )
 
 
-def forecast_blueprint(layout: ForecastLayout):
+def forecast_blueprint(layout: ForecastLayout, prefix: str = ""):
     """Blueprint of a recording of a sampled forecast (:func:`~mocap_gpdm.viz.forecast.log_forecast`).
 
     ``layout``: :attr:`ForecastScene.layout <mocap_gpdm.presentation.ForecastScene>`; the
-    skeleton view follows ``world/predicted/centre``.
+    skeleton view follows ``world/predicted/centre``. ``prefix``: as for :func:`clip_blueprint`.
     """
     import rerun.blueprint as rrb
 
@@ -149,15 +164,15 @@ def forecast_blueprint(layout: ForecastLayout):
             rrb.Horizontal(
                 rrb.Spatial3DView(
                     name=FORECAST_VIEW_NAME,
-                    origin="world",
-                    contents=["+ world/**"],
-                    eye_controls=eye_controls(layout.skeleton_eye),
+                    origin=under(prefix, "world"),
+                    contents=_contents(prefix, "+ world/**"),
+                    eye_controls=eye_controls(layout.skeleton_eye, prefix),
                 ),
                 rrb.Spatial3DView(
                     name=layout.latent_view,
-                    origin="latent",
-                    contents=["+ latent/**"],
-                    eye_controls=eye_controls(layout.latent_eye),
+                    origin=under(prefix, "latent"),
+                    contents=_contents(prefix, "+ latent/**"),
+                    eye_controls=eye_controls(layout.latent_eye, prefix),
                 ),
                 column_shares=[3, 2],
             ),
@@ -165,15 +180,15 @@ def forecast_blueprint(layout: ForecastLayout):
                 # legends bottom right: the spread starts small (bottom left) and grows
                 rrb.TimeSeriesView(
                     name=JOINT_SPREAD_VIEW_NAME,
-                    origin="metrics/joint_2sigma_m",
+                    origin=under(prefix, "metrics/joint_2sigma_m"),
                     plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightBottom),
                 ),
                 rrb.TimeSeriesView(
                     name=LATENT_SPREAD_VIEW_NAME,
-                    origin="metrics/latent_2sigma",
+                    origin=under(prefix, "metrics/latent_2sigma"),
                     plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightBottom),
                 ),
-                rrb.TextDocumentView(name="settings", origin="settings"),
+                rrb.TextDocumentView(name="settings", origin=under(prefix, "settings")),
                 column_shares=[2, 2, 3],
             ),
             row_shares=[3, 1],

@@ -38,12 +38,56 @@ import numpy as np
 from ..atomic import atomic_path
 from ..errors import InputError
 from ..presentation import MODEL_CENTRE, ClipScene, ForecastScene, ModelScene
-from .blueprint import clip_blueprint, forecast_blueprint, model_blueprint
+from .blueprint import clip_blueprint, forecast_blueprint, model_blueprint, under
 from .forecast import log_forecast
 from .latent import log_latent
 from .skeleton import log_centre, log_clip
 
-__all__ = ["write_recording"]
+__all__ = ["write_recording", "stream_recording"]
+
+
+def _parts(scene, prefix: str):
+    """The scene's world part, blueprint and text; a clear error for anything that is not a scene."""
+    if scene is None:
+        raise InputError("write_recording: give a clip scene or a model scene (mocap_gpdm.presentation.clip_scene, "
+                         "model_scene)")  # fmt: skip
+    if isinstance(scene, ClipScene):
+        return scene, clip_blueprint(scene.name, scene.eye, prefix), scene.text
+    if isinstance(scene, ModelScene):
+        return scene.observed, model_blueprint(scene.layout, prefix), scene.text
+    if isinstance(scene, ForecastScene):
+        return scene.predicted, forecast_blueprint(scene.layout, prefix), scene.text
+    raise InputError(
+        f"write_recording: expected a ClipScene, a ModelScene or a ForecastScene, got {type(scene).__name__}; "
+        "build one with mocap_gpdm.presentation.clip_scene, model_scene or forecast_scene"
+    )
+
+
+class _Below:
+    """A recording stream that logs every entity below ``prefix`` (rerun's ``--entity-path-prefix``)."""
+
+    def __init__(self, rec, prefix: str) -> None:
+        self._rec, self._prefix = rec, prefix
+
+    def log(self, entity: str, *args, **kwargs):
+        return self._rec.log(under(self._prefix, entity), *args, **kwargs)
+
+    def send_columns(self, entity: str, *args, **kwargs):
+        return self._rec.send_columns(under(self._prefix, entity), *args, **kwargs)
+
+
+def _log_scene(rec, scene, world, text: str, prefix: str) -> None:
+    import rerun as rr
+
+    rec = _Below(rec, prefix) if prefix.strip("/") else rec
+    rec.log("world", getattr(rr.ViewCoordinates, world.view_coordinates), static=True)
+    if isinstance(scene, ForecastScene):
+        log_forecast(rec, scene)
+    else:
+        log_clip(rec, world)
+    if isinstance(scene, ModelScene):
+        _log_model(rec, scene)
+    rec.log("settings", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
 
 
 def write_recording(
@@ -78,35 +122,38 @@ def write_recording(
     """
     import rerun as rr
 
-    if scene is None:
-        raise InputError("write_recording: give a clip scene or a model scene (mocap_gpdm.presentation.clip_scene, "
-                         "model_scene)")  # fmt: skip
-    if isinstance(scene, ClipScene):
-        world, blueprint, text = scene, clip_blueprint(scene.name, scene.eye), scene.text
-    elif isinstance(scene, ModelScene):
-        world, blueprint, text = scene.observed, model_blueprint(scene.layout), scene.text
-    elif isinstance(scene, ForecastScene):
-        world, blueprint, text = scene.predicted, forecast_blueprint(scene.layout), scene.text
-    else:
-        raise InputError(
-            f"write_recording: expected a ClipScene, a ModelScene or a ForecastScene, got {type(scene).__name__}; "
-            "build one with mocap_gpdm.presentation.clip_scene, model_scene or forecast_scene"
-        )
+    world, blueprint, text = _parts(scene, "")
     path = Path(path)
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(application_id)
         rec.save(str(tmp), default_blueprint=blueprint)
-        rec.log("world", getattr(rr.ViewCoordinates, world.view_coordinates), static=True)
-        if isinstance(scene, ForecastScene):
-            log_forecast(rec, scene)
-        else:
-            log_clip(rec, world)
-        if isinstance(scene, ModelScene):
-            _log_model(rec, scene)
-        rec.log("settings", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+        _log_scene(rec, scene, world, text, "")
         rec.flush()
         rec.disconnect()
     return path
+
+
+def stream_recording(
+    scene: ClipScene | ModelScene | ForecastScene,
+    *,
+    application_id: str = "mocap_gpdm",
+    recording_id: str | None = None,
+    prefix: str = "",
+) -> None:
+    """Write a recording of ``scene`` to standard output, as a rerun data-loader does.
+
+    ``recording_id``: the recording to add to (rerun's ``--recording-id``; default: a new
+    one). ``prefix``: an entity path that every entity, and the blueprint's origins, go
+    below (rerun's ``--entity-path-prefix``).
+    """
+    import rerun as rr
+
+    world, blueprint, text = _parts(scene, prefix)
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    rec.stdout(default_blueprint=blueprint)
+    _log_scene(rec, scene, world, text, prefix)
+    rec.flush()
+    rec.disconnect()
 
 
 def _log_model(rec, scene: ModelScene) -> None:
