@@ -33,3 +33,19 @@ def assert_same_clip(a: Clip, b: Clip) -> None:
             np.testing.assert_array_equal(value, db[key])
         else:
             assert value == db[key], key
+
+
+def mcap_through_rerun(rerun_command: str, clip: Clip, folder: Path) -> list:
+    """The chunks of the recording that ``rerun mcap convert`` (rerun's own MCAP loader) makes of ``clip``'s MCAP."""
+    import subprocess
+
+    from rerun.chunk import RrdReader
+
+    from mocap_gpdm.io import save_mcap
+
+    path = save_mcap(clip, folder / "walk.mcap")
+    rrd = folder / "walk.rrd"
+    cmd = [rerun_command, "mcap", "convert", str(path), "--application-id", "mocap_gpdm", "-o", str(rrd)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return list(RrdReader(str(rrd)).stream().to_chunks())

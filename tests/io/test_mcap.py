@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,7 @@ from mocap_gpdm.io import MocapFormatError, load_clip, save_mcap
 from mocap_gpdm.io._ros2 import _CdrReader
 from mocap_gpdm.io.mcap import EPOCH_NS, FRAME_TOPIC, JOINTS_TOPIC
 from mocap_gpdm.kinematics import joint_positions
-from tests.io.clips import assert_same_clip, real_clips
+from tests.io.clips import assert_same_clip, mcap_through_rerun, real_clips
 from tests.io.fuzzing import write_raw_mcap
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
@@ -72,16 +71,9 @@ def test_truncated_file_is_refused(tmp_path):
 
 
 def test_rerun_shows_the_joints_as_points(tmp_path, rerun_command):
-    from rerun.chunk import RrdReader
-
     clip = load_clip(SAMPLE).subsample(8)
-    path = save_mcap(clip, tmp_path / "walk.mcap")
-    rrd = tmp_path / "walk.rrd"
-    cmd = [rerun_command, "mcap", "convert", str(path), "--application-id", "mocap_gpdm", "-o", str(rrd)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
     rows, structs = 0, 0
-    for chunk in RrdReader(str(rrd)).stream().to_chunks():
+    for chunk in mcap_through_rerun(rerun_command, clip, tmp_path):
         batch = chunk.to_record_batch()
         if str(chunk.entity_path) == JOINTS_TOPIC and "Points3D:positions" in batch.schema.names:
             column = batch.column("Points3D:positions").to_pylist()

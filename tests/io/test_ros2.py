@@ -14,7 +14,7 @@ from mocap_gpdm.io import load_clip, save_mcap
 from mocap_gpdm.io._ros2 import POINTCLOUD2_MSG, TFMESSAGE_MSG
 from mocap_gpdm.io.mcap import EPOCH_NS, FRAME_TOPIC, JOINTS_TOPIC, TF_TOPIC, WORLD_FRAME, tf_frame_names
 from mocap_gpdm.kinematics import joint_positions
-from tests.io.clips import real_clips
+from tests.io.clips import mcap_through_rerun, real_clips
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
 read_ros2_messages = pytest.importorskip("mcap_ros2.reader", reason="mcap-ros2-support (test extra)").read_ros2_messages
@@ -96,19 +96,12 @@ def test_a_chosen_start_time(tmp_path):
 def test_rerun_reads_the_transform_tree(tmp_path, rerun_command):
     """rerun's own MCAP loader makes /tf a tree of Transform3D frames that composes to the forward kinematics
     (float32: rerun keeps translations and quaternions in single precision), on a timeline of real dates."""
-    import subprocess
 
     import pyarrow as pa
-    from rerun.chunk import RrdReader
 
     clip = load_clip(SAMPLE).subsample(8)
-    path = save_mcap(clip, tmp_path / "walk.mcap")
-    rrd = tmp_path / "walk.rrd"
-    cmd = [rerun_command, "mcap", "convert", str(path), "--application-id", "mocap_gpdm", "-o", str(rrd)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
     rows: dict[int, list] = {}
-    for chunk in RrdReader(str(rrd)).stream().to_chunks():
+    for chunk in mcap_through_rerun(rerun_command, clip, tmp_path):
         batch = chunk.to_record_batch()
         if str(chunk.entity_path) != TF_TOPIC or "Transform3D:translation" not in batch.schema.names:
             continue
