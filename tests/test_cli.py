@@ -82,7 +82,8 @@ def test_train_writes_model_recording_and_report(trained):
     paths = {c.entity_path for c in RrdReader(str(trained / "recording.rrd")).stream().to_chunks()}
     assert {
         "/world/observed/joints",
-        "/world/reconstructed/bones",
+        "/world/reconstructed",  # its annotation context: the skeleton
+        "/world/reconstructed/capsules",
         "/world/forecast/joints",
         "/train/objective",
     } <= paths

@@ -117,6 +117,11 @@ class ClipScene(_Frozen):
         A camera on the first frame that follows ``world/<name>/centre`` (None without centres).
     text : str
         Markdown of the clip's panel (frames, frame rate, joints, up axis, unit).
+    joint_names : tuple of str
+        The joints' names, in ``positions`` order (the keypoints' labels); may be empty.
+    properties : tuple of (str, value)
+        The clip's metadata (its file, frames, frame rate, joints, unit, up axis), which a
+        recording of the clip carries as its recording properties; may be empty.
     """
 
     name: str
@@ -132,6 +137,8 @@ class ClipScene(_Frozen):
     eye: Eye | None
     text: str
     joint_colors: npt.NDArray[np.uint8] | None = None
+    joint_names: tuple[str, ...] = ()
+    properties: tuple[tuple[str, str | float | int], ...] = ()
 
     @property
     def entity(self) -> str:

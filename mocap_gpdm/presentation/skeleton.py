@@ -232,8 +232,18 @@ def clip_scene(
         name=name, positions=xyz, frames=int(first_frame) + np.arange(clip.n_frames, dtype=np.int64), bones=pairs,
         capsules=caps, radius=float(radius), color=tuple(color), centres=centres, up_axis=sk.up_axis,
         view_coordinates=_VIEW.get(sk.up_axis, "RIGHT_HAND_Y_UP"), eye=eye,
-        text=clip_text(clip) if text is None else text, joint_colors=joint_colors,
+        text=clip_text(clip) if text is None else text, joint_colors=joint_colors, joint_names=tuple(sk.joint_names),
+        properties=clip_properties(clip),
     )  # fmt: skip
+
+
+def clip_properties(clip: Clip) -> tuple[tuple[str, str | float | int], ...]:
+    """A clip's metadata as ``(name, value)`` pairs: file, frames, frame rate (Hz), duration (s), joints, unit."""
+    sk = clip.skeleton
+    return (("file", str(clip.source or "")), ("frames", int(clip.n_frames)), ("frame_rate_hz", float(clip.frame_rate)),
+            ("duration_s", float(clip.n_frames * clip.frame_time)), ("joints", int(sk.n_joints)),
+            ("length_unit", sk.length_unit), ("metres_per_unit", float(sk.metres_per_unit)), ("up_axis", sk.up_axis),
+            ("skeleton", sk.name))  # fmt: skip
 
 
 def mesh_pose(clip: Clip, frame: int = 0) -> MeshPose:

@@ -79,6 +79,10 @@ class _Below:
 def _log_scene(rec, scene, world, text: str, prefix: str) -> None:
     import rerun as rr
 
+    if isinstance(scene, ClipScene) and scene.properties and not prefix.strip("/"):  # (not into another's recording)
+        props = dict(scene.properties)
+        rec.send_recording_name(Path(str(props.get("file", ""))).name or scene.name)
+        rec.send_property("clip", rr.AnyValues(**props))
     rec = _Below(rec, prefix) if prefix.strip("/") else rec
     rec.log("world", getattr(rr.ViewCoordinates, world.view_coordinates), static=True)
     if isinstance(scene, ForecastScene):

@@ -2,8 +2,15 @@
 
 A scene is logged under ``world/<name>`` as
 
-* ``<entity>/joints``: :class:`rerun.Points3D`, one point per joint and frame;
-* ``<entity>/bones``: :class:`rerun.LineStrips3D`, a segment from every joint's parent;
+* ``<entity>``: a static :class:`rerun.AnnotationContext` of one class (the scene's name and
+  colour) whose keypoints are the joints (ids in joint order, labelled with their names) and
+  whose keypoint connections are the bones, so that the viewer draws the skeleton from the
+  joints alone;
+* ``<entity>/joints``: :class:`rerun.Points3D`, one point per joint and frame, with the class
+  and keypoint ids logged once (static);
+* ``<entity>/bones``: only for a scene with ``joint_colors`` (a gap fill's highlighted joints):
+  :class:`rerun.LineStrips3D`, a segment from every joint's parent in its child's colour, which
+  a connection of the annotation context cannot take;
 * ``<entity>/capsules``: :class:`rerun.Capsules3D`, a capsule along every bone;
 * ``<entity>/centre``: :class:`rerun.Points3D`, one point per frame at the centroid of the
   joints, of radius 0 (not drawn): the point the 3-D views follow;
@@ -38,32 +45,40 @@ def log_clip(rec, scene: ClipScene) -> None:
     entity, xyz, radius, color = scene.entity, scene.positions, scene.radius, scene.color
     n_frames, n_joints = xyz.shape[:2]
     frames = rr.TimeColumn("frame", sequence=scene.frames)
-    if scene.joint_colors is None:
-        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, colors=color), static=True)
+    pairs = scene.bones
+    highlighted = scene.joint_colors is not None
+    keypoints = [rr.AnnotationInfo(id=j, label=n) for j, n in enumerate(scene.joint_names)]
+    connections = [] if highlighted else [(int(a), int(b)) for a, b in pairs]
+    rec.log(entity, rr.AnnotationContext([rr.ClassDescription(
+        info=rr.AnnotationInfo(id=0, label=scene.name, color=color), keypoint_annotations=keypoints,
+        keypoint_connections=connections,
+    )]), static=True)  # fmt: skip
+    ids = {"class_ids": np.zeros(n_joints, dtype=np.uint16), "keypoint_ids": np.arange(n_joints, dtype=np.uint16),
+           "show_labels": False}  # the names show on hover; drawn, they hide the figure  # fmt: skip
+    if not highlighted:
+        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, colors=color, **ids), static=True)
         columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3))
     else:  # a colour per joint and frame (e.g. the joints a gap fill wrote)
-        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius), static=True)
+        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, **ids), static=True)
         columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3), colors=scene.joint_colors.reshape(-1, 3))
     rec.send_columns(f"{entity}/joints", indexes=[frames], columns=columns.partition([n_joints] * n_frames))
     if scene.centres is not None:
         log_centre(rec, f"{entity}/centre", scene.centres, scene.frames)
-    pairs = scene.bones
     if not len(pairs):
         return
     n_bones = len(pairs)
-    # with joint colours, a bone takes its child joint's (a filled leg is drawn in its own colour)
-    bone_colors = None if scene.joint_colors is None else scene.joint_colors[:, pairs[:, 1]].reshape(-1, 3)
-    static_color = color if bone_colors is None else None
-    colored = {} if bone_colors is None else {"colors": bone_colors}
-    rec.log(f"{entity}/bones", rr.LineStrips3D.from_fields(radii=0.5 * radius, colors=static_color),
-            static=True)  # fmt: skip
-    rec.send_columns(
-        f"{entity}/bones",
-        indexes=[frames],
-        columns=rr.LineStrips3D.columns(strips=xyz[:, pairs].reshape(-1, 2, 3), **colored).partition(
-            [n_bones] * n_frames
-        ),
-    )
+    static_color = color if not highlighted else None
+    colored = {}
+    if highlighted:  # a bone takes its child joint's colour (a filled leg is drawn in its own colour)
+        colored = {"colors": scene.joint_colors[:, pairs[:, 1]].reshape(-1, 3)}
+        rec.log(f"{entity}/bones", rr.LineStrips3D.from_fields(radii=0.5 * radius), static=True)
+        rec.send_columns(
+            f"{entity}/bones",
+            indexes=[frames],
+            columns=rr.LineStrips3D.columns(strips=xyz[:, pairs].reshape(-1, 2, 3), **colored).partition(
+                [n_bones] * n_frames
+            ),
+        )
     caps = scene.capsules
     if caps is not None:
         rec.log(f"{entity}/capsules", rr.Capsules3D.from_fields(radii=radius, colors=static_color),

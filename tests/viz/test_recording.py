@@ -34,15 +34,31 @@ def result(clip):
 def test_clip_recording_holds_the_skeleton_in_metres(clip, tmp_path, rrd_reader):
     path = write_recording(tmp_path / "clip.rrd", clip_scene(clip))
     data = rrd_reader(path)
-    parts = ("joints", "bones", "capsules")
+    parts = ("joints", "capsules")
     assert {"/world", "/settings", *(f"/world/observed/{p}" for p in parts)} <= set(data)
+    assert "/world/observed/bones" not in data  # the annotation context's connections draw them
     joints = data["/world/observed/joints"]["Points3D:positions"]
     joints = [rows for rows in joints if rows is not None and len(rows) > 1]
     assert len(joints) == clip.n_frames
     expected = joint_positions(clip) * clip.skeleton.metres_per_unit
     np.testing.assert_allclose(np.array(joints), expected, rtol=1e-6, atol=1e-6)  # float32 in the file
-    bones = [r for r in data["/world/observed/bones"]["LineStrips3D:strips"] if r is not None]
-    assert len(bones) == clip.n_frames and len(bones[0]) == clip.skeleton.n_joints - 1
+    # the skeleton, logged once: keypoints named after the joints, connected by the bones
+    (context,) = [r for r in data["/world/observed"]["AnnotationContext:context"] if r is not None]
+    (description,) = [c["class_description"] for c in context[0]]
+    assert [k["label"] for k in description["keypoint_annotations"]] == list(clip.skeleton.joint_names)
+    connections = {(c["keypoint0"], c["keypoint1"]) for c in description["keypoint_connections"]}
+    assert connections == {(int(p), j) for j, p in enumerate(clip.skeleton.parents) if p >= 0}
+    keypoints = [r for r in data["/world/observed/joints"]["Points3D:keypoint_ids"] if r is not None]
+    assert [list(k) for k in keypoints] == [list(range(clip.skeleton.n_joints))]  # static: once
+    from rerun.chunk import RrdReader
+
+    (props,) = [
+        c.to_record_batch().to_pylist()[0]
+        for c in RrdReader(str(path)).stream().to_chunks()
+        if str(c.entity_path) == "/__properties/clip"
+    ]  # the clip's metadata as recording properties
+    assert props["frames"] == [clip.n_frames] and props["file"][0].endswith("sample_walk.bvh")
+    assert data["/__properties"]["RecordingInfo:name"] == [["sample_walk.bvh"]]
     assert data["/world"]["ViewCoordinates:xyz"]  # the file's up axis, static
     assert "frames" in data["/settings"]["TextDocument:text"][0][0]
 
@@ -127,7 +143,7 @@ def test_the_reconstruction_disappears_when_the_forecast_starts(result, tmp_path
     n_train = result.reconstructed.n_frames
     clears = [f for f, r in rows["/world/reconstructed"] if r.get("Clear:is_recursive") == [True]]
     assert clears == [n_train]
-    for part in ("joints", "bones", "capsules"):
+    for part in ("joints", "capsules"):
         frames = [f for f, r in rows[f"/world/reconstructed/{part}"] if f is not None]
         assert frames and max(frames) == n_train - 1, part
     assert min(f for f, _ in rows["/world/forecast/joints"] if f is not None) == n_train
@@ -310,7 +326,7 @@ def test_a_sampled_forecast_recording(sampled_scene, tmp_path, rrd_reader, rrd_v
     joints = np.array([r for r in rows("/world/predicted/joints", "Points3D:positions") if len(r) > 1])
     np.testing.assert_allclose(joints, sampled_scene.predicted.positions, atol=1e-6)
     assert len([r for r in rows("/world/observed/joints", "Points3D:positions") if len(r) > 1]) == n
-    assert len([r for r in rows("/world/samples/ghost_4/bones", "LineStrips3D:strips") if len(r)]) == n
+    assert len([r for r in rows("/world/samples/ghost_4/joints", "Points3D:positions") if len(r) > 1]) == n
     half = np.array(rows("/world/samples/band", "Ellipsoids3D:half_sizes"))
     np.testing.assert_allclose(half, sampled_scene.band.half_sizes, rtol=1e-6)
     quaternions = np.array(rows("/world/samples/band", "Ellipsoids3D:quaternions"))  # x, y, z, w
