@@ -21,71 +21,36 @@ from ..errors import InputError
 
 __all__ = ["POINTCLOUD2_MSG", "TFMESSAGE_MSG", "pointcloud_messages", "tf_messages"]
 
-#: ``rosbags``' ROS 2 Humble typestore's ``generate_msgdef`` of each type, verbatim.
-POINTCLOUD2_MSG = (
-    "std_msgs/Header header\n"
-    "uint32 height\n"
-    "uint32 width\n"
-    "sensor_msgs/PointField[] fields\n"
-    "bool is_bigendian\n"
-    "uint32 point_step\n"
-    "uint32 row_step\n"
-    "uint8[] data\n"
-    "bool is_dense\n"
-    "================================================================================\n"
-    "MSG: std_msgs/Header\n"
-    "builtin_interfaces/Time stamp\n"
-    "string frame_id\n"
-    "================================================================================\n"
-    "MSG: builtin_interfaces/Time\n"
-    "int32 sec\n"
-    "uint32 nanosec\n"
-    "================================================================================\n"
-    "MSG: sensor_msgs/PointField\n"
-    "uint8 INT8=1\n"
-    "uint8 UINT8=2\n"
-    "uint8 INT16=3\n"
-    "uint8 UINT16=4\n"
-    "uint8 INT32=5\n"
-    "uint8 UINT32=6\n"
-    "uint8 FLOAT32=7\n"
-    "uint8 FLOAT64=8\n"
-    "string name\n"
-    "uint32 offset\n"
-    "uint8 datatype\n"
-    "uint32 count\n"
+# The ``.msg`` text of each type, and a type's definition with its dependencies as MCAP's
+# ``ros2msg`` encoding joins them (each dependency once, after a line of 80 "="): what
+# ``rosbags``' ROS 2 Humble typestore's ``generate_msgdef`` gives, verbatim (tested).
+_MSG = {
+    "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
+    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
+    "sensor_msgs/PointField": "uint8 INT8=1\nuint8 UINT8=2\nuint8 INT16=3\nuint8 UINT16=4\nuint8 INT32=5\n"
+    "uint8 UINT32=6\nuint8 FLOAT32=7\nuint8 FLOAT64=8\nstring name\nuint32 offset\nuint8 datatype\nuint32 count\n",
+    "geometry_msgs/TransformStamped": "std_msgs/Header header\nstring child_frame_id\n"
+    "geometry_msgs/Transform transform\n",
+    "geometry_msgs/Transform": "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n",
+    "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z\n",
+    "geometry_msgs/Quaternion": "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
+}
+
+
+def _definition(text: str, dependencies: list[str]) -> str:
+    return "".join([text, *(f"{'=' * 80}\nMSG: {name}\n{_MSG[name]}" for name in dependencies)])
+
+
+POINTCLOUD2_MSG = _definition(
+    "std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\nbool is_bigendian\n"
+    "uint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n",
+    ["std_msgs/Header", "builtin_interfaces/Time", "sensor_msgs/PointField"],
 )
-TFMESSAGE_MSG = (
-    "geometry_msgs/TransformStamped[] transforms\n"
-    "================================================================================\n"
-    "MSG: geometry_msgs/TransformStamped\n"
-    "std_msgs/Header header\n"
-    "string child_frame_id\n"
-    "geometry_msgs/Transform transform\n"
-    "================================================================================\n"
-    "MSG: std_msgs/Header\n"
-    "builtin_interfaces/Time stamp\n"
-    "string frame_id\n"
-    "================================================================================\n"
-    "MSG: builtin_interfaces/Time\n"
-    "int32 sec\n"
-    "uint32 nanosec\n"
-    "================================================================================\n"
-    "MSG: geometry_msgs/Transform\n"
-    "geometry_msgs/Vector3 translation\n"
-    "geometry_msgs/Quaternion rotation\n"
-    "================================================================================\n"
-    "MSG: geometry_msgs/Vector3\n"
-    "float64 x\n"
-    "float64 y\n"
-    "float64 z\n"
-    "================================================================================\n"
-    "MSG: geometry_msgs/Quaternion\n"
-    "float64 x\n"
-    "float64 y\n"
-    "float64 z\n"
-    "float64 w\n"
-)
+TFMESSAGE_MSG = _definition(
+    "geometry_msgs/TransformStamped[] transforms\n",
+    ["geometry_msgs/TransformStamped", "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Transform",
+     "geometry_msgs/Vector3", "geometry_msgs/Quaternion"],
+)  # fmt: skip
 CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
 
 
