@@ -113,3 +113,12 @@ def test_log_file_from_path_finds_the_loader_on_path(tmp_path, monkeypatch):
     rec.disconnect()
     entities, joint_rows = _entities(out)
     assert joint_rows.get("/world/observed/joints") == load_clip(SAMPLE).n_frames, sorted(entities)
+
+
+def test_the_members_it_looks_for_are_a_model_files():
+    """``handles`` checks a model file's members without importing the model package (it must exit at once)."""
+    from mocap_gpdm.model.persistence import _ARRAYS
+    from mocap_gpdm.rerun_loader import _MODEL_MEMBERS
+
+    assert "meta.npy" in _MODEL_MEMBERS
+    assert set(_MODEL_MEMBERS) - {"meta.npy"} <= {f"{name}.npy" for name in _ARRAYS}

@@ -53,21 +53,20 @@ def log_clip(rec, scene: ClipScene) -> None:
         info=rr.AnnotationInfo(id=0, label=scene.name, color=color), keypoint_annotations=keypoints,
         keypoint_connections=connections,
     )]), static=True)  # fmt: skip
-    ids = {"class_ids": np.zeros(n_joints, dtype=np.uint16), "keypoint_ids": np.arange(n_joints, dtype=np.uint16),
-           "show_labels": False}  # the names show on hover; drawn, they hide the figure  # fmt: skip
-    if not highlighted:
-        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, colors=color, **ids), static=True)
-        columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3))
-    else:  # a colour per joint and frame (e.g. the joints a gap fill wrote)
-        rec.log(f"{entity}/joints", rr.Points3D.from_fields(radii=1.2 * radius, **ids), static=True)
-        columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3), colors=scene.joint_colors.reshape(-1, 3))
+    static_color = None if highlighted else color  # else a colour per joint and frame (e.g. a gap fill's joints)
+    rec.log(f"{entity}/joints", rr.Points3D.from_fields(
+        radii=1.2 * radius, colors=static_color, class_ids=np.zeros(n_joints, dtype=np.uint16),
+        keypoint_ids=np.arange(n_joints, dtype=np.uint16),
+        show_labels=False,  # the names show on hover; drawn, they hide the figure
+    ), static=True)  # fmt: skip
+    colored = {"colors": scene.joint_colors.reshape(-1, 3)} if highlighted else {}
+    columns = rr.Points3D.columns(positions=xyz.reshape(-1, 3), **colored)
     rec.send_columns(f"{entity}/joints", indexes=[frames], columns=columns.partition([n_joints] * n_frames))
     if scene.centres is not None:
         log_centre(rec, f"{entity}/centre", scene.centres, scene.frames)
     if not len(pairs):
         return
     n_bones = len(pairs)
-    static_color = color if not highlighted else None
     colored = {}
     if highlighted:  # a bone takes its child joint's colour (a filled leg is drawn in its own colour)
         colored = {"colors": scene.joint_colors[:, pairs[:, 1]].reshape(-1, 3)}
