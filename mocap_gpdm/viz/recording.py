@@ -124,16 +124,11 @@ def write_recording(
     InputError
         Without a scene, or for anything else than a scene (nothing is written).
     """
-    import rerun as rr
-
-    world, blueprint, text = _parts(scene, "")
+    _parts(scene, "")  # (nothing is written for what is not a scene)
     path = Path(path)
     with atomic_path(path) as tmp:
-        rec = rr.RecordingStream(application_id)
-        rec.save(str(tmp), default_blueprint=blueprint)
-        _log_scene(rec, scene, world, text, "")
-        rec.flush()
-        rec.disconnect()
+        _record(scene, lambda rec, blueprint: rec.save(str(tmp), default_blueprint=blueprint),
+                application_id=application_id)  # fmt: skip
     return path
 
 
@@ -150,14 +145,27 @@ def stream_recording(
     one). ``prefix``: an entity path that every entity, and the blueprint's origins, go
     below (rerun's ``--entity-path-prefix``).
     """
+    _record(scene, lambda rec, blueprint: rec.stdout(default_blueprint=blueprint), application_id=application_id,
+            recording_id=recording_id, prefix=prefix)  # fmt: skip
+
+
+def _record(scene, sink, *, application_id: str, recording_id: str | None = None, prefix: str = "",
+            disconnect: bool = True):  # fmt: skip
+    """Log ``scene`` into a new recording stream after ``sink(rec, blueprint)`` has set where it goes.
+
+    Raises :class:`InputError` for anything that is not a scene, before the sink is set.
+    Returns the stream (disconnected, flushed, unless ``disconnect=False``).
+    """
     import rerun as rr
 
     world, blueprint, text = _parts(scene, prefix)
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    rec.stdout(default_blueprint=blueprint)
+    sink(rec, blueprint)
     _log_scene(rec, scene, world, text, prefix)
     rec.flush()
-    rec.disconnect()
+    if disconnect:
+        rec.disconnect()
+    return rec
 
 
 def _log_model(rec, scene: ModelScene) -> None:
