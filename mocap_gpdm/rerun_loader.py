@@ -30,7 +30,7 @@ import warnings
 import zipfile
 from pathlib import Path
 
-__all__ = ["INCOMPATIBLE", "CLIP_SUFFIXES", "handles", "scene_from_file", "main"]
+__all__ = ["INCOMPATIBLE", "CLIP_SUFFIXES", "handles", "main"]
 
 #: rerun's ``EXTERNAL_DATA_LOADER_INCOMPATIBLE_EXIT_CODE``: "not a file this loader reads".
 INCOMPATIBLE = 66
@@ -76,15 +76,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def scene_from_file(path: str | Path):
-    """The scene of a file that :func:`handles`: a clip's (:func:`~mocap_gpdm.presentation.clip_scene`) or a model's.
-
-    Raises
-    ------
-    InputError, OSError
-        A damaged or unreadable file (the loaders' own errors, naming the file).
-    """
-    path = Path(path)
+def _scene(path: Path):
     if path.suffix.lower() == ".npz":
         from .training import result_from_model_file
 
@@ -106,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            scene = scene_from_file(args.filepath)
+            scene = _scene(args.filepath)
     except (InputError, OSError) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         print(f"rerun-loader-mocap-gpdm: {message}", file=sys.stderr)

@@ -34,10 +34,12 @@ from ..errors import InputError
 from ..presentation import ClipScene, ForecastScene, ModelScene, clip_scene
 from .recording import _record
 
-__all__ = ["show", "WebView", "widget_problem", "BACKENDS", "RERUN_SUFFIXES"]
+__all__ = ["show", "WebView", "widget_problem", "BACKENDS", "CLIP_SUFFIXES", "RERUN_SUFFIXES"]
 
 #: The values of ``show(..., backend=)``.
 BACKENDS = ("auto", "widget", "web")
+#: Clip files that ``show`` loads (:func:`~mocap_gpdm.io.load_clip`) and shows as ``mocap-gpdm view`` records them.
+CLIP_SUFFIXES = (".bvh", ".amc", ".c3d")
 #: Files that ``show`` hands to rerun's own loaders (recordings, blueprints, MCAP).
 RERUN_SUFFIXES = (".rrd", ".rbl", ".mcap")
 
@@ -130,10 +132,10 @@ def show(
         A :class:`~mocap_gpdm.core.clip.Clip`; a :class:`~mocap_gpdm.presentation.ClipScene`,
         :class:`~mocap_gpdm.presentation.ModelScene` or
         :class:`~mocap_gpdm.presentation.ForecastScene`; anything with a ``scene()`` method
-        that returns one (a :class:`~mocap_gpdm.training.TrainingResult`); or a file: a clip
-        (``.bvh``, ``.amc``, ``.c3d``) or a model file (``.npz``), shown as ``mocap-gpdm view``
-        records them, or a recording, blueprint or MCAP file (:data:`RERUN_SUFFIXES`), which
-        rerun's own loaders read.
+        that returns one (a :class:`~mocap_gpdm.training.TrainingResult`; for a model file,
+        ``result_from_model_file(path)``); or a file: a clip (:data:`CLIP_SUFFIXES`), shown as
+        ``mocap-gpdm view`` records it, or a recording, blueprint or MCAP file
+        (:data:`RERUN_SUFFIXES`), which rerun's own loaders read.
     backend : {"auto", "widget", "web"}
         See the module docstring.
     width, height : int
@@ -174,15 +176,21 @@ def _source(source: Any) -> tuple[Any, Path | None]:
         path = Path(source)
         if not path.is_file():
             raise InputError(f"show: {path}: no such file")
-        from ..rerun_loader import handles, scene_from_file  # (the file formats are the data-loader's)
+        suffix = path.suffix.lower()
+        if suffix in CLIP_SUFFIXES:
+            from ..io import load_clip
 
-        if handles(path):
-            return scene_from_file(path), None
-        if path.suffix.lower() in RERUN_SUFFIXES:
+            return clip_scene(load_clip(path)), None
+        if suffix in RERUN_SUFFIXES:
             return None, path
+        if suffix == ".npz":  # (a model file becomes a result one layer up, in mocap_gpdm.training)
+            raise InputError(
+                f"show: {path}: for a model file, show(result_from_model_file(path)) with "
+                "`from mocap_gpdm.training import result_from_model_file`"
+            )
         raise InputError(
-            f"show: {path}: not a file it shows; give a clip (.bvh, .amc, .c3d), a model file (.npz written by "
-            f"mocap-gpdm train) or a file rerun reads ({', '.join(RERUN_SUFFIXES)})"
+            f"show: {path}: not a file it shows; give a clip ({', '.join(CLIP_SUFFIXES)}), a file rerun reads "
+            f"({', '.join(RERUN_SUFFIXES)}), or a model file through result_from_model_file"
         )
     make = getattr(source, "scene", None)
     if callable(make):

@@ -25,6 +25,8 @@ from mocap_gpdm.viz import notebook as nb
 from tests.viz.conftest import read_rows
 
 SAMPLE = sample_clip_path()
+# what a viewer saves from a live stream has no footer, and rerun's reader says so
+pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
 
 
 @pytest.fixture(scope="module")
@@ -159,6 +161,10 @@ def test_files_it_does_not_show_are_named_with_what_it_shows(tmp_path):
     text.write_text("hello")
     with pytest.raises(InputError, match=r"notes.txt: not a file it shows; give a clip \(.bvh, .amc, .c3d\)"):
         show(text)
+    model = tmp_path / "model.npz"
+    model.write_bytes(b"PK")
+    with pytest.raises(InputError, match=r"model.npz: for a model file, show\(result_from_model_file\(path\)\)"):
+        show(model)
     damaged = tmp_path / "walk.rrd"
     damaged.write_bytes(b"not a recording")
     with pytest.raises(InputError, match="walk.rrd: not a rerun recording"):
