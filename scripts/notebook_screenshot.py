@@ -36,7 +36,7 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
-from make_screenshot import _free_port, save_small
+from make_screenshot import _free_port, _stop_group, save_small
 
 CHROMIUMS = ("chromium-headless-shell", "chromium", "chromium-browser", "google-chrome")
 # software WebGL: the viewer falls back from WebGPU to WebGL 2, which SwiftShader provides
@@ -60,7 +60,8 @@ async def _screenshot(chromium: str, url: str, size: tuple[int, int], wait: floa
     cmd = [chromium, *CHROMIUM_FLAGS, f"--window-size={size[0]},{size[1]}", f"--remote-debugging-port={port}",
            f"--user-data-dir={log.parent / 'profile'}", "about:blank"]  # fmt: skip
     with log.open("w") as err:
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+        # a session of its own: Chromium's renderer and GPU processes are stopped with it below
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     try:
         deadline = time.monotonic() + 30
         while True:
@@ -104,8 +105,7 @@ async def _screenshot(chromium: str, url: str, size: tuple[int, int], wait: floa
         ws.close()
         return base64.b64decode(shot["data"]), exceptions
     finally:
-        proc.kill()
-        proc.wait(10)
+        _stop_group(proc)
 
 
 def forecast_drawn(img: np.ndarray) -> bool:
