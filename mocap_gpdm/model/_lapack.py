@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg.cython_blas as _cython_blas
 import scipy.linalg.cython_lapack as _cython_lapack
 
-__all__ = ["potrf_lower", "potri_lower", "syrk_lower", "trsm_lower"]
+__all__ = ["potrf_lower", "potri_lower", "trtri_lower", "syrk_lower", "trsm_lower", "trmm_lower"]
 
 _int_p = ctypes.POINTER(ctypes.c_int)
 _dbl_p = ctypes.POINTER(ctypes.c_double)
@@ -44,9 +44,14 @@ def _routine(module, name: str, *argtypes):
 # void dpotrf(char *uplo, int *n, double *a, int *lda, int *info); dpotri alike
 _dpotrf = _routine(_cython_lapack, "dpotrf", _char_p, _int_p, _ptr, _int_p, _int_p)
 _dpotri = _routine(_cython_lapack, "dpotri", _char_p, _int_p, _ptr, _int_p, _int_p)
+# void dtrtri(char *uplo, char *diag, int *n, double *a, int *lda, int *info)
+_dtrtri = _routine(_cython_lapack, "dtrtri", _char_p, _char_p, _int_p, _ptr, _int_p, _int_p)
 # void dtrsm(char *side, char *uplo, char *transa, char *diag, int *m, int *n, double *alpha,
 #            double *a, int *lda, double *b, int *ldb)
 _dtrsm = _routine(_cython_blas, "dtrsm", _char_p, _char_p, _char_p, _char_p, _int_p, _int_p, _dbl_p, _ptr,
+                  _int_p, _ptr, _int_p)  # fmt: skip
+# void dtrmm(...): the same arguments as dtrsm
+_dtrmm = _routine(_cython_blas, "dtrmm", _char_p, _char_p, _char_p, _char_p, _int_p, _int_p, _dbl_p, _ptr,
                   _int_p, _ptr, _int_p)  # fmt: skip
 # void dsyrk(char *uplo, char *trans, int *n, int *k, double *alpha, double *a, int *lda,
 #            double *beta, double *c, int *ldc)
@@ -88,6 +93,18 @@ def potri_lower(a: np.ndarray) -> int:
     return int(info.value)
 
 
+def trtri_lower(a: np.ndarray) -> int:
+    """Inverse in place of the lower triangular ``L`` in ``a``'s lower triangle (the strict upper one is not touched).
+
+    Returns LAPACK's ``info``: 0 on success, ``k > 0`` when ``L_kk`` is exactly zero.
+    """
+    n = _check_square(a, "a")
+    info = ctypes.c_int(0)
+    if n:
+        _dtrtri(b"U", b"N", ctypes.byref(_int(n)), a.ctypes.data, ctypes.byref(_int(n)), ctypes.byref(info))
+    return int(info.value)
+
+
 def syrk_lower(alpha: float, b: np.ndarray, beta: float, c: np.ndarray, *, transpose: bool = False) -> np.ndarray:
     """Lower triangle of ``c`` (n, n) ← ``alpha · b bᵀ + beta · c``, ``b`` (n, k), in place; returns ``c``.
 
@@ -115,6 +132,10 @@ def trsm_lower(L: np.ndarray, b: np.ndarray, *, right: bool = False, transpose: 
     (``b`` (k, m)); ``op(L) = Lᵀ`` with ``transpose``. The strict upper triangle of ``L``
     is not read.
     """
+    return _triangular(_dtrsm, L, b, right, transpose, alpha)
+
+
+def _triangular(routine, L: np.ndarray, b: np.ndarray, right: bool, transpose: bool, alpha: float) -> np.ndarray:
     m = _check_square(L, "L", write=False)
     if b.dtype != np.float64 or b.ndim != 2 or not b.flags.c_contiguous or not b.flags.writeable:
         raise ValueError(f"b: expected a writeable C-contiguous 2-d float64 array, got {b.dtype} {b.shape}")
@@ -123,10 +144,21 @@ def trsm_lower(L: np.ndarray, b: np.ndarray, *, right: bool = False, transpose: 
     rows, cols = b.shape
     if rows == 0 or cols == 0:
         return b
-    # In Fortran b is bᵀ (cols × rows) and L is Lᵀ (upper): a solve from one side in C order
-    # is one from the other side there, with the same op
+    # In Fortran b is bᵀ (cols × rows) and L is Lᵀ (upper): an operation from one side in C
+    # order is one from the other side there, with the same op
     side = b"L" if right else b"R"
-    _dtrsm(side, b"U", b"T" if transpose else b"N", b"N", ctypes.byref(_int(cols)), ctypes.byref(_int(rows)),
-           ctypes.byref(ctypes.c_double(alpha)), L.ctypes.data, ctypes.byref(_int(m)), b.ctypes.data,
-           ctypes.byref(_int(cols)))  # fmt: skip
+    routine(side, b"U", b"T" if transpose else b"N", b"N", ctypes.byref(_int(cols)), ctypes.byref(_int(rows)),
+            ctypes.byref(ctypes.c_double(alpha)), L.ctypes.data, ctypes.byref(_int(m)), b.ctypes.data,
+            ctypes.byref(_int(cols)))  # fmt: skip
     return b
+
+
+def trmm_lower(L: np.ndarray, b: np.ndarray, *, right: bool = False, transpose: bool = False,
+               alpha: float = 1.0) -> np.ndarray:  # fmt: skip
+    """Triangular product with the lower triangle of ``L`` (m, m), in place on ``b``; returns ``b``.
+
+    ``b ← alpha · op(L) b`` (``b`` (m, k)), or with ``right`` ``b ← alpha · b op(L)``
+    (``b`` (k, m)); ``op(L) = Lᵀ`` with ``transpose``. Half the work of a matrix product;
+    the strict upper triangle of ``L`` is not read.
+    """
+    return _triangular(_dtrmm, L, b, right, transpose, alpha)

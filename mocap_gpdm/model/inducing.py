@@ -26,7 +26,9 @@ n × n matrix is formed):
 
 Numerically everything goes through ``L_u L_uᵀ = K_uu`` and ``L_B L_Bᵀ = B = I + A Aᵀ``
 with ``A = L_u⁻¹ K_uf / σ`` (M × n), the formulation of GPflow's SGPR: ``B`` has
-eigenvalues ≥ 1, so its factor is well conditioned whatever ``K_uu`` is.
+eigenvalues ≥ 1, so its factor is well conditioned whatever ``K_uu`` is. ``L_u⁻¹`` is formed
+once (LAPACK trtri, M³/3) and applied by triangular products (BLAS trmm), which run at the
+speed of a matrix product, where triangular solves with ``L_u`` ran at a third of it.
 
 With ``V = K_fu K_uu⁻¹ = σ Aᵀ L_u⁻¹`` and ``β = (Q + σ²I)⁻¹ T = σ⁻² (T - Aᵀ B⁻¹ A T)``,
 the derivatives of ``-F`` (without its constant) are
@@ -49,7 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from ._lapack import syrk_lower, trsm_lower
+from ._lapack import syrk_lower, trmm_lower, trsm_lower, trtri_lower
 from .conditioning import LOG_2PI, clip_variance
 from .linalg import CholeskyFactor, jittered_cholesky, mirror_lower
 
@@ -134,10 +136,15 @@ class InducingGP:
         self.noise = float(noise)
         sigma = np.sqrt(self.noise)
         self.factor: CholeskyFactor = jittered_cholesky(K_uu, warn=warn)
-        # Aᵀ = K_fu L_u⁻ᵀ / σ (n, M) by one BLAS trsm from the right. Forming A Aᵀ from K_uf K_fu
-        # instead (GPy's VarDTC) saves this solve but squares the condition number: with repeated
-        # clips the inducing inputs nearly coincide and B then comes out indefinite.
-        self._At = trsm_lower(self.factor.L, np.array(K_fu, order="C"), right=True, transpose=True, alpha=1.0 / sigma)
+        # L_u⁻¹ once (M³/3), then Aᵀ = K_fu L_u⁻ᵀ / σ (n, M) by one BLAS trmm: at n = 1000,
+        # M = 200 a third of the trsm that solves with L_u, whose kernel runs at a third of
+        # the matrix product's speed; the gradient reuses L_u⁻¹. Forming A Aᵀ from K_uf K_fu
+        # instead (GPy's VarDTC) saves the product but squares the condition number: with
+        # repeated clips the inducing inputs nearly coincide and B then comes out indefinite.
+        self._L_inv = self.factor.L.copy()
+        if trtri_lower(self._L_inv) != 0:  # pragma: no cover (a Cholesky factor has a positive diagonal)
+            raise AssertionError("the Cholesky factor of K_uu has a zero on its diagonal")
+        self._At = trmm_lower(self._L_inv, np.array(K_fu, order="C"), right=True, transpose=True, alpha=1.0 / sigma)
         self._AAt = mirror_lower(syrk_lower(1.0, self._At, 0.0, np.zeros((M, M)), transpose=True))  # A Aᵀ (M, M)
         B = self._AAt.copy()
         B[np.diag_indices(M)] += 1.0
@@ -145,7 +152,7 @@ class InducingGP:
         self._AT = self._At.T @ self.targets  # A T (M, c)
         self._c = self._factor_B.solve(self._AT)  # B⁻¹ A T
         # α_u = σ⁻¹ L_u⁻ᵀ B⁻¹ A T
-        self.alpha = trsm_lower(self.factor.L, self._c.copy(), transpose=True, alpha=1.0 / sigma)
+        self.alpha = trmm_lower(self._L_inv, self._c.copy(), transpose=True, alpha=1.0 / sigma)
 
     @property
     def n(self) -> int:
@@ -198,15 +205,22 @@ class InducingGP:
         (n × M)·(M × M) and one (n × c)·(c × M) product are the only work of order n.
         """
         sigma, s2, c, M = np.sqrt(self.noise), self.noise, self.m, self.n_inducing
-        L, eye, T, C = self.factor.L, np.eye(M), self.targets, self._c
+        eye, T, C = np.eye(M), self.targets, self._c
         A_beta = (self._AT - self._AAt @ C) / s2  # A β (M, c), β = (Q + σ²I)⁻¹ T never formed here
-        E = trsm_lower(L, A_beta, transpose=True, alpha=sigma)  # Vᵀ β
-        L_inv = trsm_lower(L, eye.copy())
-        B_inv = self._factor_B.solve(eye)
-        R = (c / sigma) * ((B_inv - eye) @ L_inv) + (C @ E.T) / s2
+        E = trmm_lower(self._L_inv, A_beta, transpose=True, alpha=sigma)  # Vᵀ β
+        B_inv = self._factor_B.inverse()  # (potri)
+        P = B_inv - eye
+        trmm_lower(self._L_inv, P, right=True)  # (B⁻¹ - I) L_u⁻¹
+        R = C @ E.T
+        R *= 1.0 / s2
+        R += (c / sigma) * P
         d_fu = self._At @ R
         d_fu -= T @ (E.T / s2)
-        d_uu = 0.5 * c * (L_inv.T @ ((self._AAt - eye + B_inv) @ L_inv)) + 0.5 * (E @ E.T)
+        # L_u⁻ᵀ (A Aᵀ - I + B⁻¹) L_u⁻¹ = L_u⁻ᵀ (A Aᵀ L_u⁻¹ + P): two more trmm
+        S = trmm_lower(self._L_inv, self._AAt.copy(), right=True)
+        S += P
+        d_uu = trmm_lower(self._L_inv, S, transpose=True, alpha=0.5 * c)
+        d_uu += 0.5 * (E @ E.T)
         d_uu = 0.5 * (d_uu + d_uu.T)
         TT = np.einsum("ij,ij->j", T, T)  # |T_d|² per column
         products = (TT - np.einsum("ij,ij->j", self._AT, C)) / s2  # Σ_t T_td β_td
@@ -222,8 +236,7 @@ class InducingGP:
 
     def variance_matrix(self) -> Array:
         """``C = K_uu⁻¹ - Σ`` (M, M): the predictive variance is ``k_** - k_*uᵀ C k_*u``."""
-        M = self.n_inducing
-        L_inv = trsm_lower(self.factor.L, np.eye(M))
+        L_inv = self._L_inv
         W = trsm_lower(self._factor_B.L, L_inv.copy())  # L_B⁻¹ L_u⁻¹
         return L_inv.T @ L_inv - W.T @ W
 

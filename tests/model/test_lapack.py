@@ -7,7 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from mocap_gpdm.model._lapack import potrf_lower, potri_lower, syrk_lower, trsm_lower
+from mocap_gpdm.model._lapack import potrf_lower, potri_lower, syrk_lower, trmm_lower, trsm_lower, trtri_lower
 
 
 def _spd(rng, n):
@@ -57,6 +57,32 @@ def test_trsm_against_numpy(right, transpose, rng):
     np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("right", [False, True])
+@pytest.mark.parametrize("transpose", [False, True])
+def test_trmm_against_numpy(right, transpose, rng):
+    L = np.linalg.cholesky(_spd(rng, 7))
+    garbage = L + np.triu(rng.normal(size=(7, 7)), 1)  # the strict upper triangle is never read
+    op = L.T if transpose else L
+    b = rng.normal(size=(3, 7) if right else (7, 3))
+    ref = -0.5 * (b @ op if right else op @ b)
+    out = trmm_lower(garbage, b, right=right, transpose=transpose, alpha=-0.5)
+    assert out is b
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 6, 130])
+def test_trtri_inverts_the_lower_triangle_in_place(n, rng):
+    L = np.linalg.cholesky(_spd(rng, n))
+    upper = np.triu(rng.normal(size=(n, n)), 1)
+    work = L + upper
+    assert trtri_lower(work) == 0
+    np.testing.assert_allclose(np.tril(work) @ L, np.eye(n), atol=1e-12)
+    assert np.array_equal(np.triu(work, 1), upper)  # the strict upper triangle is not touched
+    singular = np.tril(np.ones((3, 3)))
+    singular[1, 1] = 0.0
+    assert trtri_lower(singular) == 2
+
+
 def test_rejects_arrays_the_routines_would_misread(rng):
     with pytest.raises(ValueError, match="C-contiguous square float64"):
         potrf_lower(np.asfortranarray(_spd(rng, 4))[:, :3])
@@ -68,6 +94,8 @@ def test_rejects_arrays_the_routines_would_misread(rng):
         potrf_lower(frozen)
     with pytest.raises(ValueError, match="does not fit"):
         trsm_lower(np.eye(3), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="does not fit"):
+        trmm_lower(np.eye(3), np.zeros((4, 2)), right=True)
     with pytest.raises(ValueError, match="fitting c"):
         syrk_lower(1.0, np.zeros((4, 2)), 0.0, np.zeros((3, 3)))
 
