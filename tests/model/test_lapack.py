@@ -44,28 +44,18 @@ def test_syrk(transpose, rng):
     np.testing.assert_allclose(np.tril(c), np.tril(ref), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("routine", ["solve", "product"])
 @pytest.mark.parametrize("right", [False, True])
 @pytest.mark.parametrize("transpose", [False, True])
-def test_trsm_against_numpy(right, transpose, rng):
+def test_triangular_solve_and_product_against_numpy(routine, right, transpose, rng):
     L = np.linalg.cholesky(_spd(rng, 7))
     garbage = L + np.triu(rng.normal(size=(7, 7)), 1)  # the strict upper triangle is never read
     op = L.T if transpose else L
+    if routine == "solve":
+        op = np.linalg.inv(op)
     b = rng.normal(size=(3, 7) if right else (7, 3))
-    ref = 1.5 * (b @ np.linalg.inv(op) if right else np.linalg.solve(op, b))
-    out = trsm_lower(garbage, b, right=right, transpose=transpose, alpha=1.5)
-    assert out is b
-    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
-
-
-@pytest.mark.parametrize("right", [False, True])
-@pytest.mark.parametrize("transpose", [False, True])
-def test_trmm_against_numpy(right, transpose, rng):
-    L = np.linalg.cholesky(_spd(rng, 7))
-    garbage = L + np.triu(rng.normal(size=(7, 7)), 1)  # the strict upper triangle is never read
-    op = L.T if transpose else L
-    b = rng.normal(size=(3, 7) if right else (7, 3))
-    ref = -0.5 * (b @ op if right else op @ b)
-    out = trmm_lower(garbage, b, right=right, transpose=transpose, alpha=-0.5)
+    ref = 1.5 * (b @ op if right else op @ b)
+    out = (trsm_lower if routine == "solve" else trmm_lower)(garbage, b, right=right, transpose=transpose, alpha=1.5)
     assert out is b
     np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
 
