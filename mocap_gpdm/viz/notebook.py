@@ -138,8 +138,11 @@ def show(
         (:data:`RERUN_SUFFIXES`), which rerun's own loaders read.
     backend : {"auto", "widget", "web"}
         See the module docstring.
-    width, height : int
-        Size in pixels (``width`` default: the cell's width).
+    width : int or str, optional
+        Width in pixels (or, for the web viewer, a CSS length such as ``"80%"``); default:
+        the cell's width.
+    height : int
+        Height in pixels.
     host : str
         The name under which the browser reaches the kernel (web viewer only).
     application_id : str
@@ -158,6 +161,11 @@ def show(
     """
     if backend not in BACKENDS:
         raise InputError(f"show: backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    for name, value in (("height", height), ("width", width)):
+        if value is None or (name == "width" and isinstance(value, str) and value.strip()):
+            continue
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise InputError(f"show: {name} must be a positive number of pixels, got {value!r}")
     scene, path = _source(source)
     if backend == "auto":
         backend = "widget" if widget_problem() is None else "web"

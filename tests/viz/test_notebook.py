@@ -147,13 +147,17 @@ def test_clips_clip_files_and_anything_with_a_scene_method_are_shown_as_scenes(c
     [
         ("walk.bvh", "auto", "walk.bvh: no such file"),
         (SAMPLE, "browser", "backend must be one of auto, widget, web, got 'browser'"),
+        (SAMPLE, "web:height=0", "height must be a positive number of pixels, got 0"),
+        (SAMPLE, "web:width=-5", "width must be a positive number of pixels, got -5"),
         (3, "auto", "expected a clip, a scene (mocap_gpdm.presentation), a training result or a file path, got int"),
     ],
 )
 def test_bad_sources_and_backends_are_named(tmp_path, monkeypatch, source, backend, message):
     monkeypatch.chdir(tmp_path)
+    backend, _, size = backend.partition(":")
+    kwargs = {k: int(v) for k, v in (size.split("="),)} if size else {}
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
-        show(source, backend=backend)
+        show(source, backend=backend, **kwargs)
 
 
 def test_files_it_does_not_show_are_named_with_what_it_shows(tmp_path):
