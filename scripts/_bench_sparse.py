@@ -4,8 +4,9 @@
    (:meth:`GPDM.fit_objective`: second-order dynamics, the two GP terms on two threads, one
    BLAS thread each), at N = 1000, 2000, 5000 and 10,000 frames, for the sparse solver with
    M inducing inputs per GP and (up to ``--exact-max`` frames) the exact one. Next to it,
-   in the same rounds, the BLAS floor of the bound: per GP term one triangular solve of the
-   N × M cross-covariances and one N × M × M product (what any collapsed bound needs), and
+   in the same rounds, the BLAS floor of the bound: per GP term the inverse of the M × M
+   factor, one triangular product with the N × M cross-covariances and one N × M × M product
+   (what any collapsed bound needs), and
    the two numpy Choleskys of the exact solver. The fitted exponent ``t ∝ N^p`` of each.
    The shared data has no single skeleton with 10,000 frames: the rows are CMU 131_01
    (walk) and 131_03 (hop) at their full 120 Hz, repeated as separate sequences.
@@ -25,13 +26,11 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import _timing as T
 import numpy as np
-import scipy.linalg as sla
 
 LONG_CLIPS = ("bvh/cmu_131_01_walk.bvh", "bvh/cmu_131_03_hop.bvh")
 SIZES = (1000, 2000, 5000, 10000)
@@ -50,14 +49,23 @@ def long_rows(data: Path, n_rows: int):
 
 
 def _bound_floor(n: int, m: int, rng: np.random.Generator):
-    """One triangular solve of an n × m matrix and one n × m × m product, for each of the two terms."""
+    """Per term: ``L⁻¹`` of an m × m factor, ``K_fu L⁻ᵀ`` by one triangular product, one n × m × m product.
+
+    The least BLAS work of any collapsed bound: the cross-covariances must meet the inducing
+    inputs' factor once, and the gradient with respect to them is one n × m × m product. (A
+    triangular solve in place of the inverse and the product costs twice as much with OpenBLAS.)
+    """
+    from mocap_gpdm.model._lapack import trmm_lower, trtri_lower
+
     K = rng.normal(size=(n, m))
     R = rng.normal(size=(m, m))
     L = np.tril(R) + 2.0 * m * np.eye(m)
 
     def run() -> None:
         for _ in range(2):
-            At = sla.blas.dtrsm(1.0, L, K, side=1, lower=1, trans_a=1)
+            L_inv = L.copy()
+            trtri_lower(L_inv)
+            At = trmm_lower(L_inv, K.copy(), right=True, transpose=True)
             At @ R
 
     return run
@@ -115,8 +123,14 @@ def exponent(rows: list[dict[str, Any]], side: str) -> float | None:
 
 
 # --------------------------------------------------------------------------- accuracy at N = 1000
-def accuracy_at_1000(data: Path, m: int, iters: int, seed: int) -> dict[str, Any]:
-    """Exact and sparse fits on 1000 frames, scored by the benchmark of DESIGN.md §10."""
+def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2) -> dict[str, Any]:
+    """Exact and sparse fits on 1000 frames, scored by the benchmark of DESIGN.md §10.
+
+    The fits run in ``rounds`` interleaved rounds (exact, sparse | sparse, exact | ...), so that
+    each round's ratio compares two fits that ran next to each other: the machine's speed
+    drifts by tens of percent over minutes. The scores are the first round's (a fit is
+    deterministic for a seed; the later rounds only time).
+    """
     import evaluate_gpdm as bench
 
     bench.CLIPS["131_01@120"] = bench.ClipSource("bvh/cmu_131_01_walk.bvh", 0, None, 1, "120 Hz, all 994 frames")
@@ -125,21 +139,29 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int) -> dict[str, Any
                            bench.HOLDOUT, 1, "131_01@120")  # fmt: skip
     settings = {"iters": iters, "horizons": list(bench.HORIZONS), "context": bench.CONTEXT_SECONDS,
                 "max_origins": bench.MAX_ORIGINS, "share_origins": True}  # fmt: skip
+    solvers = (("exact", 0), (f"sparse M = {m}", m))
     out: dict[str, Any] = {}
-    for label, inducing in (("exact", 0), (f"sparse M = {m}", m)):
-        t0 = time.perf_counter()
-        rec = bench.run_fit(str(data), exp, f"se3+inducing={inducing}", seed, settings)
-        wall = time.perf_counter() - t0
-        fit = rec["fit"]
-        errors = {h: float(np.mean([c["mpjpe_mm"] for c in rec["cells"] if c["horizon_s"] == h]))
-                  for h in bench.HORIZONS}  # fmt: skip
-        out[label] = {"seconds": fit["seconds"], "wall_seconds": wall, "iterations": fit["iterations"],
-                      "converged": fit["converged"], "n_train_frames": fit["n_train_frames"],
-                      "reconstruction_mm": fit["reconstruction_mpjpe_mm"], "forecast_mm": errors,
-                      "origins": {h: len(v) for h, v in fit["origins"].items()}}  # fmt: skip
-        print(f"{label}: {fit['n_train_frames']} frames, {fit['seconds']:.1f} s, {fit['iterations']} iterations, "
-              f"reconstruction {fit['reconstruction_mpjpe_mm']:.2f} mm, forecast "
-              + ", ".join(f"{h:g} s {e:.1f}" for h, e in errors.items()) + " mm", flush=True)  # fmt: skip
+    for r in range(rounds):
+        for label, inducing in solvers if r % 2 == 0 else solvers[::-1]:
+            rec = bench.run_fit(str(data), exp, f"se3+inducing={inducing}", seed, settings)
+            fit = rec["fit"]
+            if label in out:
+                out[label]["round_seconds"].append(fit["seconds"])
+                continue
+            errors = {h: float(np.mean([c["mpjpe_mm"] for c in rec["cells"] if c["horizon_s"] == h]))
+                      for h in bench.HORIZONS}  # fmt: skip
+            out[label] = {"round_seconds": [fit["seconds"]], "iterations": fit["iterations"],
+                          "converged": fit["converged"], "n_train_frames": fit["n_train_frames"],
+                          "reconstruction_mm": fit["reconstruction_mpjpe_mm"], "forecast_mm": errors,
+                          "origins": {h: len(v) for h, v in fit["origins"].items()}}  # fmt: skip
+            print(f"{label}: {fit['n_train_frames']} frames, {fit['seconds']:.1f} s, {fit['iterations']} iterations, "
+                  f"reconstruction {fit['reconstruction_mpjpe_mm']:.2f} mm, forecast "
+                  + ", ".join(f"{h:g} s {e:.1f}" for h, e in errors.items()) + " mm", flush=True)  # fmt: skip
+    exact, sparse = (out[label]["round_seconds"] for label, _ in solvers)
+    for r in out.values():
+        r["seconds"] = float(np.median(r["round_seconds"]))
+    out["ratios"] = [e / s for e, s in zip(exact, sparse, strict=True)]
+    print(f"exact ÷ sparse training time per round: {', '.join(f'{x:.2f}' for x in out['ratios'])}", flush=True)
     return out
 
 
@@ -185,8 +207,9 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
         lines += [
             f"Objective + gradient of the se3 GPDM (second order, D = {scaling[0]['d']}) as a fit runs it (the two GP "
             f"terms on two threads: {scaling[0]['parallel']}), rows of CMU 131_01 and 131_03 at 120 Hz repeated as "
-            "sequences (the shared data has no single skeleton with 10,000 frames). Floor = per GP term one "
-            f"triangular solve of the N × {m} cross-covariances and one N × {m} × {m} product. "
+            "sequences (the shared data has no single skeleton with 10,000 frames). Floor = per GP term the "
+            f"inverse of the {m} × {m} factor, one triangular product with the N × {m} cross-covariances and one "
+            f"N × {m} × {m} product. "
             f"{scaling[0]['rounds']} interleaved rounds; min / median.",
             "",
             f"| N | sequences | sparse M = {m} | BLAS floor of the bound | sparse ÷ floor, median | exact "
@@ -211,24 +234,31 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
                   + (f", exact p = {p_exact:.2f} (over the sizes it ran)" if p_exact is not None else "") + "."]  # fmt: skip
     if accuracy:
         exact, sparse = accuracy["exact"], accuracy[f"sparse M = {m}"]
+        per_round = accuracy["ratios"]
         horizons = list(exact["forecast_mm"])
         lines += [
             "",
             f"Accuracy and training time at N = {exact['n_train_frames']} (DESIGN.md §10, *continue* task on the last "
-            "20 % of 131_01 at 120 Hz; trained on 80 % of 131_01 and of 131_03 frames 0:256; seed 0):",
+            "20 % of 131_01 at 120 Hz; trained on 80 % of 131_01 and of 131_03 frames 0:256; seed 0). The fits ran in "
+            f"{len(per_round)} interleaved rounds (exact, sparse | sparse, exact | ...); training s is the median "
+            "over the rounds, and each round's exact ÷ sparse ratio compares two fits that ran next to each other: "
+            + ", ".join(f"{x:.2f}" for x in per_round) + f" (median {float(np.median(per_round)):.2f}).",
             "",
-            "| solver | training s | iterations | reconstruction mm | "
+            "| solver | training s (rounds) | iterations | reconstruction mm | "
             + " | ".join(f"forecast {h:g} s mm" for h in horizons) + " |",
             "| --- | ---: | ---: | ---: | " + " | ".join("---:" for _ in horizons) + " |",
         ]  # fmt: skip
-        for label, r in accuracy.items():
-            lines.append(f"| {label} | {r['seconds']:.1f} | {r['iterations']} | {r['reconstruction_mm']:.2f} | "
+        for label, r in ((k, v) for k, v in accuracy.items() if k != "ratios"):
+            rounds = ", ".join(f"{x:.1f}" for x in r["round_seconds"])
+            lines.append(f"| {label} | {r['seconds']:.1f} ({rounds}) | {r['iterations']} | {r['reconstruction_mm']:.2f} | "
                          + " | ".join(f"{r['forecast_mm'][h]:.1f}" for h in horizons) + " |")  # fmt: skip
         ratios = [sparse["reconstruction_mm"] / exact["reconstruction_mm"]]
         ratios += [sparse["forecast_mm"][h] / exact["forecast_mm"][h] for h in horizons]
         lines.append(
-            f"| sparse ÷ exact | {sparse['seconds'] / exact['seconds']:.2f} (exact is "
-            f"{exact['seconds'] / sparse['seconds']:.1f}× slower) | | " + " | ".join(f"{x:.3f}" for x in ratios) + " |"
+            f"| sparse ÷ exact | {1 / float(np.median(per_round)):.2f} (exact is "
+            f"{float(np.median(per_round)):.1f}× slower, median of the rounds) | | "
+            + " | ".join(f"{x:.3f}" for x in ratios)
+            + " |"
         )
     if long:
         lines += [

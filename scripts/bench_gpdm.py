@@ -22,8 +22,9 @@ and the median of the per-round ratios.
    exact solver, with the fitted exponent; exact against sparse (M = 200) at N = 1000 on
    the benchmark of DESIGN.md §10; and a 10,000-frame fit's wall time and peak memory.
 
-Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 12 minutes
-on 2 cores; ``--no-sparse-fits`` leaves out the three fits of part 3, about 8 of them);
+Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 15 minutes
+on 2 cores; ``--no-sparse-fits`` leaves out the fits of part 3: two interleaved rounds of the exact and
+the sparse fit at N = 1000 and the 10,000-frame fit, about 11 of them);
 ``--quick`` uses N = 130 only, 3 rounds and one fit round, and sparse sizes 1000 and 2000
 without the fits.
 """
@@ -167,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--exact-max", type=int, default=2000, help="largest N of part 3 the exact solver is timed at")
     p.add_argument("--sparse-rounds", type=int, default=5, help="rounds of part 3's evaluations (default 5)")
     p.add_argument("--no-sparse-fits", action="store_true", help="leave out part 3's fits")
+    p.add_argument("--sparse-fit-rounds", type=int, default=2,
+                   help="interleaved rounds of the exact and sparse fits at N = 1000 (default 2)")  # fmt: skip
     T.add_timing_args(p, "gpdm", rounds=15)
     args = T.finish_args(p.parse_args(argv))
     if args.fit_rounds is None:
@@ -184,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
                                             3 if args.quick else args.sparse_rounds, args.warmup)  # fmt: skip
         accuracy, long = {}, {}
         if not (args.quick or args.no_sparse_fits):
-            accuracy = sparse.accuracy_at_1000(args.data, args.inducing, 2000, 0)
+            accuracy = sparse.accuracy_at_1000(args.data, args.inducing, 2000, 0, args.sparse_fit_rounds)
             long = sparse.long_fit(args.data, args.inducing, 5, 2000)
     print(load.note())
     lines = markdown(ratios, fits, fit_title, args, argv, load) + sparse.markdown(
