@@ -34,7 +34,8 @@ __all__ = ["INCOMPATIBLE", "CLIP_SUFFIXES", "handles", "main"]
 
 #: rerun's ``EXTERNAL_DATA_LOADER_INCOMPATIBLE_EXIT_CODE``: "not a file this loader reads".
 INCOMPATIBLE = 66
-#: The clip formats the loader opens (``.mcap`` is rerun's own).
+#: The clip formats the loader opens (``.mcap`` is rerun's own): ``viz.notebook.CLIP_SUFFIXES``,
+#: written out so that the loader decides before it imports the readers (a test keeps them equal).
 CLIP_SUFFIXES = (".bvh", ".amc", ".c3d")
 #: The members every model file holds (``mocap_gpdm.model.persistence``).
 _MODEL_MEMBERS = ("meta.npy", "params.npy", "Yn.npy", "y_mean.npy", "y_std.npy", "scales.npy")

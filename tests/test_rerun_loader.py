@@ -122,3 +122,10 @@ def test_the_members_it_looks_for_are_a_model_files():
 
     assert "meta.npy" in _MODEL_MEMBERS
     assert set(_MODEL_MEMBERS) - {"meta.npy"} <= {f"{name}.npy" for name in _ARRAYS}
+
+
+def test_the_loader_opens_the_clip_formats_the_notebook_view_shows():
+    from mocap_gpdm.rerun_loader import CLIP_SUFFIXES
+    from mocap_gpdm.viz.notebook import CLIP_SUFFIXES as FROM_THE_FORMAT_TABLE
+
+    assert CLIP_SUFFIXES == FROM_THE_FORMAT_TABLE == (".bvh", ".amc", ".c3d")

@@ -203,24 +203,21 @@ def tf_messages(t_ns: np.ndarray, parent_frames: list[str], child_frames: list[s
     n, J = translations.shape[0], translations.shape[1]
     # One frame's message with zero stamps and poses, and where each transform's stamp and pose go:
     # the layout is the same in every frame, so all frames are filled by two indexed assignments.
-    template = bytearray(CDR_LE) + struct.pack("<I", J)
+    template = _CdrRows(1)
+    template.u32(J)
     stamp_at, pose_at = [], []
-
-    def align(size: int) -> None:
-        template.extend(b"\x00" * ((-(len(template) - 4)) % size))
-
     for j in range(J):
-        align(4)
-        stamp_at.append(len(template))
-        template += b"\x00" * 8
-        for text in (parent_frames[j], child_frames[j]):
-            raw = text.encode() + b"\x00"
-            align(4)
-            template += struct.pack("<I", len(raw)) + raw
-        align(8)
-        pose_at.append(len(template))
-        template += b"\x00" * 56
-    rows = np.tile(np.frombuffer(bytes(template), np.uint8), (n, 1))
+        template._align(4)
+        stamp_at.append(template.size)
+        template.i32(0)
+        template.u32(0)
+        template.string(parent_frames[j])
+        template.string(child_frames[j])
+        template._align(8)
+        pose_at.append(template.size)
+        for _ in range(7):
+            template.f64(0.0)
+    rows = np.tile(template.rows()[0], (n, 1))
     sec, nsec = _stamps(t_ns)
     stamp = np.empty(n, dtype="<i4,<u4")
     stamp["f0"], stamp["f1"] = sec, nsec

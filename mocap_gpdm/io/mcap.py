@@ -175,7 +175,7 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str], *, start_ns: int = EPOCH
         "source": str(clip.source or ""), "n_frames": str(clip.n_frames), "n_channels": str(clip.values.shape[1]),
     }  # fmt: skip
     times = np.arange(clip.n_frames) * clip.frame_time
-    stamps = start_ns + np.array([round(t * 1e9) for t in times.tolist()], dtype=np.int64)
+    stamps = start_ns + np.rint(times * 1e9).astype(np.int64)  # round half to even, as round() does
     parent_frames, child_frames = tf_frame_names(sk)
     translations, tf_rotations = _tf_poses(world_q, xyz, sk.parents, sk.up_axis)
     pieces = mcap_file(

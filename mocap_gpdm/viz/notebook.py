@@ -31,6 +31,7 @@ from urllib.parse import quote
 
 from ..core.clip import Clip
 from ..errors import InputError
+from ..io.formats import CLIP_FORMATS
 from ..presentation import ClipScene, ForecastScene, ModelScene, clip_scene
 from .recording import _record
 
@@ -38,10 +39,12 @@ __all__ = ["show", "WebView", "widget_problem", "BACKENDS", "CLIP_SUFFIXES", "RE
 
 #: The values of ``show(..., backend=)``.
 BACKENDS = ("auto", "widget", "web")
-#: Clip files that ``show`` loads (:func:`~mocap_gpdm.io.load_clip`) and shows as ``mocap-gpdm view`` records them.
-CLIP_SUFFIXES = (".bvh", ".amc", ".c3d")
 #: Files that ``show`` hands to rerun's own loaders (recordings, blueprints, MCAP).
 RERUN_SUFFIXES = (".rrd", ".rbl", ".mcap")
+#: Clip files that ``show`` loads (:func:`~mocap_gpdm.io.load_clip`) and shows as ``mocap-gpdm view``
+#: records them: the formats ``convert`` reads (:data:`~mocap_gpdm.io.formats.CLIP_FORMATS`), but
+#: those rerun reads itself.
+CLIP_SUFFIXES = tuple(f.suffix for f in CLIP_FORMATS if f.convert_input and f.suffix not in RERUN_SUFFIXES)
 
 _SCENES = (ClipScene, ModelScene, ForecastScene)
 _STREAMS: list[Any] = []  # the served recordings live as long as the kernel, as the viewer showing them does
