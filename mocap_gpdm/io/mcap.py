@@ -11,8 +11,9 @@ as ROS 2 ``.msg`` text, so that no ROS installation is needed to read or write t
   the root translation and the joint positions (file units) and the local joint rotations
   (quaternions wxyz, flattened);
 * topic ``/mocap/joints``, schema ``sensor_msgs/msg/PointCloud2``: the joint positions in
-  metres, float32, frame ``world``, turned so that z is up (ROS REP 103; a y-up file maps
-  ``(x, y, z) → (x, -z, y)``), which rerun decodes into ``Points3D``;
+  metres, float32, frame ``world`` (the roots' parent in ``/tf``, :func:`tf_frame_names`),
+  turned so that z is up (ROS REP 103; a y-up file maps ``(x, y, z) → (x, -z, y)``), which
+  rerun decodes into ``Points3D``;
 * topic ``/tf``, schema ``tf2_msgs/msg/TFMessage`` (DESIGN.md §13): per frame one transform
   per joint, child frame the joint's name, parent frame its parent's name (a root's:
   ``world``), in metres with z up, composing to the joint positions of ``/mocap/joints``
@@ -177,6 +178,7 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str], *, start_ns: int = EPOCH
     times = np.arange(clip.n_frames) * clip.frame_time
     stamps = start_ns + np.rint(times * 1e9).astype(np.int64)  # round half to even, as round() does
     parent_frames, child_frames = tf_frame_names(sk)
+    world = parent_frames[roots[0]] if len(roots) else WORLD_FRAME  # (another name if a joint is "world")
     translations, tf_rotations = _tf_poses(world_q, xyz, sk.parents, sk.up_axis)
     pieces = mcap_file(
         profile="ros2", library=f"mocap_gpdm {__version__}",
@@ -184,7 +186,7 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str], *, start_ns: int = EPOCH
                  McapSchema("sensor_msgs/msg/PointCloud2", "ros2msg", POINTCLOUD2_MSG.encode()),
                  McapSchema("tf2_msgs/msg/TFMessage", "ros2msg", TFMESSAGE_MSG.encode())],
         channels=[McapChannel(FRAME_TOPIC, "cdr", 1, _frame_messages(times, clip.values, root, positions, rotations)),
-                  McapChannel(JOINTS_TOPIC, "cdr", 2, pointcloud_messages(stamps, xyz.astype(np.float32), WORLD_FRAME)),
+                  McapChannel(JOINTS_TOPIC, "cdr", 2, pointcloud_messages(stamps, xyz.astype(np.float32), world)),
                   McapChannel(TF_TOPIC, "cdr", 3, tf_messages(stamps, parent_frames, child_frames, translations,
                                                               tf_rotations))],
         metadata=[(FORMAT, metadata)], log_times=stamps, compression="lz4",

@@ -77,6 +77,16 @@ def test_the_world_frame_is_never_a_joints_name():
     assert parents[0] == WORLD_FRAME + "_" and children[0] == WORLD_FRAME
 
 
+def test_the_points_are_in_the_trees_world_frame_when_a_joint_is_called_world(tmp_path):
+    clip = load_clip(SAMPLE).subsample(60)
+    sk = clip.skeleton
+    clip = dataclasses.replace(clip, skeleton=dataclasses.replace(sk, joint_names=(WORLD_FRAME, *sk.joint_names[1:])))
+    out = save_mcap(clip, tmp_path / "walk.mcap")
+    cloud = next(iter(read_ros2_messages(str(out), topics=[JOINTS_TOPIC]))).ros_msg
+    tf = next(iter(read_ros2_messages(str(out), topics=[TF_TOPIC]))).ros_msg
+    assert cloud.header.frame_id == tf.transforms[0].header.frame_id == WORLD_FRAME + "_"
+
+
 def test_the_definitions_are_the_rosbags_typestores():
     typesys = pytest.importorskip("rosbags.typesys", reason="rosbags (test extra)")
     store = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
