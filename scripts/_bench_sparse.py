@@ -17,11 +17,13 @@
    the first 256 frames of 131_03 (205 frames).
 3. **10,000 frames.** 131_01 and 131_03 at 120 Hz as five sequences each (10,480 frames),
    se3, M inducing inputs: wall time of the fit, its iterations, the peak memory of the
-   process (a fresh subprocess) and the reconstruction error.
+   fit (a fresh subprocess; the sum of its own peak and its observation term's worker's)
+   and the reconstruction error.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import subprocess
@@ -72,7 +74,6 @@ def _bound_floor(n: int, m: int, rng: np.random.Generator):
 
 
 def evaluation_scaling(data: Path, m: int, sizes, exact_max: int, rounds: int, warmup: int) -> list[dict[str, Any]]:
-    from mocap_gpdm.model.linalg import blas_threads_for
     from mocap_gpdm.training import make_gpdm
 
     rng = np.random.default_rng(0)
@@ -81,18 +82,19 @@ def evaluation_scaling(data: Path, m: int, sizes, exact_max: int, rounds: int, w
         Y, starts = long_rows(data, n)
         sides: dict[str, Any] = {}
         parallel = False
-        for label, inducing in ((f"sparse M = {m}", m), ("exact", 0)):
-            if inducing == 0 and n > exact_max:
-                continue
-            obj, x0 = make_gpdm("se3", inducing=inducing).fit_objective(Y, starts)
-            parallel = obj.parallel
-            sides[label] = lambda obj=obj, x0=x0: obj(x0)
-        sides["BLAS floor of the bound"] = _bound_floor(n, m, rng)
-        if n <= exact_max:
-            A = rng.normal(size=(n, n))
-            K = A @ A.T / n + np.eye(n)
-            sides["two Choleskys"] = lambda K=K: (np.linalg.cholesky(K), np.linalg.cholesky(K[1:, 1:]))
-        with blas_threads_for(n, parallel):
+        with contextlib.ExitStack() as running:
+            for label, inducing in ((f"sparse M = {m}", m), ("exact", 0)):
+                if inducing == 0 and n > exact_max:
+                    continue
+                obj, x0 = make_gpdm("se3", inducing=inducing).fit_objective(Y, starts)
+                parallel = obj.parallel
+                running.enter_context(obj.evaluating())  # as a fit runs it: BLAS threads, the term's worker
+                sides[label] = lambda obj=obj, x0=x0: obj(x0)
+            sides["BLAS floor of the bound"] = _bound_floor(n, m, rng)
+            if n <= exact_max:
+                A = rng.normal(size=(n, n))
+                K = A @ A.T / n + np.eye(n)
+                sides["two Choleskys"] = lambda K=K: (np.linalg.cholesky(K), np.linalg.cholesky(K[1:, 1:]))
             blas = T.blas_description()
             tm = T.interleaved(sides, rounds, warmup)
         row = {"n": n, "d": int(Y.shape[1]), "sequences": len(starts), "blas": blas, "parallel": parallel,
@@ -167,7 +169,7 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
 
 # --------------------------------------------------------------------------- 10,000 frames
 def long_fit(data: Path, m: int, copies: int, iters: int) -> dict[str, Any]:
-    """The 10k-frame fit in a fresh interpreter (its peak memory is the fit's own)."""
+    """The 10k-frame fit in a fresh interpreter (its peak memory is the fit's own and its worker's)."""
     cmd = [sys.executable, str(Path(__file__).resolve()), str(data), str(m), str(copies), str(iters)]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
@@ -194,7 +196,9 @@ def _long_fit_worker(data: Path, m: int, copies: int, iters: int) -> None:
         "n_frames": int(train.obs.Y.shape[0]), "n_dims": int(train.obs.Y.shape[1]), "sequences": len(clips),
         "seconds": seconds, "iterations": model.report_.iterations, "evaluations": model.report_.evaluations,
         "converged": model.report_.converged, "message": model.report_.message,
-        "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        # the fit's process and its observation term's worker (the sum of their peaks: an upper bound)
+        "peak_mb": sum(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF,
+                                                                      resource.RUSAGE_CHILDREN)) / 1024,
         "reconstruction_mm": report["reconstruction_mpjpe_mm"], "solver": report["solver"],
         "inducing_points": report["inducing_points"],
     }))  # fmt: skip
@@ -266,7 +270,7 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
             f"{long['n_frames']} training frames (131_01 and 131_03 at 120 Hz, five sequences each), se3, "
             f"M = {m}, in a fresh process: **{long['seconds']:.1f} s** to train ({long['iterations']} iterations, "
             f"{long['evaluations']} evaluations, converged: {long['converged']}), peak memory "
-            f"**{long['peak_mb']:.0f} MB**, reconstruction {long['reconstruction_mm']:.2f} mm MPJPE.",
+            f"**{long['peak_mb']:.0f} MB** (the fit's process and its observation term's worker, their peaks added), reconstruction {long['reconstruction_mm']:.2f} mm MPJPE.",
         ]
     return lines
 

@@ -4,7 +4,8 @@ Both terms of the GPDM's negative log posterior (the observation GP and the dyna
 :mod:`~mocap_gpdm.model.gpdm_objective`) have the form ``-log p(T | X)`` of a GP with c
 target columns sharing one kernel. :func:`gp_term` evaluates it and its derivatives with
 respect to the inputs, the kernel's log hyperparameters, the log noise variance and the
-targets, with one of two solvers behind one interface:
+targets (:func:`observation_term`: the observation GP's, summed over column groups where
+entries are missing), with one of two solvers behind one interface:
 
 * exact (``Z=None``): :class:`~mocap_gpdm.model.conditioning.ConditionedGP`, with
   ``∂/∂K = -½ W``, ``W = α αᵀ - c K⁻¹`` (R&W eq. 5.9), contracted by the kernel's
@@ -19,6 +20,7 @@ targets, with one of two solvers behind one interface:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -27,7 +29,10 @@ from .conditioning import ConditionedGP
 from .inducing import InducingGP
 from .kernels import Kernel
 
-__all__ = ["GPTerm", "gp_term"]
+if TYPE_CHECKING:
+    from .missing import ColumnGroup
+
+__all__ = ["GPTerm", "gp_term", "observation_term"]
 
 Array = npt.NDArray[np.float64]
 
@@ -102,3 +107,30 @@ def gp_term(kernel: Kernel, X: Array, T: Array, noise: float, Z: Array | None = 
     if kernel.n_theta:
         theta = g_uu.theta_gradient(d.K_uu) + g_fu.theta_gradient(d.K_fu) + g_diag.theta_gradient(w_diag)
     return GPTerm(gp.data_term(), g_X, g_Z, theta, noise * d.noise, d.targets, d.target_products, gp.jitter)
+
+
+def observation_term(k_Y: Kernel, X: Array, Yw: Array, noise: float, Z: Array | None,
+                     groups: list[ColumnGroup] | None) -> GPTerm:  # fmt: skip
+    """The observation GP term at kernel inputs ``X`` (N, dim) and targets ``Yw`` (N, D).
+
+    With missing entries (``groups``: :func:`~mocap_gpdm.model.missing.column_groups`) the
+    sum of one term per group of columns observed in the same rows.
+    """
+    if groups is None:
+        return gp_term(k_Y, X, Yw, noise, Z, targets=False)
+    value, log_noise, jitter = 0.0, 0.0, 0.0
+    inputs = np.zeros_like(X)
+    inducing = None if Z is None else np.zeros_like(Z)
+    theta = np.zeros(k_Y.n_theta)
+    products = np.zeros(Yw.shape[1])
+    for g in groups:
+        term = gp_term(k_Y, X[g.rows], Yw[np.ix_(g.rows, g.columns)], noise, Z, targets=False)
+        value += term.value
+        inputs[g.rows] += term.inputs
+        if inducing is not None:
+            inducing += term.inducing
+        theta += term.theta
+        log_noise += term.log_noise
+        products[g.columns] = term.target_products
+        jitter = max(jitter, term.jitter)
+    return GPTerm(value, inputs, inducing, theta, log_noise, None, products, jitter)

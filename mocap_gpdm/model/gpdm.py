@@ -381,7 +381,7 @@ class GPDM(GPDMPredictions):
             if tol is None:
                 tol = SPARSE_TOL if obj.sparse else EXACT_TOL
             options = {"maxiter": max_iter, "ftol": float(tol)}
-            with blas_threads_for(Y.shape[0], obj.parallel):
+            with obj.evaluating():
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)
             message, nit, nfev, success = str(res.message), int(res.nit), int(res.nfev), bool(res.success)
             nit += resumed_at
@@ -412,9 +412,9 @@ class GPDM(GPDMPredictions):
     def fit_objective(self, Y: npt.ArrayLike, sequence_starts=(0,)) -> tuple[GPDMObjective, Array]:
         """The objective a fit of ``Y`` minimises, set up as the fit runs it, and its start ``x0``.
 
-        A fit evaluates it inside ``blas_threads_for(N, objective.parallel)``
-        (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); benchmarks time it so. Does not
-        change the model.
+        A fit evaluates it inside :meth:`GPDMObjective.evaluating` (BLAS threads, and the
+        observation term's worker process with ``objective.parallel``); benchmarks time it so.
+        Does not change the model.
         """
         Y = _check_observations(Y)
         *_, starts, obj = self._objective_for(Y, sequence_starts)
@@ -424,12 +424,13 @@ class GPDM(GPDMPredictions):
         """Wall time (s) of one objective-and-gradient evaluation on ``Y``, as a fit would run it.
 
         The least of ``repeat`` evaluations at the initial state, on the BLAS threads a fit
-        of this size uses; a fit costs about this times its number of evaluations
-        (L-BFGS-B needs 1-1.2 per iteration). Does not change the model.
+        of this size uses, with the two terms on two threads (a fit runs the observation term
+        in a worker process, about 10-20 % faster); a fit costs about this times its number of
+        evaluations (L-BFGS-B needs 1-1.2 per iteration). Does not change the model.
         """
         obj, x0 = self.fit_objective(Y, sequence_starts)
         best = np.inf
-        with blas_threads_for(Y.shape[0], obj.parallel):
+        with blas_threads_for(Y.shape[0], obj.parallel):  # the terms on threads: no worker to start
             for _ in range(max(1, int(repeat))):
                 start = time.perf_counter()
                 obj(x0)

@@ -27,7 +27,10 @@ variational bound with M learned inducing inputs each (:mod:`~mocap_gpdm.model.g
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import warnings
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -35,11 +38,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from .gp_term import GPTerm, gp_term
+from .gp_term import GPTerm, gp_term, observation_term
 from .kernels import Kernel
 from .latent import LatentSpace
+from .linalg import blas_threads_for
 from .missing import ColumnGroup, column_groups
 from .spaces import Space, StateHistory
+from .term_worker import TermWorker, WorkerError
 
 __all__ = [
     "GPDMObjective",
@@ -183,8 +188,10 @@ class GPDMObjective:
         self.n_inducing_Y = min(int(inducing), self.N)
         self.n_inducing_X = min(int(inducing), self.transitions.this.size)
         self._history_dim = latent.dof if self.transitions.history else 0
-        #: Evaluate the two GP terms on two threads (set by GPDM.fit on machines with ≥ 2 cores).
+        #: Evaluate the two GP terms side by side (set by GPDM.fit on machines with ≥ 2 cores): the
+        #: observation term in a worker process inside :meth:`evaluating`, else on a second thread.
         self.parallel = False
+        self._term_worker: TermWorker | None = None
 
     # ------------------------------------------------------------------ inducing inputs
     @property
@@ -314,18 +321,16 @@ class GPDMObjective:
         Z_Y, Z_X = inducing_points(self.latent, u["inducing_Y"], u["inducing_X"]) if self.sparse else (None, None)
 
         # The two GP terms are independent until their gradients meet on the latents: with
-        # `parallel`, the observation term runs on a second thread (numpy's products and the LAPACK calls of
-        # model._lapack release the GIL, so the two factorisations run side by side).
+        # `parallel`, the observation term runs in the worker process of `evaluating`, or on a
+        # second thread (numpy's products and model._lapack's calls release the GIL there).
         X = self.latent.points(P)
-        Yw = self.Y * w
         tr = self.transitions
         X_in, V = tr.inputs(self.latent, P, X)
         if self.parallel:
-            pending = _worker().submit(self._observation_term, k_Y, X, Yw, noise_Y, Z_Y)
-            dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
-            obs = pending.result()
+            obs, dyn = self._observation_term_beside(k_Y, X, w, noise_Y, Z_Y,
+                                                     lambda: gp_term(k_X, X_in, V, noise_X, Z_X))  # fmt: skip
         else:
-            obs = self._observation_term(k_Y, X, Yw, noise_Y, Z_Y)
+            obs = self._observation_term(k_Y, X, self.Y * w, noise_Y, Z_Y)
             dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
 
         # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound);
@@ -367,25 +372,60 @@ class GPDMObjective:
         return parts.total, grad, parts
 
     def _observation_term(self, k_Y: Kernel, X: Array, Yw: Array, noise: float, Z: Array | None) -> GPTerm:
-        """The observation GP term; with missing entries, the sum of one term per column group."""
-        if self.groups is None:
-            return gp_term(k_Y, X, Yw, noise, Z, targets=False)
-        value, log_noise, jitter = 0.0, 0.0, 0.0
-        inputs = np.zeros_like(X)
-        inducing = None if Z is None else np.zeros_like(Z)
-        theta = np.zeros(k_Y.n_theta)
-        products = np.zeros(self.D)
-        for g in self.groups:
-            term = gp_term(k_Y, X[g.rows], Yw[np.ix_(g.rows, g.columns)], noise, Z, targets=False)
-            value += term.value
-            inputs[g.rows] += term.inputs
-            if inducing is not None:
-                inducing += term.inducing
-            theta += term.theta
-            log_noise += term.log_noise
-            products[g.columns] = term.target_products
-            jitter = max(jitter, term.jitter)
-        return GPTerm(value, inputs, inducing, theta, log_noise, None, products, jitter)
+        return observation_term(k_Y, X, Yw, noise, Z, self.groups)
+
+    @contextlib.contextmanager
+    def evaluating(self) -> Iterator[GPDMObjective]:
+        """The setting for a run of evaluations (a fit, a benchmark): use as ``with objective.evaluating():``.
+
+        BLAS runs on one thread while the matrices are small or the terms run side by side
+        (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); with :attr:`parallel` the
+        observation term runs in a worker process (:mod:`~mocap_gpdm.model.term_worker`)
+        until the context ends, or on a thread where the worker cannot start or dies (said
+        once, as a ``RuntimeWarning``). Outside the context, :attr:`parallel` uses a thread.
+        """
+        with blas_threads_for(self.N, self.parallel):
+            if not self.parallel:
+                yield self
+                return
+            try:
+                self._term_worker = TermWorker(self.Y, self.groups)
+            except WorkerError as exc:
+                _warn_thread(exc)
+            try:
+                yield self
+            finally:
+                worker, self._term_worker = self._term_worker, None
+                if worker is not None:
+                    worker.close()
+
+    def _observation_term_beside(self, k_Y: Kernel, X: Array, w: Array, noise: float, Z: Array | None,
+                                 dynamics: Callable[[], GPTerm]) -> tuple[GPTerm, GPTerm]:  # fmt: skip
+        """Both GP terms side by side: the observation term in the worker process (or on a thread)."""
+        worker = self._term_worker
+        if worker is not None:
+            try:
+                worker.submit(k_Y, X, w, noise, Z)
+                dyn = dynamics()
+                return worker.result(), dyn
+            except WorkerError as exc:
+                self._drop_worker()
+                _warn_thread(exc)
+            except BaseException:
+                self._drop_worker()  # a result may be pending: the worker cannot be trusted any more
+                raise
+        pending = _worker().submit(self._observation_term, k_Y, X, self.Y * w, noise, Z)
+        dyn = dynamics()
+        return pending.result(), dyn
+
+    def _drop_worker(self) -> None:
+        worker, self._term_worker = self._term_worker, None
+        if worker is not None:
+            worker.close()
+
+
+def _warn_thread(exc: Exception) -> None:
+    warnings.warn(f"{exc}; the observation term runs on a thread instead", RuntimeWarning, stacklevel=3)
 
 
 @functools.cache
@@ -442,6 +482,12 @@ class Transitions:
     (:meth:`~mocap_gpdm.model.latent.LatentSpace.last_step`: the GP models the change of
     the step, so that off the data a prediction keeps its last step instead of stalling).
     Both need a predecessor: the first transition of every sequence is left out.
+
+    With a predecessor, the steps ``before → this`` and ``this → next`` are the same
+    consecutive pairs shifted by one: their targets are computed once, over ``steps`` (the
+    first rows of every consecutive pair), and so are their gradients, and the latent's
+    ``history`` and ``last_step`` reuse them where they are its default, the step's target.
+    Every index array holds each row at most once, so gradients are added by plain indexing.
     """
 
     this: np.ndarray
@@ -449,6 +495,7 @@ class Transitions:
     before: np.ndarray | None = None
     history: bool = False
     mean: bool = False
+    steps: np.ndarray | None = None
 
     @classmethod
     def of(cls, starts: npt.ArrayLike, n: int, order: int = 1, mean: bool = False) -> Transitions:
@@ -457,39 +504,66 @@ class Transitions:
         if order == 1 and not mean:
             return cls(this, nxt)
         keep = ~np.isin(this, np.asarray(starts, dtype=np.intp))  # x_this needs a predecessor
-        return cls(this[keep], nxt[keep], this[keep] - 1, order == 2, bool(mean))
+        return cls(this[keep], nxt[keep], this[keep] - 1, order == 2, bool(mean), steps=this)
 
     @property
     def order(self) -> int:
         return 2 if self.history else 1
 
+    @functools.cached_property
+    def _step_of(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions in ``steps`` of the steps ``this → next`` and ``before → this``."""
+        return np.searchsorted(self.steps, self.this), np.searchsorted(self.steps, self.before)
+
     def inputs(self, latent: LatentSpace, P: Array, X: Array) -> tuple[Array, Array]:
         """Inputs (M, input_dim) and targets (M, dof) from parameters ``P`` and their kernel inputs ``X``."""
-        V = latent.targets(P[self.this], P[self.next])
+        if self.steps is None:
+            return X[self.this], latent.targets(P[self.this], P[self.next])
+        at_this, at_before = self._step_of
+        steps = latent.targets(P[self.steps], P[self.steps + 1])
+        V = steps[at_this]
         if self.mean:
-            V = V - latent.last_step(P[self.before], P[self.this])
+            V = V - (steps[at_before] if _is_step(latent, "last_step") else
+                     latent.last_step(P[self.before], P[self.this]))  # fmt: skip
         if not self.history:
             return X[self.this], V
-        return np.concatenate([X[self.this], latent.history(P[self.before], P[self.this])], axis=1), V
+        H = steps[at_before] if _is_step(latent, "history") else latent.history(P[self.before], P[self.this])
+        return np.concatenate([X[self.this], H], axis=1), V
 
     def inputs_vjp(self, latent: LatentSpace, P: Array, gX: Array, g_inputs: Array, g_targets: Array) -> Array:
         """Gradient on ``P`` of the gradients ``gX`` on all kernel inputs, ``g_inputs`` on the
         dynamics inputs and ``g_targets`` on the targets (``gX`` is updated in place)."""
         d = gX.shape[1]
-        np.add.at(gX, self.this, g_inputs[:, :d])
+        gX[self.this] += g_inputs[:, :d]
         gP = latent.points_vjp(P, gX)
-        g_this, g_next = latent.targets_vjp(P[self.this], P[self.next], g_targets)
-        np.add.at(gP, self.this, g_this)
-        np.add.at(gP, self.next, g_next)
+        if self.steps is None:
+            g_this, g_next = latent.targets_vjp(P[self.this], P[self.next], g_targets)
+            gP[self.this] += g_this
+            gP[self.next] += g_next
+            return gP
+        at_this, at_before = self._step_of
+        g_steps = np.zeros((self.steps.size, g_targets.shape[1]))
+        g_steps[at_this] = g_targets
         pulls = []
-        if self.history:
-            pulls.append(latent.history_vjp(P[self.before], P[self.this], g_inputs[:, d:]))
-        if self.mean:
-            pulls.append(latent.last_step_vjp(P[self.before], P[self.this], -g_targets))
+        for used, name, g in ((self.history, "history", g_inputs[:, d:]), (self.mean, "last_step", -g_targets)):
+            if not used:
+                continue
+            if _is_step(latent, name):
+                g_steps[at_before] += g
+            else:
+                pulls.append(getattr(latent, f"{name}_vjp")(P[self.before], P[self.this], g))
+        g_a, g_b = latent.targets_vjp(P[self.steps], P[self.steps + 1], g_steps)
+        gP[self.steps] += g_a
+        gP[self.steps + 1] += g_b
         for g_before, g_this in pulls:
-            np.add.at(gP, self.before, g_before)
-            np.add.at(gP, self.this, g_this)
+            gP[self.before] += g_before
+            gP[self.this] += g_this
         return gP
+
+
+def _is_step(latent: LatentSpace, method: str) -> bool:
+    """Whether ``latent``'s ``history`` or ``last_step`` is the default: the target of the step."""
+    return getattr(type(latent), method) is getattr(LatentSpace, method)
 
 
 def transition_indices(starts: npt.ArrayLike, n: int) -> tuple[np.ndarray, np.ndarray]:
