@@ -12,7 +12,8 @@
    (walk) and 131_03 (hop) at their full 120 Hz, repeated as separate sequences.
 2. **Accuracy and training time at N = 1000.** The benchmark of DESIGN.md §10 (*continue*
    task: the last 20 % of 131_01 at 120 Hz, forecast from up to 5 origins at 0.1, 0.25,
-   0.5 and 1 s, MPJPE in mm; reconstruction MPJPE of the training frames) for the exact
+   0.5 and 1 s, MPJPE in mm; reconstruction MPJPE of the training frames and of the context
+   frames before every origin, at the states inferred for them) for the exact
    model and the sparse one, trained on 1000 frames: 80 % of 131_01 (795 frames) and of
    the first 256 frames of 131_03 (205 frames).
 3. **10,000 frames.** 131_01 and 131_03 at 120 Hz as five sequences each (10,480 frames),
@@ -155,6 +156,7 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
             out[label] = {"round_seconds": [fit["seconds"]], "iterations": fit["iterations"],
                           "converged": fit["converged"], "n_train_frames": fit["n_train_frames"],
                           "reconstruction_mm": fit["reconstruction_mpjpe_mm"], "forecast_mm": errors,
+                          "context_reconstruction_mm": fit["context_reconstruction_mm"],
                           "origins": {h: len(v) for h, v in fit["origins"].items()}}  # fmt: skip
             print(f"{label}: {fit['n_train_frames']} frames, {fit['seconds']:.1f} s, {fit['iterations']} iterations, "
                   f"reconstruction {fit['reconstruction_mpjpe_mm']:.2f} mm, forecast "
@@ -237,6 +239,8 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
         lines += ["", f"Fitted exponent of the median time, t ∝ N^p: sparse p = {p_sparse:.2f}"
                   + (f", exact p = {p_exact:.2f} (over the sizes it ran)" if p_exact is not None else "") + "."]  # fmt: skip
     if accuracy:
+        from mocap_gpdm.model.gpdm import EXACT_TOL, SPARSE_TOL
+
         exact, sparse = accuracy["exact"], accuracy[f"sparse M = {m}"]
         per_round = accuracy["ratios"]
         horizons = list(exact["forecast_mm"])
@@ -245,18 +249,24 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
             f"Accuracy and training time at N = {exact['n_train_frames']} (DESIGN.md §10, *continue* task on the last "
             "20 % of 131_01 at 120 Hz; trained on 80 % of 131_01 and of 131_03 frames 0:256; seed 0). The fits ran in "
             f"{len(per_round)} interleaved rounds (exact, sparse | sparse, exact | ...); training s is the median "
-            "over the rounds, and each round's exact ÷ sparse ratio compares two fits that ran next to each other: "
+            "over the rounds, and each round's exact ÷ sparse ratio compares two fits that ran next to each other "
+            f"(each solver at its default tolerance, exact {EXACT_TOL:g}, sparse {SPARSE_TOL:g}): "
             + ", ".join(f"{x:.2f}" for x in per_round) + f" (median {float(np.median(per_round)):.2f}).",
             "",
-            "| solver | training s (rounds) | iterations | reconstruction mm | "
+            "Reconstruction: MPJPE of the model's mean at the learned states of its training frames; context "
+            "reconstruction: of the test clip's context frames (the 0.25 s before every origin, which the forecast "
+            "sees) at the states inferred for them, as in DESIGN.md §10.",
+            "",
+            "| solver | training s (rounds) | iterations | reconstruction mm | context reconstruction mm | "
             + " | ".join(f"forecast {h:g} s mm" for h in horizons) + " |",
-            "| --- | ---: | ---: | ---: | " + " | ".join("---:" for _ in horizons) + " |",
+            "| --- | ---: | ---: | ---: | ---: | " + " | ".join("---:" for _ in horizons) + " |",
         ]  # fmt: skip
         for label, r in ((k, v) for k, v in accuracy.items() if k != "ratios"):
             rounds = ", ".join(f"{x:.1f}" for x in r["round_seconds"])
             lines.append(f"| {label} | {r['seconds']:.1f} ({rounds}) | {r['iterations']} | {r['reconstruction_mm']:.2f} | "
-                         + " | ".join(f"{r['forecast_mm'][h]:.1f}" for h in horizons) + " |")  # fmt: skip
-        ratios = [sparse["reconstruction_mm"] / exact["reconstruction_mm"]]
+                         f"{r['context_reconstruction_mm']:.1f} | " + " | ".join(f"{r['forecast_mm'][h]:.1f}" for h in horizons) + " |")  # fmt: skip
+        ratios = [sparse["reconstruction_mm"] / exact["reconstruction_mm"],
+                  sparse["context_reconstruction_mm"] / exact["context_reconstruction_mm"]]  # fmt: skip
         ratios += [sparse["forecast_mm"][h] / exact["forecast_mm"][h] for h in horizons]
         lines.append(
             f"| sparse ÷ exact | {1 / float(np.median(per_round)):.2f} (exact is "
@@ -270,7 +280,8 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
             f"{long['n_frames']} training frames (131_01 and 131_03 at 120 Hz, five sequences each), se3, "
             f"M = {m}, in a fresh process: **{long['seconds']:.1f} s** to train ({long['iterations']} iterations, "
             f"{long['evaluations']} evaluations, converged: {long['converged']}), peak memory "
-            f"**{long['peak_mb']:.0f} MB** (the fit's process and its observation term's worker, their peaks added), reconstruction {long['reconstruction_mm']:.2f} mm MPJPE.",
+            f"**{long['peak_mb']:.0f} MB** (the fit's process and its observation term's worker, their peaks "
+            f"added), reconstruction {long['reconstruction_mm']:.2f} mm MPJPE.",
         ]
     return lines
 
