@@ -75,7 +75,6 @@ from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import check_scheduler, run_jobs
 from mocap_gpdm.io import demo_clip_path, load_clip
 from mocap_gpdm.kinematics import joint_positions
-from mocap_gpdm.observations import clip_from_observations
 from mocap_gpdm.predictions import mpjpe_per_frame
 from mocap_gpdm.training import SEED_SPREAD, forecast_from_clip, train_on_clips
 
@@ -361,9 +360,9 @@ def run_fit(data: str, exp: Experiment, model: str, seed: int, settings: dict[st
         if context_frames != frames_for(settings["context"], exp.every, test.frame_time):
             raise RuntimeError(f"{exp.name}: forecast_from_clip used {context_frames} context frames")
         observed = fc.observed
-        context_mm.append(
-            context_reconstruction_mm(result.model, fc, test.subsample(exp.every, k - context_frames * exp.every, k))
-        )
+        # the context frames the forecast saw, reconstructed at their inferred states (not trained on)
+        context_true = test.subsample(exp.every, k - context_frames * exp.every, k)
+        context_mm.append(float(np.mean(mpjpe_per_frame(fc.context_reconstruction, context_true))))
         ref = joint_positions(test.subsample(1, k - exp.every, k - exp.every + 1))[0, 0]
         curves = {model: fc.predicted, **{f"baseline:{b}": c for b, c in (fc.baselines or {}).items()}}
         for name, clip in curves.items():
@@ -390,17 +389,6 @@ def run_fit(data: str, exp: Experiment, model: str, seed: int, settings: dict[st
         "definition": settings_hash(exp.definition()),
     }  # fmt: skip
     return {"fit": fit, "cells": cells, "baselines": baselines}
-
-
-def context_reconstruction_mm(model, forecast, context) -> float:
-    """MPJPE (mm) of the model's reconstruction of a forecast's context frames at their inferred states.
-
-    The frames before the origin, which the model never trained on (for *new*) or saw only
-    in part (for *continue*): how well the model represents the clip it forecasts. Compare
-    the training frames' reconstruction, ``reconstruction_mpjpe_mm`` of the fit's report.
-    """
-    rows = model.reconstruct(forecast.latent[: forecast.context_frames])
-    return float(np.mean(mpjpe_per_frame(clip_from_observations(rows, forecast.spec), context)))
 
 
 # --------------------------------------------------------------------------- aggregation

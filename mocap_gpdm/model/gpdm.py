@@ -80,9 +80,10 @@ DEFAULT_INDUCING = 200
 EXACT_TOL = 1e-6
 #: Default convergence tolerance of a sparse fit (see :meth:`GPDM.fit`).
 SPARSE_TOL = 1e-5
-#: From this many frames on (and with two cores or more) a fit evaluates its two GP terms on two
-#: threads; below, handing a term to a thread costs more than it saves (se3 objective, two cores:
-#: 3.0 against 2.9 ms at 130 frames, 22 against 25 ms at 500, 45 against 64 ms at 750).
+#: From this many frames on (and with two cores or more) a fit evaluates its two GP terms side by
+#: side, the observation term in a worker process (:meth:`GPDMObjective.evaluating`); below,
+#: handing a term over costs more than it saves (se3 objective on two threads, two cores: 3.0
+#: against 2.9 ms at 130 frames, 22 against 25 ms at 500, 45 against 64 ms at 750).
 PARALLEL_TERMS_FROM = 500
 
 

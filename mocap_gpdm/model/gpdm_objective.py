@@ -381,8 +381,9 @@ class GPDMObjective:
         BLAS runs on one thread while the matrices are small or the terms run side by side
         (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); with :attr:`parallel` the
         observation term runs in a worker process (:mod:`~mocap_gpdm.model.term_worker`)
-        until the context ends, or on a thread where the worker cannot start or dies (said
-        once, as a ``RuntimeWarning``). Outside the context, :attr:`parallel` uses a thread.
+        until the context ends: on a thread while the worker starts (about half a second),
+        and where it cannot start or dies (said once, as a ``RuntimeWarning``). Outside the
+        context, :attr:`parallel` uses a thread.
         """
         with blas_threads_for(self.N, self.parallel):
             if not self.parallel:
@@ -403,7 +404,10 @@ class GPDMObjective:
                                  dynamics: Callable[[], GPTerm]) -> tuple[GPTerm, GPTerm]:  # fmt: skip
         """Both GP terms side by side: the observation term in the worker process (or on a thread)."""
         worker = self._term_worker
-        if worker is not None:
+        if worker is not None and worker.failure is not None:  # it could not start
+            self._drop_worker()
+            _warn_thread(worker.failure)
+        elif worker is not None and worker.ready:  # while it starts, a thread
             try:
                 worker.submit(k_Y, X, w, noise, Z)
                 dyn = dynamics()

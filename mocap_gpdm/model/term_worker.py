@@ -13,9 +13,11 @@ process has BLAS and other threads, which a fork would copy in whatever state th
 multiprocessing's spawn (which imports the user's main script again, and runs it where it has
 no ``if __name__ == "__main__"`` guard). It runs BLAS on one thread and ignores Ctrl-C (the
 parent stops it). Requests and answers are pickled on its stdin and stdout, between two
-processes of this package and nothing else: the observations once, then per evaluation the
-kernel, the latent points (N × point_dim), the scales, the noise and the inducing inputs,
-and back the :class:`~mocap_gpdm.model.gp_term.GPTerm` and any warnings it raised.
+processes of this package and nothing else: the observations once (answered by "ready", on
+a thread of the parent, which evaluates on a thread meanwhile: the child takes about half a
+second to import numpy and scipy), then per evaluation the kernel, the latent points
+(N × point_dim), the scales, the noise and the inducing inputs, and back the
+:class:`~mocap_gpdm.model.gp_term.GPTerm` and any warnings it raised.
 
 :class:`TermWorker` is the parent's end. When the child cannot start, or dies, the objective
 says so once (``RuntimeWarning``) and evaluates the term on a thread instead
@@ -29,6 +31,7 @@ import pickle
 import signal
 import subprocess
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import Any
@@ -81,15 +84,62 @@ class TermWorker:
         except OSError as exc:
             raise WorkerError(f"could not start the worker process: {exc}") from exc
         self._pending = False
-        self._send(("data", np.ascontiguousarray(Y, dtype=np.float64), groups))
+        self._ready = threading.Event()
+        self._failure: WorkerError | None = None
+        # the child takes about half a second to import numpy and scipy: the observations go
+        # to it, and its "ready" comes back, on a thread, while the fit evaluates without it
+        data = ("data", np.ascontiguousarray(Y, dtype=np.float64), groups)
+        self._starting = threading.Thread(target=self._start, args=(data,), name="mocap-gpdm-worker-start",
+                                          daemon=True)  # fmt: skip
+        self._starting.start()
+
+    def _start(self, data: tuple) -> None:
+        try:
+            self._send(data)
+            status, *_ = pickle.load(self._proc.stdout)
+            if status != "ready":  # pragma: no cover - the child's protocol
+                raise WorkerError(f"the worker process answered {status!r} instead of ready")
+        except WorkerError as exc:
+            self._failure = exc
+        except (EOFError, OSError, ValueError, pickle.UnpicklingError) as exc:
+            self._failure = WorkerError(f"the worker process died while starting (exit code {self._proc.poll()})")
+            self._failure.__cause__ = exc
+        self._ready.set()
 
     @property
     def alive(self) -> bool:
         """Whether the child is running."""
         return self._proc.poll() is None
 
+    @property
+    def ready(self) -> bool:
+        """Whether the child has its data and waits for terms (until then, evaluate elsewhere)."""
+        return self._ready.is_set() and self._failure is None
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Wait until the child is :attr:`ready` (or failed); returns :attr:`ready`.
+
+        Raises
+        ------
+        WorkerError
+            When the child failed to start.
+        """
+        self._ready.wait(timeout)
+        if self._failure is not None:
+            raise self._failure
+        return self.ready
+
+    @property
+    def failure(self) -> WorkerError | None:
+        """Why the child could not start (None while it starts or once it is ready)."""
+        return self._failure
+
     def submit(self, k_Y: Kernel, X: Array, w: Array, noise: float, Z: Array | None) -> None:
-        """Start evaluating the observation term at these arguments (targets ``Y ⊙ w``); see :meth:`result`."""
+        """Start evaluating the observation term at these arguments (targets ``Y ⊙ w``); see :meth:`result`.
+
+        Waits until the child is :attr:`ready`.
+        """
+        self.wait_ready()
         if self._pending:
             raise RuntimeError("the worker's last result has not been read")
         self._send(("term", k_Y, X, w, float(noise), Z))
@@ -124,13 +174,14 @@ class TermWorker:
                 stream.close()
             except OSError:  # pragma: no cover - a broken pipe on close
                 pass
-        if self._pending and proc.poll() is None:
-            proc.kill()  # busy with a term nobody will read: do not wait for it
+        if (self._pending or not self._ready.is_set()) and proc.poll() is None:
+            proc.kill()  # busy with a term nobody will read, or still starting: do not wait for it
         try:
             proc.wait(timeout=5.0)
         except subprocess.TimeoutExpired:  # pragma: no cover - a child that ignores its closed stdin
             proc.kill()
             proc.wait()
+        self._starting.join()
 
     def _send(self, message: tuple) -> None:
         try:
@@ -141,31 +192,29 @@ class TermWorker:
 
 
 def _serve(requests, answers) -> None:
-    """The child's loop: read requests until stdin closes, answer each ``term`` request."""
-    Y: Array | None = None
-    groups = None
+    """The child's loop: take the observations and say ready, then answer terms until stdin closes."""
+    try:
+        _, Y, groups = pickle.load(requests)  # the observations first
+        answers.write(pickle.dumps(("ready", None, []), protocol=_PROTOCOL))
+        answers.flush()
+    except (EOFError, BrokenPipeError, OSError):
+        return
     while True:
         try:
-            message = pickle.load(requests)
+            _, k_Y, X, w, noise, Z = pickle.load(requests)
         except EOFError:
             return
-        kind, *args = message
-        if kind == "data":
-            Y, groups = args
-            continue
-        k_Y, X, w, noise, Z = args
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
                 answer: tuple[str, Any] = ("ok", observation_term(k_Y, X, Y * w, noise, Z, groups))
             except Exception as exc:  # noqa: BLE001 - sent back and raised in the parent
                 answer = ("error", exc)
-        warned = [(str(w.message), w.category) for w in caught]
+        warned = [(str(record.message), record.category) for record in caught]
         try:
             data = pickle.dumps((*answer, warned), protocol=_PROTOCOL)
-        except Exception as exc:  # noqa: BLE001 - an exception that does not pickle
+        except Exception:  # noqa: BLE001 - an exception that does not pickle: its type and message
             data = pickle.dumps(("error", RuntimeError(f"{type(answer[1]).__name__}: {answer[1]}"), warned))
-            del exc
         try:
             answers.write(data)
             answers.flush()

@@ -91,6 +91,11 @@ class ClipForecast:
         The last context row minus the model's reconstruction of it (observation units):
         how this clip's pose differs from the model's, which sampled forecasts may carry
         forward (``residual_decay`` of :func:`sample_forecast`).
+    context_reconstruction : Clip or None
+        The model's reconstruction of the context frames at their inferred states
+        (``context_frames`` frames at ``every·Δt``, CLIP's frames ``start - context_frames·every,
+        …``), its root decoded from CLIP's root at the frame before the context: how well the
+        model represents the clip it forecasts from (DESIGN.md §10 scores it like a forecast).
     """
 
     predicted: Clip
@@ -108,6 +113,7 @@ class ClipForecast:
     root: dict[str, Any] = field(default_factory=dict)
     context_misfit: float = 1.0
     context_residual: np.ndarray | None = None
+    context_reconstruction: Clip | None = None
 
 
 def context_frames(context_seconds: float, every: int, frame_time: float) -> int:
@@ -211,11 +217,15 @@ def forecast_from_clip(
     X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, features=features)
     Y_pred = model.reconstruct(X)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
+    before = max(lead - 1, 0)  # the root state the context's first row moves from (its own without a lead frame)
+    context_root = {"initial_position": positions[before], "initial_heading": float(headings[before])}
+    reconstruction = clip_from_observations(model.reconstruct(X_ctx), obs.spec,
+                                            **(context_root if heading_mode else {}))  # fmt: skip
     n_true = piece.n_frames - lead - c
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
                        observed_rows=rows[lead + c :], spec=obs.spec, root=root,
-                       **context_fit(model, context, X_ctx))  # fmt: skip
+                       context_reconstruction=reconstruction, **context_fit(model, context, X_ctx))  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, complete, n_frames, root, features)
     if samples:

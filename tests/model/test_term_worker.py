@@ -21,8 +21,8 @@ def test_the_worker_gives_the_numbers_of_one_process(inducing, rng):
     value, grad = obj(x)
     obj.parallel = True
     with obj.evaluating():
-        assert obj._term_worker is not None and obj._term_worker.alive
         worker = obj._term_worker
+        assert worker is not None and worker.alive and worker.wait_ready(60)
         for _ in range(2):  # the data are sent once; every evaluation after it alike
             value_2, grad_2 = obj(x)
             np.testing.assert_allclose(value_2, value, rtol=1e-12)
@@ -42,6 +42,7 @@ def test_missing_entries_go_to_the_worker_as_column_groups(rng):
     value, grad = obj(x)
     obj.parallel = True
     with obj.evaluating():
+        assert obj._term_worker.wait_ready(60)
         value_2, grad_2 = obj(x)
     np.testing.assert_allclose(value_2, value, rtol=1e-12)
     np.testing.assert_allclose(grad_2, grad, rtol=1e-9, atol=1e-12 * np.abs(grad).max())
@@ -52,6 +53,7 @@ def test_a_dead_worker_leaves_the_term_to_a_thread(rng):
     value, grad = obj(x)
     obj.parallel = True
     with obj.evaluating():
+        assert obj._term_worker.wait_ready(60)
         obj._term_worker._proc.kill()
         obj._term_worker._proc.wait()
         with pytest.warns(RuntimeWarning, match="worker process (died|is not running).*runs on a thread instead"):
@@ -67,6 +69,7 @@ def test_an_interrupted_evaluation_stops_the_worker(rng):
     obj.parallel = True
     with obj.evaluating():
         worker = obj._term_worker
+        assert worker.wait_ready(60)
 
         def interrupted():
             raise KeyboardInterrupt
@@ -128,3 +131,30 @@ def test_a_fit_with_parallel_terms_uses_the_worker(monkeypatch, rng):
     model = GPDM("euclidean").fit(Y, max_iter=15)
     assert model.objective_.parallel and len(started) == 1 and not started[0].alive
     assert model.report_.iterations > 0
+
+
+def test_a_worker_that_dies_while_starting_leaves_the_term_to_a_thread(rng):
+    obj, x = problem("se3-se3", rng, order=2)
+    value = obj(x)[0]
+    obj.parallel = True
+    with obj.evaluating():
+        worker = obj._term_worker
+        worker._proc.kill()
+        with pytest.raises(WorkerError, match="died while starting"):
+            worker.wait_ready(60)
+        with pytest.warns(RuntimeWarning, match="died while starting.*runs on a thread instead"):
+            assert obj(x)[0] == value
+        assert obj._term_worker is None
+
+
+def test_evaluations_before_the_worker_is_ready_run_on_a_thread(rng):
+    obj, x = problem("se3-se3", rng, order=2)
+    value = obj(x)[0]
+    obj.parallel = True
+    with obj.evaluating():
+        worker = obj._term_worker
+        assert worker.wait_ready(60)
+        worker._ready.clear()  # as while it imports
+        assert not worker.ready and obj(x)[0] == value  # a thread: the numbers of one process, to the bit
+        worker._ready.set()
+        assert worker.ready

@@ -134,3 +134,19 @@ def test_dynamics_are_chosen_on_the_training_clips_validation_tails(walk):
     assert choice.to_report()["chosen"] == choice.options
     with pytest.raises(ValueError, match="validation"):
         select_dynamics(data, "euclidean", candidates=candidates, validation=1.0)
+
+
+def test_the_context_is_reconstructed_at_its_inferred_states(trained, walk):
+    K = 200  # the context lies inside the 320 training frames
+    f = forecast_from_clip(trained.model, trained.spec, trained.encoding, walk, K, 3)
+    c = f.context_frames
+    reconstruction = f.context_reconstruction
+    assert reconstruction.n_frames == c and reconstruction.skeleton.joint_names == walk.skeleton.joint_names
+    truth = walk.subsample(EVERY, K - c * EVERY, K)
+    mm = float(np.mean(mpjpe_per_frame(reconstruction, truth)))
+    # frames the model trained on: about as close as its reconstruction of them
+    assert mm < 3.0 * trained.report["reconstruction_mpjpe_mm"] + 5.0
+    # frames past the training ones (the walk's end, 320-360) it represents far less well
+    later = forecast_from_clip(trained.model, trained.spec, trained.encoding, walk, 340, 3)
+    truth = walk.subsample(EVERY, 340 - c * EVERY, 340)
+    assert mm < 0.1 * float(np.mean(mpjpe_per_frame(later.context_reconstruction, truth)))
