@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg.cython_blas as _cython_blas
 import scipy.linalg.cython_lapack as _cython_lapack
 
-__all__ = ["potrf_lower", "potri_lower", "trtri_lower", "syrk_lower", "trsm_lower", "trmm_lower"]
+__all__ = ["potrf_lower", "potri_lower", "trtri_lower", "syrk_lower", "trsm_lower", "trmm_lower", "gemm_nt_update"]
 
 _int_p = ctypes.POINTER(ctypes.c_int)
 _dbl_p = ctypes.POINTER(ctypes.c_double)
@@ -57,6 +57,11 @@ _dtrmm = _routine(_cython_blas, "dtrmm", _char_p, _char_p, _char_p, _char_p, _in
 #            double *beta, double *c, int *ldc)
 _dsyrk = _routine(_cython_blas, "dsyrk", _char_p, _char_p, _int_p, _int_p, _dbl_p, _ptr, _int_p, _dbl_p, _ptr,
                   _int_p)  # fmt: skip
+
+# void dgemm(char *transa, char *transb, int *m, int *n, int *k, double *alpha, double *a, int *lda,
+#            double *b, int *ldb, double *beta, double *c, int *ldc)
+_dgemm = _routine(_cython_blas, "dgemm", _char_p, _char_p, _int_p, _int_p, _int_p, _dbl_p, _ptr, _int_p, _ptr,
+                  _int_p, _dbl_p, _ptr, _int_p)  # fmt: skip
 
 
 def _int(value: int) -> ctypes.c_int:
@@ -162,3 +167,24 @@ def trmm_lower(L: np.ndarray, b: np.ndarray, *, right: bool = False, transpose: 
     the strict upper triangle of ``L`` is not read.
     """
     return _triangular(_dtrmm, L, b, right, transpose, alpha)
+
+
+def gemm_nt_update(alpha: float, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``c ← c + alpha · a bᵀ`` in place, ``a`` (r, k), ``b`` (s, k), ``c`` (r, s); returns ``c``.
+
+    One BLAS gemm with ``beta = 1``: no (r, s) temporary and no second pass over ``c``, which
+    ``c -= a @ b.T`` costs.
+    """
+    for name, x in (("a", a), ("b", b), ("c", c)):
+        if x.dtype != np.float64 or x.ndim != 2 or not x.flags.c_contiguous:
+            raise ValueError(f"{name}: expected a C-contiguous 2-d float64 array, got {x.dtype} {x.shape}")
+    (r, k), s = a.shape, b.shape[0]
+    if b.shape[1] != k or c.shape != (r, s) or not c.flags.writeable:
+        raise ValueError(f"shapes {a.shape}, {b.shape} and {c.shape} do not fit c += a bᵀ (c writeable)")
+    if r == 0 or s == 0 or k == 0:
+        return c
+    # Fortran sees cᵀ (s × r) += alpha · b aᵀ: b's memory is bᵀ (k × s), read transposed; a's is aᵀ
+    _dgemm(b"T", b"N", ctypes.byref(_int(s)), ctypes.byref(_int(r)), ctypes.byref(_int(k)),
+           ctypes.byref(ctypes.c_double(alpha)), b.ctypes.data, ctypes.byref(_int(k)), a.ctypes.data,
+           ctypes.byref(_int(k)), ctypes.byref(ctypes.c_double(1.0)), c.ctypes.data, ctypes.byref(_int(s)))  # fmt: skip
+    return c

@@ -51,7 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from ._lapack import syrk_lower, trmm_lower, trsm_lower, trtri_lower
+from ._lapack import gemm_nt_update, syrk_lower, trmm_lower, trsm_lower, trtri_lower
 from .conditioning import LOG_2PI, clip_variance
 from .linalg import CholeskyFactor, jittered_cholesky, mirror_lower
 
@@ -124,7 +124,7 @@ class InducingGP:
         warn: bool = True,
     ) -> None:
         K_fu = np.asarray(K_fu, dtype=np.float64)
-        self.targets = np.asarray(targets, dtype=np.float64)
+        self.targets = np.ascontiguousarray(targets, dtype=np.float64)
         self.k_diag = np.asarray(k_diag, dtype=np.float64)
         n, M = K_fu.shape
         if self.targets.ndim != 2 or self.targets.shape[0] != n or self.k_diag.shape != (n,):
@@ -149,8 +149,9 @@ class InducingGP:
         B = self._AAt.copy()
         B[np.diag_indices(M)] += 1.0
         self._factor_B: CholeskyFactor = jittered_cholesky(B, warn=False)  # eigenvalues ≥ 1: never needs jitter
+        self._B_inv = self._factor_B.inverse()  # (potri) the gradient needs it; a product beats two solves
         self._AT = self._At.T @ self.targets  # A T (M, c)
-        self._c = self._factor_B.solve(self._AT)  # B⁻¹ A T
+        self._c = self._B_inv @ self._AT  # B⁻¹ A T
         # α_u = σ⁻¹ L_u⁻ᵀ B⁻¹ A T
         self.alpha = trmm_lower(self._L_inv, self._c.copy(), transpose=True, alpha=1.0 / sigma)
 
@@ -208,14 +209,13 @@ class InducingGP:
         eye, T, C = np.eye(M), self.targets, self._c
         A_beta = (self._AT - self._AAt @ C) / s2  # A β (M, c), β = (Q + σ²I)⁻¹ T never formed here
         E = trmm_lower(self._L_inv, A_beta, transpose=True, alpha=sigma)  # Vᵀ β
-        B_inv = self._factor_B.inverse()  # (potri)
+        B_inv = self._B_inv
         P = B_inv - eye
         trmm_lower(self._L_inv, P, right=True)  # (B⁻¹ - I) L_u⁻¹
         R = C @ E.T
         R *= 1.0 / s2
         R += (c / sigma) * P
-        d_fu = self._At @ R
-        d_fu -= T @ (E.T / s2)
+        d_fu = gemm_nt_update(-1.0 / s2, T, E, self._At @ R)  # Aᵀ R - T Eᵀ/σ², no second (n, M) pass
         # L_u⁻ᵀ (A Aᵀ - I + B⁻¹) L_u⁻¹ = L_u⁻ᵀ (A Aᵀ L_u⁻¹ + P): two more trmm
         S = trmm_lower(self._L_inv, self._AAt.copy(), right=True)
         S += P

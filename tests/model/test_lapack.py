@@ -104,3 +104,17 @@ def test_threads_factorise_their_own_matrices(rng):
         t.join()
     for a, b in zip(serial, side_by_side, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_gemm_nt_update_adds_a_product_in_place(rng):
+    from mocap_gpdm.model._lapack import gemm_nt_update
+
+    a, b, c = rng.normal(size=(7, 3)), rng.normal(size=(5, 3)), rng.normal(size=(7, 5))
+    expected = c - 0.5 * a @ b.T
+    out = gemm_nt_update(-0.5, a, b, c)
+    assert out is c
+    np.testing.assert_allclose(c, expected, rtol=1e-13, atol=1e-13)
+    with pytest.raises(ValueError, match="do not fit"):
+        gemm_nt_update(1.0, a, b.T.copy(), c)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        gemm_nt_update(1.0, a, b, np.asfortranarray(c))
