@@ -1,8 +1,8 @@
 """The sparse (inducing-point) solver's part of ``scripts/bench_gpdm.py``.
 
 1. **Cost per evaluation against N.** The se3 objective with its gradient, as a fit runs it
-   (:meth:`GPDM.fit_objective`: second-order dynamics, the two GP terms on two threads, one
-   BLAS thread each), at N = 1000, 2000, 5000 and 10,000 frames, for the sparse solver with
+   (:meth:`GPDM.fit_objective` inside ``evaluating()``: second-order dynamics, the two GP
+   terms side by side, the observation term in a worker process, one BLAS thread each), at N = 1000, 2000, 5000 and 10,000 frames, for the sparse solver with
    M inducing inputs per GP and (up to ``--exact-max`` frames) the exact one. Next to it,
    in the same rounds, the BLAS floor of the bound: per GP term the inverse of the M × M
    factor, one triangular product with the N × M cross-covariances and one N × M × M product
@@ -212,7 +212,7 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
     if scaling:
         lines += [
             f"Objective + gradient of the se3 GPDM (second order, D = {scaling[0]['d']}) as a fit runs it (the two GP "
-            f"terms on two threads: {scaling[0]['parallel']}), rows of CMU 131_01 and 131_03 at 120 Hz repeated as "
+            f"terms side by side, the observation term in a worker process: {scaling[0]['parallel']}), rows of CMU 131_01 and 131_03 at 120 Hz repeated as "
             "sequences (the shared data has no single skeleton with 10,000 frames). Floor = per GP term the "
             f"inverse of the {m} × {m} factor, one triangular product with the N × {m} cross-covariances and one "
             f"N × {m} × {m} product. "
