@@ -14,8 +14,8 @@
    task: the last 20 % of 131_01 at 120 Hz, forecast from up to 5 origins at 0.1, 0.25,
    0.5 and 1 s, MPJPE in mm; reconstruction MPJPE of the training frames and of the context
    frames before every origin, at the states inferred for them) for the exact
-   model and the sparse one, trained on 1000 frames: 80 % of 131_01 (795 frames) and of
-   the first 256 frames of 131_03 (205 frames).
+   model (at its default tolerance, and at the sparse solver's) and the sparse one, trained
+   on 1000 frames: 80 % of 131_01 (795 frames) and of the first 256 frames of 131_03 (205 frames).
 3. **10,000 frames.** 131_01 and 131_03 at 120 Hz as five sequences each (10,480 frames),
    se3, M inducing inputs: wall time of the fit, its iterations, the peak memory of the
    fit (a fresh subprocess; the sum of its own peak and its observation term's worker's)
@@ -129,12 +129,16 @@ def exponent(rows: list[dict[str, Any]], side: str) -> float | None:
 def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2) -> dict[str, Any]:
     """Exact and sparse fits on 1000 frames, scored by the benchmark of DESIGN.md §10.
 
-    The fits run in ``rounds`` interleaved rounds (exact, sparse | sparse, exact | ...), so that
-    each round's ratio compares two fits that ran next to each other: the machine's speed
-    drifts by tens of percent over minutes. The scores are the first round's (a fit is
-    deterministic for a seed; the later rounds only time).
+    Three fits: the exact solver at its default tolerance, the exact solver at the sparse
+    solver's (the same stopping rule for both), the sparse solver. They run in ``rounds``
+    interleaved rounds (forward | backward | ...), so that each round's ratios compare fits
+    that ran next to each other: the machine's speed drifts by tens of percent over minutes.
+    The scores are the first round's (a fit is deterministic for a seed; the later rounds only
+    time).
     """
     import evaluate_gpdm as bench
+
+    from mocap_gpdm.model.gpdm import SPARSE_TOL
 
     bench.CLIPS["131_01@120"] = bench.ClipSource("bvh/cmu_131_01_walk.bvh", 0, None, 1, "120 Hz, all 994 frames")
     bench.CLIPS["131_03@120"] = bench.ClipSource("bvh/cmu_131_03_hop.bvh", 0, 256, 1, "120 Hz, frames 0:256")
@@ -142,11 +146,12 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
                            bench.HOLDOUT, 1, "131_01@120")  # fmt: skip
     settings = {"iters": iters, "horizons": list(bench.HORIZONS), "context": bench.CONTEXT_SECONDS,
                 "max_origins": bench.MAX_ORIGINS, "share_origins": True}  # fmt: skip
-    solvers = (("exact", 0), (f"sparse M = {m}", m))
+    solvers = (("exact", "se3+inducing=0"), (f"exact at tol {SPARSE_TOL:g}", f"se3+inducing=0+tol={SPARSE_TOL!r}"),
+               (f"sparse M = {m}", f"se3+inducing={m}"))  # fmt: skip
     out: dict[str, Any] = {}
     for r in range(rounds):
-        for label, inducing in solvers if r % 2 == 0 else solvers[::-1]:
-            rec = bench.run_fit(str(data), exp, f"se3+inducing={inducing}", seed, settings)
+        for label, spec in solvers if r % 2 == 0 else solvers[::-1]:
+            rec = bench.run_fit(str(data), exp, spec, seed, settings)
             fit = rec["fit"]
             if label in out:
                 out[label]["round_seconds"].append(fit["seconds"])
@@ -161,11 +166,13 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
             print(f"{label}: {fit['n_train_frames']} frames, {fit['seconds']:.1f} s, {fit['iterations']} iterations, "
                   f"reconstruction {fit['reconstruction_mpjpe_mm']:.2f} mm, forecast "
                   + ", ".join(f"{h:g} s {e:.1f}" for h, e in errors.items()) + " mm", flush=True)  # fmt: skip
-    exact, sparse = (out[label]["round_seconds"] for label, _ in solvers)
+    exact, same_tol, sparse = (out[label]["round_seconds"] for label, _ in solvers)
     for r in out.values():
         r["seconds"] = float(np.median(r["round_seconds"]))
     out["ratios"] = [e / s for e, s in zip(exact, sparse, strict=True)]
-    print(f"exact ÷ sparse training time per round: {', '.join(f'{x:.2f}' for x in out['ratios'])}", flush=True)
+    out["ratios_same_tol"] = [e / s for e, s in zip(same_tol, sparse, strict=True)]
+    print(f"exact ÷ sparse training time per round: {', '.join(f'{x:.2f}' for x in out['ratios'])}; at the same "
+          f"tolerance: {', '.join(f'{x:.2f}' for x in out['ratios_same_tol'])}", flush=True)  # fmt: skip
     return out
 
 
@@ -242,16 +249,18 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
         from mocap_gpdm.model.gpdm import EXACT_TOL, SPARSE_TOL
 
         exact, sparse = accuracy["exact"], accuracy[f"sparse M = {m}"]
-        per_round = accuracy["ratios"]
+        per_round, same_tol = accuracy["ratios"], accuracy["ratios_same_tol"]
         horizons = list(exact["forecast_mm"])
         lines += [
             "",
             f"Accuracy and training time at N = {exact['n_train_frames']} (DESIGN.md §10, *continue* task on the last "
             "20 % of 131_01 at 120 Hz; trained on 80 % of 131_01 and of 131_03 frames 0:256; seed 0). The fits ran in "
-            f"{len(per_round)} interleaved rounds (exact, sparse | sparse, exact | ...); training s is the median "
-            "over the rounds, and each round's exact ÷ sparse ratio compares two fits that ran next to each other "
-            f"(each solver at its default tolerance, exact {EXACT_TOL:g}, sparse {SPARSE_TOL:g}): "
-            + ", ".join(f"{x:.2f}" for x in per_round) + f" (median {float(np.median(per_round)):.2f}).",
+            f"{len(per_round)} interleaved rounds (forward | backward | ...); training s is the median over the "
+            "rounds, and each round's exact ÷ sparse ratio compares fits that ran next to each other. Each solver at "
+            f"its default tolerance (exact {EXACT_TOL:g}, sparse {SPARSE_TOL:g}): "
+            + ", ".join(f"{x:.2f}" for x in per_round) + f" (median {float(np.median(per_round)):.2f}); both at "
+            f"{SPARSE_TOL:g}: " + ", ".join(f"{x:.2f}" for x in same_tol)
+            + f" (median {float(np.median(same_tol)):.2f}).",
             "",
             "Reconstruction: MPJPE of the model's mean at the learned states of its training frames; context "
             "reconstruction: of the test clip's context frames (the 0.25 s before every origin, which the forecast "
@@ -261,7 +270,7 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
             + " | ".join(f"forecast {h:g} s mm" for h in horizons) + " |",
             "| --- | ---: | ---: | ---: | ---: | " + " | ".join("---:" for _ in horizons) + " |",
         ]  # fmt: skip
-        for label, r in ((k, v) for k, v in accuracy.items() if k != "ratios"):
+        for label, r in ((k, v) for k, v in accuracy.items() if not k.startswith("ratios")):
             rounds = ", ".join(f"{x:.1f}" for x in r["round_seconds"])
             lines.append(f"| {label} | {r['seconds']:.1f} ({rounds}) | {r['iterations']} | {r['reconstruction_mm']:.2f} | "
                          f"{r['context_reconstruction_mm']:.1f} | " + " | ".join(f"{r['forecast_mm'][h]:.1f}" for h in horizons) + " |")  # fmt: skip

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from mocap_gpdm.errors import InputError
 from mocap_gpdm.io import load_clip, sample_clip_path
 from mocap_gpdm.model.persistence import ModelFileError
 from mocap_gpdm.predictions import BASELINES
@@ -161,3 +162,14 @@ def test_marker_clips_train_with_an_absolute_root(mocap_data):
     whole = [r for r in result.report["forecast"] if r["whole"]][0]
     assert np.isfinite(whole["mpjpe_mm"]) and all(np.isfinite(v) for v in whole["baselines"].values())
     assert result.forecast.skeleton.is_marker_set
+
+
+def test_the_tolerance_reaches_the_fit_and_the_report(two_clips, two_clip_result):
+    assert two_clip_result.report["tolerance"] == 1e-6  # the exact solver's default
+    loose = train_on_clips(two_clips, latent="euclidean", every=2, holdout=0.25, iters=40, tol=0.5)
+    assert loose.report["tolerance"] == 0.5
+    assert loose.report["iterations"] < two_clip_result.report["iterations"]  # stops at the first small decrease
+    data = prepare_training(two_clips, every=2, holdout=0.25)
+    for bad in (0.0, 1.0, -1e-3, True, "1e-5"):
+        with pytest.raises(InputError, match="tol: expected a relative decrease"):
+            fit_gpdm(data, make_gpdm("euclidean"), iters=5, tol=bad)

@@ -175,6 +175,7 @@ def fit_gpdm(
     *,
     iters: int = 2000,
     seed: int = 0,
+    tol: float | None = None,
     callback=None,
     checkpoint=None,
     resume: GPDM | None = None,
@@ -184,15 +185,17 @@ def fit_gpdm(
 
     The start is the PCA initialisation perturbed by ``seed``: Gaussian noise of 10 % of
     its RMS column spread, so that seeds start materially apart (DESIGN.md §10); or
-    ``resume``'s state. ``callback``, ``checkpoint``, ``should_stop``: as in
-    :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
+    ``resume``'s state. ``tol`` (default: the solver's), ``callback``, ``checkpoint``,
+    ``should_stop``: as in :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
     """
+    if tol is not None and not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < 1):
+        raise InputError(f"tol: expected a relative decrease between 0 and 1, got {tol!r}")
     if isinstance(iters, bool) or int(iters) != iters or iters < 1:
         raise InputError(f"iters: expected a positive number of iterations, got {iters}")
     start = time.perf_counter()
     init = perturbed_start(model.initial_params(data.obs.Y), seed)
     model.fit(
-        data.obs.Y, data.obs.sequence_starts, max_iter=int(iters), init=init, callback=callback,
+        data.obs.Y, data.obs.sequence_starts, max_iter=int(iters), tol=tol, init=init, callback=callback,
         checkpoint=checkpoint, resume=resume, should_stop=should_stop,
     )  # fmt: skip
     return time.perf_counter() - start

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from ..core import Clip
+from ..model.gpdm import EXACT_TOL, SPARSE_TOL
 from .evaluate import evaluate_fit
 from .files import save_checkpoint
 from .fit import DEFAULT_ORDER, check_training_options, fit_gpdm, make_gpdm, prepare_training
@@ -31,6 +32,7 @@ def train_on_clips(
     mean_last_step: bool = False,
     select_dynamics: bool = False,
     inducing: int | str = "auto",
+    tol: float | None = None,
     callback=None,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> TrainingResult:
@@ -59,6 +61,9 @@ def train_on_clips(
         L-BFGS-B iteration cap.
     seed : int
         Seed of the perturbation of the PCA initialisation.
+    tol : float, optional
+        Relative decrease of the objective at which the fit stops (default: the solver's,
+        :data:`~mocap_gpdm.model.gpdm.EXACT_TOL` or :data:`~mocap_gpdm.model.gpdm.SPARSE_TOL`).
     callback : callable, optional
         ``callback(iteration, objective)`` after every iteration.
     checkpoint : path, optional
@@ -77,8 +82,10 @@ def train_on_clips(
     settings = {"latent": latent, "kernel": kernel, "seed": seed, "order": model.order, "balanced": bool(balanced),
                 "features": features, "mean_last_step": bool(mean_last_step)}  # fmt: skip
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
-    seconds = fit_gpdm(data, model, iters=iters, seed=seed, callback=callback, checkpoint=writer)
+    seconds = fit_gpdm(data, model, iters=iters, seed=seed, tol=tol, callback=callback, checkpoint=writer)
     result = evaluate_fit(data, model, settings, seconds)
+    default_tol = SPARSE_TOL if model.solver == "inducing" else EXACT_TOL
+    result.report["tolerance"] = float(tol) if tol is not None else default_tol
     if choice is not None:
         result.report["dynamics_selection"] = choice.to_report()
     return result
