@@ -15,6 +15,15 @@ from mocap_gpdm.model.term_worker import TermWorker, WorkerError
 from .test_gpdm_objective import problem
 
 
+@pytest.fixture
+def side_by_side(rng):
+    """A second-order se3 objective set to run its terms side by side, a point and its value in one process."""
+    obj, x = problem("se3-se3", rng, order=2)
+    value = obj(x)[0]
+    obj.parallel = True
+    return obj, x, value
+
+
 @pytest.mark.parametrize("inducing", [0, 4])
 def test_the_worker_gives_the_numbers_of_one_process(inducing, rng):
     obj, x = problem("se3-se3", rng, order=2, inducing=inducing)
@@ -103,14 +112,12 @@ def test_errors_and_warnings_of_the_child_come_back():
         worker.submit(make_kernel("rbf", 2), np.zeros((6, 2)), np.ones(2), 0.1, None)
 
 
-def test_a_worker_that_cannot_start_leaves_the_term_to_a_thread(rng, monkeypatch):
+def test_a_worker_that_cannot_start_leaves_the_term_to_a_thread(side_by_side, monkeypatch):
     def refuse(*args, **kwargs):
         raise WorkerError("could not start the worker process: refused")
 
     monkeypatch.setattr(objective_module, "TermWorker", refuse)
-    obj, x = problem("se3-se3", rng, order=2)
-    value = obj(x)[0]
-    obj.parallel = True
+    obj, x, value = side_by_side
     with pytest.warns(RuntimeWarning, match="refused; the observation term runs on a thread"), obj.evaluating():
         assert obj._term_worker is None
         assert obj(x)[0] == value
@@ -133,10 +140,8 @@ def test_a_fit_with_parallel_terms_uses_the_worker(monkeypatch, rng):
     assert model.report_.iterations > 0
 
 
-def test_a_worker_that_dies_while_starting_leaves_the_term_to_a_thread(rng):
-    obj, x = problem("se3-se3", rng, order=2)
-    value = obj(x)[0]
-    obj.parallel = True
+def test_a_worker_that_dies_while_starting_leaves_the_term_to_a_thread(side_by_side):
+    obj, x, value = side_by_side
     with obj.evaluating():
         worker = obj._term_worker
         worker._proc.kill()
@@ -147,10 +152,8 @@ def test_a_worker_that_dies_while_starting_leaves_the_term_to_a_thread(rng):
         assert obj._term_worker is None
 
 
-def test_evaluations_before_the_worker_is_ready_run_on_a_thread(rng):
-    obj, x = problem("se3-se3", rng, order=2)
-    value = obj(x)[0]
-    obj.parallel = True
+def test_evaluations_before_the_worker_is_ready_run_on_a_thread(side_by_side):
+    obj, x, value = side_by_side
     with obj.evaluating():
         worker = obj._term_worker
         assert worker.wait_ready(60)
