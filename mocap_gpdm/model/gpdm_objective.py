@@ -396,9 +396,7 @@ class GPDMObjective:
             try:
                 yield self
             finally:
-                worker, self._term_worker = self._term_worker, None
-                if worker is not None:
-                    worker.close()
+                self._drop_worker()
 
     def _observation_term_beside(self, k_Y: Kernel, X: Array, w: Array, noise: float, Z: Array | None,
                                  dynamics: Callable[[], GPTerm]) -> tuple[GPTerm, GPTerm]:  # fmt: skip
