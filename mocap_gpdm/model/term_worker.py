@@ -4,14 +4,17 @@ The two GP terms of the objective (:mod:`~mocap_gpdm.model.gpdm_objective`) are 
 until their gradients meet on the latents. On two threads of one process they run side by
 side only while both are inside GIL-free BLAS and LAPACK calls; the Python between those
 calls takes turns on the GIL. In a child process the observation term has an interpreter of
-its own: at N = 1000 (se3, second-order dynamics) the sparse objective (M = 200) took 1.20×
-and the exact one 1.09× as long on two threads as with this worker (interleaved rounds in one
-process; ``scripts/bench_gpdm.py`` measures it as a fit runs it).
+its own: at N = 1000 (se3, second-order dynamics) the sparse objective (M = 200) took 1.2-1.3×
+and the exact one 1.1× as long on two threads as with this worker (interleaved rounds in one
+process; ``scripts/bench_gpdm.py`` measures it as a fit runs it). The worker takes the
+observation term, the heavier one (D = 96 columns against dof = 6): this process keeps the
+dynamics term and the work around both, and handing the worker the dynamics term instead was
+5 % slower.
 
-The child is a fresh interpreter running :func:`main`: not a fork (this
-process has BLAS and other threads, which a fork would copy in whatever state they are in), nor
-multiprocessing's spawn (which imports the user's main script again, and runs it where it has
-no ``if __name__ == "__main__"`` guard). It runs BLAS on one thread and ignores Ctrl-C (the
+The child is a fresh interpreter running :func:`main`: not a fork (this process has BLAS and
+other threads, which a fork would copy in whatever state they are in), nor multiprocessing's
+spawn (which imports the user's main script again, and runs it where it has no
+``if __name__ == "__main__"`` guard). It runs BLAS on one thread and ignores Ctrl-C (the
 parent stops it). Requests and answers are pickled on its stdin and stdout, between two
 processes of this package and nothing else: the observations once (answered by "ready", on
 a thread of the parent, which evaluates on a thread meanwhile: the child takes about half a
