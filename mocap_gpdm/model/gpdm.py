@@ -216,6 +216,8 @@ class GPDM(GPDMPredictions):
         self.mean_last_step = bool(mean_last_step)
         self.inducing = inducing if inducing == "auto" else int(inducing)
         self.params_: Array | None = None
+        #: The relative decrease at which the last fit stopped (its ``tol``, or the solver's default).
+        self.tolerance_: float | None = None
         self.n_inducing_ = 0
         self.inducing_params_: tuple[Array, Array] | None = None
         #: Which entries of the training observations were observed (N, D); None when all were.
@@ -323,6 +325,8 @@ class GPDM(GPDMPredictions):
         the model is fitted to it and ``report_.message`` says it was interrupted.
         """
         Y = _check_observations(Y)
+        if tol is not None and (isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1):
+            raise InputError(f"tol: expected a relative decrease between 0 and 1, got {tol!r}")
         start_params = start_inducing = None
         previous_history: list[float] = []
         start = (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
@@ -379,9 +383,8 @@ class GPDM(GPDMPredictions):
         try:
             bounds = obj.bounds(self.noise_floor)
             x0 = np.array([x if lo is None else max(x, lo) for x, (lo, _) in zip(x0, bounds, strict=True)])
-            if tol is None:
-                tol = SPARSE_TOL if obj.sparse else EXACT_TOL
-            options = {"maxiter": max_iter, "ftol": float(tol)}
+            self.tolerance_ = float(tol) if tol is not None else (SPARSE_TOL if obj.sparse else EXACT_TOL)
+            options = {"maxiter": max_iter, "ftol": self.tolerance_}
             with obj.evaluating():
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)
             message, nit, nfev, success = str(res.message), int(res.nit), int(res.nfev), bool(res.success)

@@ -401,7 +401,7 @@ class GPDMObjective:
     def _observation_term_beside(self, k_Y: Kernel, X: Array, w: Array, noise: float, Z: Array | None,
                                  dynamics: Callable[[], GPTerm]) -> tuple[GPTerm, GPTerm]:  # fmt: skip
         """Both GP terms side by side: the observation term in the worker process (or on a thread)."""
-        worker = self._term_worker
+        worker, dyn = self._term_worker, None
         if worker is not None and worker.failure is not None:  # it could not start
             self._drop_worker()
             _warn_thread(worker.failure)
@@ -410,12 +410,14 @@ class GPDMObjective:
                 worker.submit(k_Y, X, w, noise, Z)
                 dyn = dynamics()
                 return worker.result(), dyn
-            except WorkerError as exc:
+            except WorkerError as exc:  # the dynamics term, if done, stands
                 self._drop_worker()
                 _warn_thread(exc)
             except BaseException:
                 self._drop_worker()  # a result may be pending: the worker cannot be trusted any more
                 raise
+        if dyn is not None:  # only the observation term is left
+            return self._observation_term(k_Y, X, self.Y * w, noise, Z), dyn
         pending = _worker().submit(self._observation_term, k_Y, X, self.Y * w, noise, Z)
         dyn = dynamics()
         return pending.result(), dyn

@@ -188,8 +188,6 @@ def fit_gpdm(
     ``resume``'s state. ``tol`` (default: the solver's), ``callback``, ``checkpoint``,
     ``should_stop``: as in :meth:`~mocap_gpdm.model.gpdm.GPDM.fit`.
     """
-    if tol is not None and not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < 1):
-        raise InputError(f"tol: expected a relative decrease between 0 and 1, got {tol!r}")
     if isinstance(iters, bool) or int(iters) != iters or iters < 1:
         raise InputError(f"iters: expected a positive number of iterations, got {iters}")
     start = time.perf_counter()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 
 from ..core import Clip
-from ..model.gpdm import EXACT_TOL, SPARSE_TOL
 from .evaluate import evaluate_fit
 from .files import save_checkpoint
 from .fit import DEFAULT_ORDER, check_training_options, fit_gpdm, make_gpdm, prepare_training
@@ -84,8 +83,7 @@ def train_on_clips(
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
     seconds = fit_gpdm(data, model, iters=iters, seed=seed, tol=tol, callback=callback, checkpoint=writer)
     result = evaluate_fit(data, model, settings, seconds)
-    default_tol = SPARSE_TOL if model.solver == "inducing" else EXACT_TOL
-    result.report["tolerance"] = float(tol) if tol is not None else default_tol
+    result.report["tolerance"] = model.tolerance_
     if choice is not None:
         result.report["dynamics_selection"] = choice.to_report()
     return result
