@@ -90,6 +90,11 @@ def _add_training_options(p: argparse.ArgumentParser, *, every: int, holdout: fl
         "or 'auto' (default: exact below 1500 training frames, 200 inducing inputs from there on)",
     )  # fmt: skip
     p.add_argument("--iters", type=int, default=2000, metavar="N", help="L-BFGS-B iteration cap (default 2000)")
+    p.add_argument(
+        "--tol", type=float, default=None, metavar="T",
+        help="stop when an iteration lowers the objective by less than this fraction of it (default 1e-6 for the "
+        "exact solver, 1e-5 for the sparse one; a larger one stops sooner)",
+    )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation perturbation (default 0)")
     p.add_argument("--out", type=Path, default=Path(out), metavar="DIR", help=f"output folder (default {out})")
     p.add_argument(
@@ -308,6 +313,8 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     check_training_options(args.latent, args.kernel, args.every, args.holdout)
     if args.iters < 1:
         raise _UserError(f"--iters: expected a positive number of iterations, got {args.iters}")
+    if args.tol is not None and not 0.0 < args.tol < 1.0:
+        raise _UserError(f"--tol: expected a relative decrease between 0 and 1 (e.g. 1e-5), got {args.tol}")
     data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0),
                             features=args.features, inducing=args.inducing, keep_missing=True)  # fmt: skip
     out: Path = args.out
@@ -329,7 +336,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             from .training import select_dynamics
 
             print("choosing the dynamics on the training clips' last 20 % (4 fits)...", file=sys.stderr, flush=True)
-            selection = select_dynamics(data, args.latent, args.kernel, iters=args.iters, seed=args.seed,
+            selection = select_dynamics(data, args.latent, args.kernel, iters=args.iters, seed=args.seed, tol=args.tol,
                                         balanced=args.balanced, mean_last_step=args.last_step_mean,
                                         inducing=args.inducing)  # fmt: skip
             dynamics = selection.options
@@ -352,13 +359,13 @@ def _run_training(clips, args: argparse.Namespace) -> int:
                 f"note: this fit may take about {_duration(expected)} ({1000 * per_eval:.0f} ms per evaluation "
                 f"measured on this machine, ~{expected / per_eval:.0f} evaluations); {checkpoint} is updated every "
                 "10 iterations, Ctrl-C stops and keeps the best state, --resume continues. Fewer frames "
-                "(--every) train faster.", file=sys.stderr, flush=True,
+                "(--every) or a larger --tol train faster.", file=sys.stderr, flush=True,
             )  # fmt: skip
         progress = _TrainingProgress(args.iters)
         with _Interrupts() as interrupts:
             try:
                 seconds = fit_gpdm(
-                    data, model, iters=args.iters, seed=args.seed, callback=progress, resume=resume,
+                    data, model, iters=args.iters, seed=args.seed, tol=args.tol, callback=progress, resume=resume,
                     checkpoint=lambda m: save_checkpoint(m, data, settings, checkpoint),
                     should_stop=interrupts.should_stop,
                 )  # fmt: skip

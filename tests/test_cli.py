@@ -230,6 +230,8 @@ def test_view_a_clip_a_model_and_a_mesh(trained, tmp_path, capsys):
         (["convert", "no_such_folder", "--to", "mcap", "--out", "o"], "no such file or folder"),
         (["convert", str(SAMPLE), "--to", "mcap", "--out", "o", "--jobs", "0"], "--jobs"),
         (["demo", "--iters", "0"], "--iters"),
+        (["demo", "--tol", "0"], "--tol: expected a relative decrease between 0 and 1"),
+        (["demo", "--tol", "nan"], "--tol: expected a relative decrease"),
     ],
 )
 def test_more_bad_input(argv, message, capsys, tmp_path, monkeypatch):

@@ -185,6 +185,15 @@ def test_a_long_fit_is_announced(tmp_path, capsys, monkeypatch):
     assert "note:" not in capsys.readouterr().err  # under a minute: no note
 
 
+def test_the_tolerance_option_stops_the_fit_and_is_reported(tmp_path):
+    argv = ["train", str(SAMPLE), "--every", "16", "--iters", "300"]
+    assert main([*argv, "--tol", "0.01", "--out", str(tmp_path / "loose")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "default")]) == 0
+    loose, default = (json.loads((tmp_path / run / "report.json").read_text()) for run in ("loose", "default"))
+    assert loose["tolerance"] == 0.01 and default["tolerance"] == 1e-6  # the exact solver's default
+    assert loose["converged"] and loose["iterations"] < default["iterations"]
+
+
 def test_summary_leads_with_the_forecast_in_mm(tmp_path, capsys):
     assert (
         main(["train", str(SAMPLE), "--every", "4", "--holdout", "0.2", "--iters", "20", "--out", str(tmp_path)]) == 0

@@ -81,6 +81,7 @@ def evaluate_fit(data: TrainingData, model: GPDM, settings: dict[str, Any], seco
         "seed": settings.get("seed"),
         "iterations": model.report_.iterations,
         "converged": model.report_.converged,
+        "tolerance": model.tolerance_,
         "message": model.report_.message,
         "seconds": seconds,
         "objective": model.report_.objective,

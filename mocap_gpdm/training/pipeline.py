@@ -74,7 +74,7 @@ def train_on_clips(
     dynamics = {"order": order, "history_length_scale": history_length_scale}
     choice = None
     if select_dynamics:
-        choice = choose_dynamics(data, latent, kernel, iters=iters, seed=seed, balanced=balanced,
+        choice = choose_dynamics(data, latent, kernel, iters=iters, seed=seed, tol=tol, balanced=balanced,
                                  mean_last_step=mean_last_step, inducing=inducing)  # fmt: skip
         dynamics = {"history_length_scale": history_length_scale, **choice.options}
     model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, inducing=inducing, **dynamics)
@@ -83,7 +83,6 @@ def train_on_clips(
     writer = None if checkpoint is None else (lambda m: save_checkpoint(m, data, settings, checkpoint))
     seconds = fit_gpdm(data, model, iters=iters, seed=seed, tol=tol, callback=callback, checkpoint=writer)
     result = evaluate_fit(data, model, settings, seconds)
-    result.report["tolerance"] = model.tolerance_
     if choice is not None:
         result.report["dynamics_selection"] = choice.to_report()
     return result

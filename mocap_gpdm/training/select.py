@@ -70,6 +70,7 @@ def select_dynamics(
     validation: float = 0.2,
     iters: int = 2000,
     seed: int = 0,
+    tol: float | None = None,
     balanced: bool = False,
     mean_last_step: bool = False,
     inducing: int | str = "auto",
@@ -86,7 +87,7 @@ def select_dynamics(
         Options of :func:`make_gpdm` to compare (``order``, ``history_length_scale``).
     validation : float
         Fraction of each training clip's frames forecast for validation.
-    iters, seed :
+    iters, seed, tol :
         As in :func:`fit_gpdm`.
 
     Raises
@@ -107,7 +108,7 @@ def select_dynamics(
     for options in candidates:
         model = make_gpdm(latent, kernel, balanced=balanced, mean_last_step=mean_last_step, inducing=inducing,
                           **options)  # fmt: skip
-        fit_gpdm(inner, model, iters=iters, seed=seed)
+        fit_gpdm(inner, model, iters=iters, seed=seed, tol=tol)
         scores.append({**options, "validation_mpjpe_mm": _validation_error(inner, model)})
     finite = [s for s in scores if np.isfinite(s["validation_mpjpe_mm"])]
     if not finite:
