@@ -344,7 +344,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
             print(f"chose {_dynamics_label(dynamics)} ({scores})", file=sys.stderr, flush=True)
         model = make_gpdm(args.latent, args.kernel, balanced=args.balanced, mean_last_step=args.last_step_mean,
                           inducing=args.inducing, **dynamics)  # fmt: skip
-        per_eval, expected = estimate_fit_seconds(data, model, args.iters)
+        per_eval, expected = estimate_fit_seconds(data, model, args.iters, args.tol)
         n_rows = data.obs.Y.shape[0]
         m = model.inducing_for(n_rows)
         n_missing = int((~data.obs.observed).sum())

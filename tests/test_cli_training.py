@@ -180,6 +180,8 @@ def test_a_long_fit_is_announced(tmp_path, capsys, monkeypatch):
     assert estimate_fit_seconds(data, make_gpdm("se3"), 200) == (0.5, pytest.approx(110.0))  # the cap bounds it
     assert estimate_fit_seconds(data, make_gpdm("se3"), 2000)[1] == pytest.approx(600.0)
     assert estimate_fit_seconds(data, make_gpdm("se3", inducing=8), 2000)[1] == pytest.approx(350.0)  # sparse
+    assert estimate_fit_seconds(data, make_gpdm("se3"), 2000, tol=1e-5)[1] == pytest.approx(600.0 / 10**0.4)
+    assert estimate_fit_seconds(data, make_gpdm("se3", inducing=8), 2000, tol=1e-5)[1] == pytest.approx(350.0)
     monkeypatch.setattr(GPDM, "evaluation_seconds", lambda self, *a, **k: 0.01)
     assert main(["train", str(SAMPLE), "--every", "16", "--iters", "20", "--out", str(tmp_path)]) == 0
     assert "note:" not in capsys.readouterr().err  # under a minute: no note

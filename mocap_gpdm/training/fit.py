@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
-from ..model.gpdm import GPDM, inducing_for, observation_kernel
+from ..model.gpdm import EXACT_TOL, GPDM, SPARSE_TOL, inducing_for, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES, MAX_SPARSE_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
@@ -206,21 +206,30 @@ def perturbed_start(init: np.ndarray, seed: int) -> np.ndarray:
     return init + SEED_SPREAD * spread * rng.standard_normal(init.shape)
 
 
-def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int) -> tuple[float, float]:
+def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int, tol: float | None = None
+                         ) -> tuple[float, float]:  # fmt: skip
     """Expected seconds of a fit: ``(per_evaluation, whole_fit)``.
 
     One objective evaluation is timed on the data (:meth:`GPDM.evaluation_seconds`, with the
     solver the fit will use). A fit to convergence took 700-1500 evaluations with the exact
     solver on CMU walks of 100-1000 frames and 520-690 with the sparse one (its looser
     tolerance) on 1000-10,000 frames, so the whole fit is estimated as
-    :data:`EXACT_EVALUATIONS` or :data:`SPARSE_EVALUATIONS` evaluations, or the iteration cap
-    (1.1 evaluations per iteration) if that is lower.
+    :data:`EXACT_EVALUATIONS` or :data:`SPARSE_EVALUATIONS` evaluations at the solver's
+    default tolerance, times ``(default / tol) ** TOLERANCE_EXPONENT`` for another ``tol``,
+    or the iteration cap (1.1 evaluations per iteration) if that is lower.
     """
     per_eval = model.evaluation_seconds(data.obs.Y, data.obs.sequence_starts, repeat=2)
-    typical = SPARSE_EVALUATIONS if model.inducing_for(data.obs.Y.shape[0]) else EXACT_EVALUATIONS
+    sparse = bool(model.inducing_for(data.obs.Y.shape[0]))
+    typical = SPARSE_EVALUATIONS if sparse else EXACT_EVALUATIONS
+    if tol is not None:
+        typical *= ((SPARSE_TOL if sparse else EXACT_TOL) / float(tol)) ** TOLERANCE_EXPONENT
     return per_eval, per_eval * min(typical, 1.1 * iters)
 
 
+#: How the evaluations of a fit grow as its tolerance shrinks, ``∝ tol^-p``: at N = 1000
+#: (``scripts/bench_gpdm.py``) ten times the tolerance took 2.2× fewer iterations for the
+#: exact solver (1005 at 1e-6, 452 at 1e-5) and 2.5-2.8× fewer for the sparse one.
+TOLERANCE_EXPONENT = 0.4
 #: Evaluations of a typical exact fit to convergence (for :func:`estimate_fit_seconds`).
 EXACT_EVALUATIONS = 1200.0
 #: Evaluations of a typical sparse fit to convergence.
