@@ -207,8 +207,8 @@ class InducingGP:
         """
         sigma, s2, c, M = np.sqrt(self.noise), self.noise, self.m, self.n_inducing
         eye, T, C = np.eye(M), self.targets, self._c
-        A_beta = (self._AT - self._AAt @ C) / s2  # A β (M, c), β = (Q + σ²I)⁻¹ T never formed here
-        E = trmm_lower(self._L_inv, A_beta, transpose=True, alpha=sigma)  # Vᵀ β
+        # A β = (A T - A Aᵀ B⁻¹ A T)/σ² = (A T - (B - I) C)/σ² = C/σ²: β = (Q + σ²I)⁻¹ T is not formed
+        E = trmm_lower(self._L_inv, C.copy(), transpose=True, alpha=sigma / s2)  # Vᵀ β = σ L_u⁻ᵀ A β
         B_inv = self._B_inv
         P = B_inv - eye
         trmm_lower(self._L_inv, P, right=True)  # (B⁻¹ - I) L_u⁻¹
@@ -224,7 +224,8 @@ class InducingGP:
         d_uu = 0.5 * (d_uu + d_uu.T)
         TT = np.einsum("ij,ij->j", T, T)  # |T_d|² per column
         products = (TT - np.einsum("ij,ij->j", self._AT, C)) / s2  # Σ_t T_td β_td
-        beta_sq = float(np.sum(TT) - 2.0 * np.sum(self._AT * C) + np.sum(C * (self._AAt @ C))) / s2**2  # |β|²
+        # |β|² σ⁴ = |T|² - 2 <A T, C> + <C, A Aᵀ C>, and A Aᵀ C = (B - I) C = A T - C
+        beta_sq = float(np.sum(products)) / s2 - float(np.sum(C * C)) / s2**2
         trace = float(np.sum(self.k_diag)) - self._trace_Q()
         d_noise = 0.5 * c / s2 * (self.n - M + float(np.trace(B_inv))) - 0.5 * beta_sq - 0.5 * c * trace / s2**2
         beta = (T - self._At @ C) / s2 if targets else None
