@@ -298,6 +298,7 @@ def _progress_bar(total: int, desc: str):
 
 def _run_training(clips, args: argparse.Namespace) -> int:
     from .atomic import remove_stale_temporaries
+    from .model.gpdm import check_tolerance
     from .runlock import FolderLock
     from .training import (
         check_training_options,
@@ -313,8 +314,7 @@ def _run_training(clips, args: argparse.Namespace) -> int:
     check_training_options(args.latent, args.kernel, args.every, args.holdout)
     if args.iters < 1:
         raise _UserError(f"--iters: expected a positive number of iterations, got {args.iters}")
-    if args.tol is not None and not 0.0 < args.tol < 1.0:
-        raise _UserError(f"--tol: expected a relative decrease between 0 and 1 (e.g. 1e-5), got {args.tol}")
+    check_tolerance(args.tol, "--tol")
     data = prepare_training(clips, every=args.every, holdout=args.holdout, max_gap=getattr(args, "max_gap", 0.0),
                             features=args.features, inducing=args.inducing, keep_missing=True)  # fmt: skip
     out: Path = args.out

@@ -14,6 +14,7 @@ from mocap_gpdm.model.persistence import ModelFileError
 from mocap_gpdm.predictions import BASELINES
 from mocap_gpdm.training import (
     HORIZONS,
+    estimate_fit_seconds,
     evaluate_fit,
     fit_gpdm,
     load_checkpoint,
@@ -170,6 +171,8 @@ def test_the_tolerance_reaches_the_fit_and_the_report(two_clips, two_clip_result
     assert loose.report["tolerance"] == 0.5
     assert loose.report["iterations"] < two_clip_result.report["iterations"]  # stops at the first small decrease
     data = prepare_training(two_clips, every=2, holdout=0.25)
-    for bad in (0.0, 1.0, -1e-3, True, "1e-5"):
+    for bad in (0.0, 1.0, -1e-3, float("nan"), True, "1e-5"):
         with pytest.raises(InputError, match="tol: expected a relative decrease"):
             fit_gpdm(data, make_gpdm("euclidean"), iters=5, tol=bad)
+        with pytest.raises(InputError, match="tol: expected a relative decrease"):
+            estimate_fit_seconds(data, make_gpdm("euclidean"), 5, tol=bad)

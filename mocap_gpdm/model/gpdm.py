@@ -62,6 +62,7 @@ __all__ = [
     "DEFAULT_INDUCING",
     "EXACT_TOL",
     "SPARSE_TOL",
+    "check_tolerance",
     "inducing_for",
 ]
 
@@ -92,6 +93,19 @@ def inducing_for(inducing: int | str, n_frames: int) -> int:
     if inducing != "auto":
         return int(inducing)
     return DEFAULT_INDUCING if n_frames >= SPARSE_ABOVE else 0
+
+
+def check_tolerance(tol: float | None, name: str = "tol") -> float | None:
+    """``tol`` as a float (None stays None, the solver's default), or an ``InputError`` naming ``name``.
+
+    A fit's stopping rule is a relative decrease of its objective per iteration: strictly
+    between 0 and 1 (NaN, booleans and non-numbers are refused).
+    """
+    if tol is None:
+        return None
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0 < tol < 1:
+        raise InputError(f"{name}: expected a relative decrease between 0 and 1 (e.g. 1e-5), got {tol!r}")
+    return float(tol)
 
 
 def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
@@ -325,8 +339,7 @@ class GPDM(GPDMPredictions):
         the model is fitted to it and ``report_.message`` says it was interrupted.
         """
         Y = _check_observations(Y)
-        if tol is not None and (isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1):
-            raise InputError(f"tol: expected a relative decrease between 0 and 1, got {tol!r}")
+        tol = check_tolerance(tol)
         start_params = start_inducing = None
         previous_history: list[float] = []
         start = (*self.initial_kernels(), self.observation_noise, self.dynamics_noise)
@@ -383,7 +396,7 @@ class GPDM(GPDMPredictions):
         try:
             bounds = obj.bounds(self.noise_floor)
             x0 = np.array([x if lo is None else max(x, lo) for x, (lo, _) in zip(x0, bounds, strict=True)])
-            self.tolerance_ = float(tol) if tol is not None else (SPARSE_TOL if obj.sparse else EXACT_TOL)
+            self.tolerance_ = tol if tol is not None else (SPARSE_TOL if obj.sparse else EXACT_TOL)
             options = {"maxiter": max_iter, "ftol": self.tolerance_}
             with obj.evaluating():
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)

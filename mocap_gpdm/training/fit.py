@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
-from ..model.gpdm import EXACT_TOL, GPDM, SPARSE_TOL, inducing_for, observation_kernel
+from ..model.gpdm import EXACT_TOL, GPDM, SPARSE_TOL, check_tolerance, inducing_for, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES, MAX_SPARSE_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
@@ -218,11 +218,12 @@ def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int, tol: float
     default tolerance, times ``(default / tol) ** TOLERANCE_EXPONENT`` for another ``tol``,
     or the iteration cap (1.1 evaluations per iteration) if that is lower.
     """
+    tol = check_tolerance(tol)
     per_eval = model.evaluation_seconds(data.obs.Y, data.obs.sequence_starts, repeat=2)
     sparse = bool(model.inducing_for(data.obs.Y.shape[0]))
     typical = SPARSE_EVALUATIONS if sparse else EXACT_EVALUATIONS
     if tol is not None:
-        typical *= ((SPARSE_TOL if sparse else EXACT_TOL) / float(tol)) ** TOLERANCE_EXPONENT
+        typical *= ((SPARSE_TOL if sparse else EXACT_TOL) / tol) ** TOLERANCE_EXPONENT
     return per_eval, per_eval * min(typical, 1.1 * iters)
 
 
