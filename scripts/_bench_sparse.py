@@ -126,16 +126,8 @@ def exponent(rows: list[dict[str, Any]], side: str) -> float | None:
 
 
 # --------------------------------------------------------------------------- accuracy at N = 1000
-def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2) -> dict[str, Any]:
-    """Exact and sparse fits on 1000 frames, scored by the benchmark of DESIGN.md §10.
-
-    Three fits: the exact solver at its default tolerance, the exact solver at the sparse
-    solver's (the same stopping rule for both), the sparse solver. They run in ``rounds``
-    interleaved rounds (forward | backward | ...), so that each round's ratios compare fits
-    that ran next to each other: the machine's speed drifts by tens of percent over minutes.
-    The scores are the first round's (a fit is deterministic for a seed; the later rounds only
-    time).
-    """
+def _fits_at_1000(m: int, iters: int):
+    """The benchmark module, experiment, settings and ``(label, model spec)`` of the three fits at N = 1000."""
     import evaluate_gpdm as bench
 
     from mocap_gpdm.model.gpdm import SPARSE_TOL
@@ -148,6 +140,20 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
                 "max_origins": bench.MAX_ORIGINS, "share_origins": True}  # fmt: skip
     solvers = (("exact", "se3+inducing=0"), (f"exact at tol {SPARSE_TOL:g}", f"se3+inducing=0+tol={SPARSE_TOL!r}"),
                (f"sparse M = {m}", f"se3+inducing={m}"))  # fmt: skip
+    return bench, exp, settings, solvers
+
+
+def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2) -> dict[str, Any]:
+    """Exact and sparse fits on 1000 frames, scored by the benchmark of DESIGN.md §10.
+
+    Three fits: the exact solver at its default tolerance, the exact solver at the sparse
+    solver's (the same stopping rule for both), the sparse solver. They run in ``rounds``
+    interleaved rounds (forward | backward | ...), so that each round's ratios compare fits
+    that ran next to each other: the machine's speed drifts by tens of percent over minutes.
+    The scores are the first round's (a fit is deterministic for a seed; the later rounds only
+    time).
+    """
+    bench, exp, settings, solvers = _fits_at_1000(m, iters)
     out: dict[str, Any] = {}
     for r in range(rounds):
         for label, spec in solvers if r % 2 == 0 else solvers[::-1]:
@@ -174,6 +180,41 @@ def accuracy_at_1000(data: Path, m: int, iters: int, seed: int, rounds: int = 2)
     print(f"exact ÷ sparse training time per round: {', '.join(f'{x:.2f}' for x in out['ratios'])}; at the same "
           f"tolerance: {', '.join(f'{x:.2f}' for x in out['ratios_same_tol'])}", flush=True)  # fmt: skip
     return out
+
+
+def seeds_at_1000(data: Path, m: int, iters: int, seeds: list[int]) -> list[dict[str, Any]]:
+    """The three fits of :func:`accuracy_at_1000` once per seed (in the order of the seed's parity).
+
+    A seed changes the start by 10 % of the latents' spread (DESIGN.md §10), and with it the
+    optimiser's path and the number of iterations of every solver; the rounds of
+    :func:`accuracy_at_1000` repeat one path. Per seed: seconds and iterations of each fit,
+    the exact ÷ sparse ratios, and the sparse model's 1 s forecast error over the exact one's.
+    """
+    bench, exp, settings, solvers = _fits_at_1000(m, iters)
+    rows = []
+    for k, seed in enumerate(seeds):
+        fits = {}
+        for label, spec in solvers if k % 2 == 0 else solvers[::-1]:
+            rec = bench.run_fit(str(data), exp, spec, seed, settings)
+            forecast = float(np.mean([c["mpjpe_mm"] for c in rec["cells"] if c["horizon_s"] == max(bench.HORIZONS)]))
+            fits[label] = {"seconds": rec["fit"]["seconds"], "iterations": rec["fit"]["iterations"],
+                           "forecast_mm": forecast}  # fmt: skip
+        e, s_, sp = (fits[lab] for lab, _ in solvers)
+        row = {
+            "seed": seed,
+            "fits": fits,
+            "ratio": e["seconds"] / sp["seconds"],
+            "ratio_same_tol": s_["seconds"] / sp["seconds"],
+            "forecast_ratio": sp["forecast_mm"] / e["forecast_mm"],
+        }
+        rows.append(row)
+        print(
+            f"seed {seed}: "
+            + ", ".join(f"{lab} {f['seconds']:.1f} s ({f['iterations']} it)" for lab, f in fits.items())
+            + f"; exact ÷ sparse {row['ratio']:.2f}, at the same tolerance {row['ratio_same_tol']:.2f}",
+            flush=True,
+        )
+    return rows
 
 
 # --------------------------------------------------------------------------- 10,000 frames
@@ -214,7 +255,7 @@ def _long_fit_worker(data: Path, m: int, copies: int, iters: int) -> None:
 
 
 # --------------------------------------------------------------------------- markdown
-def markdown(scaling, accuracy, long, m: int) -> list[str]:
+def markdown(scaling, accuracy, long, m: int, seeds: list[dict[str, Any]] | None = None) -> list[str]:
     lines = ["", "## Sparse solver (inducing points)", ""]
     if scaling:
         lines += [
@@ -283,6 +324,21 @@ def markdown(scaling, accuracy, long, m: int) -> list[str]:
             + " | ".join(f"{x:.3f}" for x in ratios)
             + " |"
         )
+    if seeds:
+        labels = list(seeds[0]["fits"])
+        lines += [
+            "",
+            "The same three fits once per seed (the seed moves the start by 10 % of the latents' spread, and with it "
+            "every solver's path and iteration count; the rounds above repeat seed 0's path):",
+            "",
+            "| seed | " + " | ".join(f"{lab} s (iterations)" for lab in labels)
+            + " | exact ÷ sparse | at the same tolerance | sparse ÷ exact, 1 s forecast |",
+            "| ---: | " + " | ".join("---:" for _ in labels) + " | ---: | ---: | ---: |",
+        ]  # fmt: skip
+        for r in seeds:
+            lines.append(f"| {r['seed']} | " + " | ".join(f"{r['fits'][lab]['seconds']:.1f} ({r['fits'][lab]['iterations']})"
+                                                      for lab in labels)
+                         + f" | {r['ratio']:.2f} | {r['ratio_same_tol']:.2f} | {r['forecast_ratio']:.3f} |")  # fmt: skip
     if long:
         lines += [
             "",

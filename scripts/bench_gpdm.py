@@ -20,11 +20,12 @@ and the median of the per-round ratios.
 3. The sparse (inducing-point) solver (``scripts/_bench_sparse.py``): time per evaluation
    at N = 1000, 2000, 5000 and 10,000 against the BLAS floor of the bound and against the
    exact solver, with the fitted exponent; exact against sparse (M = 200) at N = 1000 on
-   the benchmark of DESIGN.md §10; and a 10,000-frame fit's wall time and peak memory.
+   the benchmark of DESIGN.md §10 (interleaved rounds of seed 0, and one round of each of
+   ``--sparse-fit-seeds``); and a 10,000-frame fit's wall time and peak memory.
 
-Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 15 minutes
+Run ``python scripts/bench_gpdm.py`` (writes ``data/results/bench_gpdm.md``, about 20 minutes
 on 2 cores; ``--no-sparse-fits`` leaves out the fits of part 3: two interleaved rounds of the exact and
-the sparse fit at N = 1000 and the 10,000-frame fit, about 11 of them);
+the sparse fit at N = 1000, one per further seed, and the 10,000-frame fit, about 15 of them);
 ``--quick`` uses N = 130 only, 3 rounds and one fit round, and sparse sizes 1000 and 2000
 without the fits.
 """
@@ -170,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-sparse-fits", action="store_true", help="leave out part 3's fits")
     p.add_argument("--sparse-fit-rounds", type=int, default=2,
                    help="interleaved rounds of the exact and sparse fits at N = 1000 (default 2)")  # fmt: skip
+    p.add_argument("--sparse-fit-seeds", default="1,2,3",
+                   help="further seeds of one round each of the N = 1000 fits (default 1,2,3; '' for none)")  # fmt: skip
     T.add_timing_args(p, "gpdm", rounds=15)
     args = T.finish_args(p.parse_args(argv))
     if args.fit_rounds is None:
@@ -185,13 +188,15 @@ def main(argv: list[str] | None = None) -> int:
         sizes = (1000, 2000) if args.quick else tuple(int(s) for s in args.sparse_sizes.split(","))
         scaling = sparse.evaluation_scaling(args.data, args.inducing, sizes, args.exact_max,
                                             3 if args.quick else args.sparse_rounds, args.warmup)  # fmt: skip
-        accuracy, long = {}, {}
+        accuracy, long, seeds = {}, {}, []
         if not (args.quick or args.no_sparse_fits):
             accuracy = sparse.accuracy_at_1000(args.data, args.inducing, 2000, 0, args.sparse_fit_rounds)
+            extra = [int(x) for x in args.sparse_fit_seeds.split(",") if x.strip()]
+            seeds = sparse.seeds_at_1000(args.data, args.inducing, 2000, extra) if extra else []
             long = sparse.long_fit(args.data, args.inducing, 5, 2000)
     print(load.note())
     lines = markdown(ratios, fits, fit_title, args, argv, load) + sparse.markdown(
-        scaling, accuracy, long, args.inducing
+        scaling, accuracy, long, args.inducing, seeds
     )
     T.write_markdown(args.markdown, lines)
     return 0
