@@ -209,23 +209,25 @@ def forecast_from_clip(
     context = rows[lead : lead + c]
     positions, headings = root_trajectory(obs)
     heading_mode = obs.spec.root == "heading_velocity"
-    root = {"initial_position": positions[lead + c - 1], "initial_heading": float(headings[lead + c - 1])}
-    root = root if heading_mode else {}
+
+    def root_at(i: int) -> dict[str, Any]:
+        """Where decoding starts when the rows move from the root state of ``piece``'s frame ``i``."""
+        return {"initial_position": positions[i], "initial_heading": float(headings[i])} if heading_mode else {}
+
+    root = root_at(lead + c - 1)
 
     complete = _completed(context, model.y_mean_)  # what matches and the baselines see of a context with gaps
     features = (training_pose_features(model, spec), pose_features(complete, obs.spec))  # training, context
     X_ctx, X = forecast_latents(model, spec, context, n_frames, method=method, features=features)
     Y_pred = model.reconstruct(X)
     predicted = clip_from_observations(Y_pred, obs.spec, **root)
-    before = max(lead - 1, 0)  # the root state the context's first row moves from (its own without a lead frame)
-    context_root = {"initial_position": positions[before], "initial_heading": float(headings[before])}
-    Y_ctx = model.reconstruct(X_ctx)
-    reconstruction = clip_from_observations(Y_ctx, obs.spec, **(context_root if heading_mode else {}))
+    # the context's first row moves from the lead frame's root state (its own without a lead frame)
+    reconstruction = clip_from_observations(model.reconstruct(X_ctx), obs.spec, **root_at(max(lead - 1, 0)))
     n_true = piece.n_frames - lead - c
     observed = piece.subsample(1, lead + c) if n_true > 0 else None
     out = ClipForecast(predicted, observed, start, every, c, np.concatenate([X_ctx, X]), rows=Y_pred,
                        observed_rows=rows[lead + c :], spec=obs.spec, root=root,
-                       context_reconstruction=reconstruction, **context_fit(model, context, X_ctx, Y_ctx))  # fmt: skip
+                       context_reconstruction=reconstruction, **context_fit(model, context, X_ctx))  # fmt: skip
     if baselines:
         out.baselines = _baselines(model, spec, obs.spec, complete, n_frames, root, features)
     if samples:
@@ -234,13 +236,10 @@ def forecast_from_clip(
     return out
 
 
-def context_fit(model: GPDM, context: np.ndarray, X_context: np.ndarray,
-                reconstructed: np.ndarray | None = None) -> dict[str, Any]:  # fmt: skip
+def context_fit(model: GPDM, context: np.ndarray, X_context: np.ndarray) -> dict[str, Any]:
     """How the context rows (c, D) differ from the model at their inferred states (c, point_dim):
-    :class:`ClipForecast`'s ``context_misfit`` and ``context_residual`` (of the last row).
-    ``reconstructed``: ``model.reconstruct(X_context)`` where the caller has it already."""
-    last = model.reconstruct(X_context[-1:])[0] if reconstructed is None else reconstructed[-1]
-    residual = context[-1] - last
+    :class:`ClipForecast`'s ``context_misfit`` and ``context_residual`` (of the last row)."""
+    residual = context[-1] - model.reconstruct(X_context[-1:])[0]
     return {"context_misfit": model.observation_misfit(context, X_context),
             "context_residual": np.nan_to_num(residual)}  # fmt: skip  # a missing entry carries no residual
 
