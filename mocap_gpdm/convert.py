@@ -56,7 +56,7 @@ from .io import load_clip, save_bvh, save_parquet, write_index
 from .io.bvh import BVH_UNITS
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER, index_row
-from .manifest import JOURNAL_SYNC_SECONDS, Manifest
+from .manifest import JOURNAL_SYNC_SECONDS, Manifest, file_record
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
 from .viz import write_recording
@@ -216,16 +216,42 @@ def _worker_init() -> None:
 
 
 def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: str = "", sync: bool = True,
-                 unit: str = "file") -> tuple[str, str, dict[str, Any] | None]:  # fmt: skip
-    """Worker: convert one file; returns ``(status, message, index row)`` and never raises.
+                 unit: str = "file", inputs: Sequence[str] = ()) -> tuple[str, str, dict[str, Any] | None,
+                                                                     list[dict[str, Any]] | None]:  # fmt: skip
+    """Worker: convert one file; returns ``(status, message, index row, input records)`` and never raises.
 
     The index row (:func:`~mocap_gpdm.io.parquet.index_row`, Parquet tables only) goes into the
     manifest, so that the dataset's index is written without reading the tables again.
     ``sync=False``: the output is not synced to disk here (the caller syncs its filesystem).
     ``unit``: the length unit of BVH outputs (:func:`~mocap_gpdm.io.save_bvh`).
+    ``inputs``: the files the output depends on (the source, an AMC's ASF), recorded for the
+    manifest (:func:`~mocap_gpdm.manifest.file_record`) here, before they are parsed, so that
+    the manifest holds the content that was converted: an input that changes meanwhile (a
+    capture still being exported to a shared folder) fails the file, its output is removed,
+    and the next run converts it again. Records are None when the file failed.
     """
     with nullcontext() if sync else deferred_sync():
-        return _convert(source, target, to, skeleton, name, unit)
+        try:
+            records = [file_record(p) for p in inputs if os.path.exists(p)]
+        except OSError as exc:
+            return "failed", f"{source}: cannot read an input ({exc})", None, None
+        status, message, row = _convert(source, target, to, skeleton, name, unit)
+        if status != "written":
+            return status, message, row, None
+        changed = [r["path"] for r in records if not _unchanged(r)]
+        if changed:
+            Path(target).unlink(missing_ok=True)
+            return "failed", f"{changed[0]} changed while it was converted (run again to convert it)", None, None
+        return status, message, row, records
+
+
+def _unchanged(record: dict[str, Any]) -> bool:
+    """Whether a file still has the size and modification time of its :func:`~mocap_gpdm.manifest.file_record`."""
+    try:
+        st = os.stat(record["path"])
+    except OSError:
+        return False
+    return st.st_size == record["size"] and st.st_mtime_ns == record["mtime_ns"]
 
 
 def _convert(source: str, target: str, to: str, skeleton: str | None, name: str, unit: str
@@ -331,32 +357,33 @@ def convert_files(
     # Group commit: on this machine's workers the outputs are not synced one by one; every half second
     # the finished ones are synced together (one syncfs per output folder) and only then recorded.
     grouped = scheduler in ("processes", "dask") and can_defer_sync()
-    pending: list[tuple[int, str, str, dict[str, Any] | None]] = []
+    pending: list[tuple[int, str, str, dict[str, Any] | None, list[dict[str, Any]] | None]] = []
     committed = time.monotonic()
 
     def commit() -> None:
         nonlocal committed
-        if grouped and any(status == "written" for _, status, _, _ in pending):
+        if grouped and any(status == "written" for _, status, *_ in pending):
             for root in sorted({root_of(pairs[i]) for i, *_ in pending}):
                 sync_filesystem(root)
-        for i, status, message, row in pending:
+        for i, status, message, row, records in pending:
             manifest, inputs, options = of(i)
-            manifest.record(pairs[i].target, inputs, options, status, message, index_row=row)
+            manifest.record(pairs[i].target, inputs, options, status, message, index_row=row, records=records)
         pending.clear()
         committed = time.monotonic()
 
-    def finish(i: int, status: str, message: str, row: dict[str, Any] | None = None) -> None:
+    def finish(i: int, status: str, message: str, row: dict[str, Any] | None = None,
+               records: list[dict[str, Any]] | None = None) -> None:  # fmt: skip
         done[i] = replace(pairs[i], status=status, message=message)
-        pending.append((i, status, message, row))
+        pending.append((i, status, message, row, records))
         if not grouped or time.monotonic() - committed > JOURNAL_SYNC_SECONDS:
             commit()
         if progress:
             progress(done[i])
 
     args = [(str(pairs[i].source), str(pairs[i].target), to, str(skel) if skel else None, pairs[i].name,
-             not grouped, unit) for i in todo]  # fmt: skip
+             not grouped, unit, tuple(str(p) for p in of(i)[1])) for i in todo]  # fmt: skip
 
-    def done_one(k: int, result: tuple[str, str, dict[str, Any] | None] | None, error: BaseException | None) -> None:
+    def done_one(k: int, result: tuple | None, error: BaseException | None) -> None:
         i = todo[k]
         if error is not None:  # the worker died with the file (a file's own errors come back as results)
             remove_stale_temporaries(pairs[i].target.parent)  # what the dead worker was writing

@@ -7,7 +7,9 @@ version), and the output file is still there with the size it was written with. 
 skew between the machines of a shared filesystem cannot make an output look newer or
 older than it is; a changed option or input redoes exactly the outputs it changes.
 Hashing is skipped for an input whose size and modification time are those recorded
-(the time is compared for equality only, never ordered).
+(the time is compared for equality only, never ordered). A conversion's worker records
+its inputs before it parses them (:meth:`Manifest.record`'s ``records``), so that the
+manifest holds the content that was converted, not what the file became meanwhile.
 
 While a conversion runs, every finished file is appended to a journal next to the
 manifest (``DIR/.manifest.journal``, one JSON line each, written to the file at once and
@@ -135,17 +137,20 @@ class Manifest:
         return records
 
     def record(self, target: str | os.PathLike[str], inputs: list[Path], options: dict[str, Any], status: str,
-               message: str = "", *, index_row: dict[str, Any] | None = None) -> None:  # fmt: skip
+               message: str = "", *, index_row: dict[str, Any] | None = None,
+               records: list[dict[str, Any]] | None = None) -> None:  # fmt: skip
         """Note what happened to ``target`` (in memory and, synced, in the journal).
 
         ``index_row``: what a dataset index says of the output (Parquet tables), kept with it.
+        ``records``: the :func:`file_record` of every input as it was converted (taken by the
+        worker before it parsed them); by default the inputs are recorded now.
         """
         target = Path(target)
         entry: dict[str, Any] = {"status": status, "message": message, "options": _with_version(options)}
         if index_row is not None:
             entry["index_row"] = index_row
         try:
-            entry["inputs"] = [file_record(p) for p in inputs if Path(p).exists()]
+            entry["inputs"] = records if records is not None else [file_record(p) for p in inputs if Path(p).exists()]
             entry["output_size"] = target.stat().st_size if status == "written" else None
         except OSError:
             entry["status"] = "failed"

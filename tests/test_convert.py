@@ -125,6 +125,59 @@ def test_up_to_date_outputs_are_skipped(folder, tmp_path):
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1, skeleton=given)] == ["written", "skipped"]
 
 
+def _in_this_process(fn, jobs_args, on_done, **_):
+    """``run_jobs`` without workers: every job in this process, in order (monkeypatches apply)."""
+    for k, args in enumerate(jobs_args):
+        on_done(k, fn(*args), None)
+
+
+def test_the_manifest_holds_the_content_that_was_converted(tmp_path, monkeypatch):
+    """An input that changes after its worker read it is converted again by the next run, never trusted stale."""
+    import mocap_gpdm.convert as convert_module
+
+    src = tmp_path / "walk.bvh"
+    shutil.copy(sample_clip_path(), src)
+    pairs = plan_conversion([src], "mcap", tmp_path / "out")
+    monkeypatch.setattr(convert_module, "run_jobs", _in_this_process)
+    real_record = Manifest.record
+
+    def edit_then_record(self, *args, **kwargs):  # the file is edited between the conversion and its record
+        with open(src, "a") as fh:
+            fh.write("\n")
+        return real_record(self, *args, **kwargs)
+
+    monkeypatch.setattr(Manifest, "record", edit_then_record)
+    assert [c.status for c in convert_files(pairs, "mcap")] == ["written"]
+    monkeypatch.setattr(Manifest, "record", real_record)
+    assert [c.status for c in convert_files(pairs, "mcap")] == ["written"]  # the recorded content was the old one
+    assert [c.status for c in convert_files(pairs, "mcap")] == ["skipped"]
+
+
+def test_an_input_that_changes_while_it_is_converted_fails_and_leaves_no_output(tmp_path, monkeypatch):
+    import mocap_gpdm.convert as convert_module
+
+    src = tmp_path / "walk.bvh"
+    shutil.copy(sample_clip_path(), src)
+    pairs = plan_conversion([src], "mcap", tmp_path / "out")
+    monkeypatch.setattr(convert_module, "run_jobs", _in_this_process)
+    real_load = convert_module.load_clip
+
+    def load_while_written(path, **kwargs):  # an exporter still appending to the file
+        clip = real_load(path, **kwargs)
+        with open(path, "a") as fh:
+            fh.write("\n")
+        return clip
+
+    monkeypatch.setattr(convert_module, "load_clip", load_while_written)
+    [result] = convert_files(pairs, "mcap")
+    assert result.status == "failed" and "walk.bvh changed while it was converted" in result.message
+    assert not pairs[0].target.exists()
+    assert Manifest.load(tmp_path / "out").entries["walk.mcap"]["status"] == "failed"
+    monkeypatch.setattr(convert_module, "load_clip", real_load)
+    assert [c.status for c in convert_files(pairs, "mcap")] == ["written"]
+    assert [c.status for c in convert_files(pairs, "mcap")] == ["skipped"]
+
+
 def test_a_broken_file_does_not_stop_the_others(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
