@@ -45,13 +45,14 @@ from scipy.optimize import minimize
 
 from ..errors import InputError
 from .conditioning import ConditionedGP
-from .gpdm_objective import GPDMObjective, ObjectiveParts, Transitions, inducing_points
+from .gpdm_objective import GPDMObjective, ObjectiveParts, inducing_points
 from .inducing import InducingGP
 from .kernels import RBF, Kernel, StateHistoryKernel, kernel_from_dict, make_kernel
 from .latent import LatentSpace, latent_from_dict, make_latent
 from .linalg import available_cores, blas_threads_for
 from .missing import interpolate_missing, nan_standardise, observed_mask
 from .prediction import GPDMPredictions
+from .transitions import Transitions
 
 __all__ = [
     "GPDM",

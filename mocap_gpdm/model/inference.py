@@ -36,11 +36,11 @@ import numpy.typing as npt
 from scipy.optimize import minimize
 
 from .conditioning import ConditionedGP
-from .gpdm_objective import Transitions
 from .inducing import InducingGP
 from .kernels import Kernel
 from .latent import LatentSpace
 from .linalg import blas_threads_for
+from .transitions import Transitions
 
 __all__ = [
     "InferenceResult",

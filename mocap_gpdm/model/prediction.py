@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from ..errors import InputError
 from ..geometry.tangent import ProjectedGaussian
-from .gpdm_objective import Transitions, inducing_points
+from .gpdm_objective import inducing_points
 from .inference import (
     InferenceResult,
     PredictiveTerm,
@@ -33,6 +33,7 @@ from .laplace import latent_covariance, propagated_variance
 from .linalg import blas_threads_for
 from .missing import group_gps, group_predictions
 from .sampling import SampledTrajectories, sample_trajectories
+from .transitions import Transitions
 
 __all__ = ["GPDMPredictions"]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_gpdm.model.gpdm_objective import GPDMObjective, Transitions
+from mocap_gpdm.model.gpdm_objective import GPDMObjective
 from mocap_gpdm.model.kernels import RBF, Linear, StateHistoryKernel, make_kernel
 from mocap_gpdm.model.latent import make_latent
 
@@ -140,14 +140,6 @@ def test_rejects_bad_setups(rng):
     obj = GPDMObjective(latent, Y, [0], make_kernel("se3"), make_kernel("se3"), inducing=3)
     with pytest.raises(ValueError, match="inducing: expected parameters of shapes"):
         obj.pack(np.ones((10, 7)), (np.ones((2, 7)), np.ones((3, 7))))
-
-
-def test_second_order_transitions_need_a_predecessor():
-    tr = Transitions.of([0, 4], 9, order=2)
-    np.testing.assert_array_equal(tr.before, [0, 1, 4, 5, 6])
-    np.testing.assert_array_equal(tr.this, [1, 2, 5, 6, 7])
-    np.testing.assert_array_equal(tr.next, [2, 3, 6, 7, 8])
-    assert tr.order == 2 and Transitions.of([0, 4], 9).order == 1
 
 
 def test_second_order_dynamics_term_against_direct_formula(rng):

@@ -8,7 +8,6 @@ import pytest
 
 from mocap_gpdm.io import load_clip, sample_clip_path
 from mocap_gpdm.model.gpdm import GPDM
-from mocap_gpdm.model.gpdm_objective import Transitions
 from mocap_gpdm.model.inference import (
     PredictiveTerm,
     _TrajectoryObjective,
@@ -16,6 +15,7 @@ from mocap_gpdm.model.inference import (
     masked_sqdist,
     nearest_windows,
 )
+from mocap_gpdm.model.transitions import Transitions
 from mocap_gpdm.observations import observations_from_clip
 
 HEADING = {"root": "heading_velocity", "center": False, "drop_constant": False}
