@@ -125,20 +125,24 @@ def test_up_to_date_outputs_are_skipped(folder, tmp_path):
     assert [c.status for c in convert_files(pairs, "mcap", jobs=1, skeleton=given)] == ["written", "skipped"]
 
 
-def _in_this_process(fn, jobs_args, on_done, **_):
-    """``run_jobs`` without workers: every job in this process, in order (monkeypatches apply)."""
-    for k, args in enumerate(jobs_args):
-        on_done(k, fn(*args), None)
-
-
-def test_the_manifest_holds_the_content_that_was_converted(tmp_path, monkeypatch):
-    """An input that changes after its worker read it is converted again by the next run, never trusted stale."""
+@pytest.fixture
+def walk_in_this_process(tmp_path, monkeypatch):
+    """A BVH file and its planned MCAP conversion, whose jobs run in this process (monkeypatches apply)."""
     import mocap_gpdm.convert as convert_module
 
+    def in_this_process(fn, jobs_args, on_done, **_):
+        for k, args in enumerate(jobs_args):
+            on_done(k, fn(*args), None)
+
+    monkeypatch.setattr(convert_module, "run_jobs", in_this_process)
     src = tmp_path / "walk.bvh"
     shutil.copy(sample_clip_path(), src)
-    pairs = plan_conversion([src], "mcap", tmp_path / "out")
-    monkeypatch.setattr(convert_module, "run_jobs", _in_this_process)
+    return src, plan_conversion([src], "mcap", tmp_path / "out")
+
+
+def test_the_manifest_holds_the_content_that_was_converted(walk_in_this_process, monkeypatch):
+    """An input that changes after its worker read it is converted again by the next run, never trusted stale."""
+    src, pairs = walk_in_this_process
     real_record = Manifest.record
 
     def edit_then_record(self, *args, **kwargs):  # the file is edited between the conversion and its record
@@ -153,13 +157,11 @@ def test_the_manifest_holds_the_content_that_was_converted(tmp_path, monkeypatch
     assert [c.status for c in convert_files(pairs, "mcap")] == ["skipped"]
 
 
-def test_an_input_that_changes_while_it_is_converted_fails_and_leaves_no_output(tmp_path, monkeypatch):
+def test_an_input_that_changes_while_it_is_converted_fails_and_leaves_no_output(walk_in_this_process, tmp_path,
+                                                                               monkeypatch):  # fmt: skip
     import mocap_gpdm.convert as convert_module
 
-    src = tmp_path / "walk.bvh"
-    shutil.copy(sample_clip_path(), src)
-    pairs = plan_conversion([src], "mcap", tmp_path / "out")
-    monkeypatch.setattr(convert_module, "run_jobs", _in_this_process)
+    src, pairs = walk_in_this_process
     real_load = convert_module.load_clip
 
     def load_while_written(path, **kwargs):  # an exporter still appending to the file
