@@ -16,18 +16,22 @@ random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
 The floor of ``k`` workers (parsing alone, on a process pool of ``k``: two workers on
 this machine's two virtual cores each parse slower than one alone) is measured again
 right before every conversion on ``k`` workers, after syncing the disks (a conversion's
-writeback is not the next run's); each conversion's ratio is against the fastest floor
-of its worker count in the run, the first one included (the machine's speed drifts by
-tens of percent over minutes; the fastest floor gives the largest, least flattering
-ratios). In-process, the time of the writers' parts is printed too (forward kinematics,
-encoding and writing), for the first 200 files.
+writeback is not the next run's). Every conversion runs ``--rounds`` times (default 3),
+the rounds one after the other over all conversions, so that each round of a conversion
+meets the machine at another moment: the machine's speed drifts by tens of percent over
+minutes (the same in-process writer measured 9.3 and 14.4 ms per file an hour apart). A
+conversion's **ratio** is the median over its rounds of its per-file cost against the
+floor measured right before it (paired, so that drift cancels), with the range over the
+rounds; next to it, the least flattering reading: its median cost against the fastest
+floor of its worker count in the whole run. In-process, the time of the writers' parts is
+printed too (forward kinematics, encoding and writing), for the first 200 files.
 
 Printed per run: wall time, frames per second, frames per second per worker, and the
 **per-file cost**, ``wall · workers / files``, against the floor's time per file (target:
 at most 2×). Writes ``data/results/bench_convert.md``.
 
-Run ``python scripts/bench_convert.py`` (about 6 minutes on 2 cores; ``--files 200`` for a
-quick look).
+Run ``python scripts/bench_convert.py`` (about 10 minutes on 2 cores; ``--files 200 --rounds 1``
+for a quick look).
 """
 
 from __future__ import annotations
@@ -142,11 +146,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", type=Path, default=os.environ.get("MOCAP_GPDM_DATA"), help="shared mocap folder")
     p.add_argument("--files", type=int, default=1000, help="files in the synthetic collection (default 1000)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel runs")
+    p.add_argument(
+        "--rounds", type=int, default=3, help="runs of every conversion, each after its own floor (default 3)"
+    )
     p.add_argument("--no-dask", action="store_true", help="leave out the Dask runs")
     p.add_argument("--out", type=Path, default=Path("data/results/bench_convert.md"), help="results file")
     args = p.parse_args(argv)
     if args.data is None or not Path(args.data).is_dir():
         p.error("--data: the shared mocap folder is needed (or set MOCAP_GPDM_DATA)")
+    if args.rounds < 1 or args.files < 1:
+        p.error(f"--rounds and --files: expected at least 1, got {args.rounds} and {args.files}")
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -165,54 +174,67 @@ def main(argv: list[str] | None = None) -> int:
         runs = [("processes", 1), ("processes", args.jobs)]
         runs += [] if args.no_dask else [("dask", args.jobs), ("running dask", args.jobs)]
         cluster = None if args.no_dask else warm_cluster(args.jobs)
-        rows = []
         floors: dict[int, list[float]] = {1: [floor_s]}
+        samples: dict[tuple[str, str, int], list[tuple[float, float, int]]] = {}  # (wall, floor, failed)
         try:
-            for to in ("mcap", "parquet"):
-                for label, jobs in runs:
-                    scheduler = cluster.scheduler_address if label == "running dask" else label
-                    floors.setdefault(jobs, []).append(floor(collection, jobs)[0])
-                    wall, failed = convert_run(collection, tmp / f"{to}-{label}-{jobs}", to, scheduler, jobs)
-                    per_file = wall * jobs / args.files
-                    row = {"to": to, "scheduler": label, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
-                           "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * per_file,
-                           "failed": failed}  # fmt: skip
-                    rows.append(row)
-                    near = 1e3 * floors[jobs][-1] * jobs / args.files
-                    print(f"BVH → {to:7s} {label:12s} × {jobs}: {wall:6.2f} s, {row['frames_per_s']:9,.0f} frames/s "
-                          f"({row['frames_per_s_per_worker']:8,.0f} per worker), {row['per_file_ms']:.2f} ms per "
-                          f"file per worker (parsing alone on {jobs}: {near:.2f} ms)"
-                          + (f", {failed} failed" if failed else ""), flush=True)  # fmt: skip
+            for rnd in range(args.rounds):
+                for to in ("mcap", "parquet"):
+                    for label, jobs in runs:
+                        scheduler = cluster.scheduler_address if label == "running dask" else label
+                        before = floor(collection, jobs)[0]
+                        floors.setdefault(jobs, []).append(before)
+                        wall, failed = convert_run(collection, tmp / f"{to}-{label}-{jobs}", to, scheduler, jobs)
+                        samples.setdefault((to, label, jobs), []).append((wall, before, failed))
+                        ms = 1e3 * wall * jobs / args.files
+                        print(f"round {rnd + 1}: BVH → {to:7s} {label:12s} × {jobs}: {wall:6.2f} s, {frames / wall:9,.0f} "
+                              f"frames/s, {ms:.2f} ms per file per worker, parsing alone right before "
+                              f"{1e3 * before * jobs / args.files:.2f} ms: {wall / before:.2f}×"
+                              + (f", {failed} failed" if failed else ""), flush=True)  # fmt: skip
         finally:
             if cluster is not None:
                 cluster.close()
     best = {jobs: 1e3 * min(f) * jobs / args.files for jobs, f in floors.items()}  # ms per file per worker
+    rows = []
+    for (to, label, jobs), runs_of in samples.items():
+        walls = np.array([w for w, _, _ in runs_of])
+        paired = np.array([w / f for w, f, _ in runs_of])  # the same files, so per-file ratios are wall ratios
+        wall = float(np.median(walls))
+        rows.append({"to": to, "scheduler": label, "jobs": jobs, "wall_s": wall, "frames_per_s": frames / wall,
+                     "frames_per_s_per_worker": frames / wall / jobs, "per_file_ms": 1e3 * wall * jobs / args.files,
+                     "floor_ms": 1e3 * float(np.median([f for _, f, _ in runs_of])) * jobs / args.files,
+                     "ratio": float(np.median(paired)), "ratio_min": float(paired.min()),
+                     "ratio_max": float(paired.max()), "ratio_fastest": 1e3 * wall * jobs / args.files / best[jobs],
+                     "failed": max(f for _, _, f in runs_of)})  # fmt: skip
     for r in rows:
-        r["floor_ms"] = best[r["jobs"]]
-        r["ratio"] = r["per_file_ms"] / best[r["jobs"]]
-        print(f"BVH → {r['to']:7s} {r['scheduler']:12s} × {r['jobs']}: {r['ratio']:.2f} × the floor of "
-              f"{r['floor_ms']:.2f} ms per file per worker")  # fmt: skip
+        print(f"BVH → {r['to']:7s} {r['scheduler']:12s} × {r['jobs']}: {r['ratio']:.2f} × the floor (rounds "
+              f"{r['ratio_min']:.2f}-{r['ratio_max']:.2f}), {r['ratio_fastest']:.2f} × the fastest floor of "
+              f"{best[r['jobs']]:.2f} ms per file per worker")  # fmt: skip
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             check=False).stdout.strip()  # fmt: skip
     lines = ["# Converting a collection against reading it", "",
              f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
              f"{platform.platform()}, {os.cpu_count()} cores.", "",
-             f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file). Floor: "
-             f"read and parse every file ({floor_s:.2f} s in one process at the start, {frames / floor_s:,.0f} "
-             "frames/s), on as many worker processes as the conversion, measured right before each conversion "
-             "after a sync of the disks; a ratio is against the fastest floor of its worker count in the run ("
+             f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file), "
+             f"{args.rounds} round(s) of every conversion. Floor: read and parse every file ({floor_s:.2f} s in one "
+             f"process at the start, {frames / floor_s:,.0f} frames/s), on as many worker processes as the "
+             "conversion, measured right before each conversion after a sync of the disks ("
              + ", ".join(f"{len(f)} floors of {j} worker{'s' * (j > 1)}: "
                          + " / ".join(f"{1e3 * x * j / args.files:.2f}" for x in f) + " ms per file per worker"
                          for j, f in sorted(floors.items()))
-             + "). Per-file cost: wall time × workers / files (target ≤ 2× the floor's). *running dask*: a local "
-             "cluster started, and its workers' imports done, before the timing (a user's own cluster, "
-             "`--scheduler tcp://…`); *dask*: the run starts and stops its cluster.", "",
-             "| conversion | scheduler | workers | wall s | frames/s | frames/s per worker | ms per file per worker | "
-             "floor ms per file | × floor |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+             + "). Per-file cost: wall time × workers / files (target ≤ 2× the floor's). **× floor**: the median "
+             "over the rounds of the cost against the floor measured right before it (the range over the rounds "
+             "in brackets); *× fastest floor*: the median cost against the fastest floor of its worker count in "
+             "the run (the least flattering reading). *running dask*: a local cluster started, and its workers' "
+             "imports done, before the timing (a user's own cluster, `--scheduler tcp://…`); *dask*: the run starts "
+             "and stops its cluster.", "",
+             "| conversion | scheduler | workers | wall s (median) | frames/s | frames/s per worker | ms per file per "
+             "worker | floor ms per file | × floor | × fastest floor |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
     for r in rows:
         lines.append(f"| BVH → {r['to']} | {r['scheduler']} | {r['jobs']} | {r['wall_s']:.2f} | "
                      f"{r['frames_per_s']:,.0f} | {r['frames_per_s_per_worker']:,.0f} | {r['per_file_ms']:.2f} | "
-                     f"{r['floor_ms']:.2f} | **{r['ratio']:.2f}** |")  # fmt: skip
+                     f"{r['floor_ms']:.2f} | **{r['ratio']:.2f}** ({r['ratio_min']:.2f}-{r['ratio_max']:.2f}) | "
+                     f"{r['ratio_fastest']:.2f} |" + (f" {r['failed']} failed" if r["failed"] else ""))  # fmt: skip
     lines += ["", "In one process, ms per file (first 200 files):", "", "| part | ms per file |", "| --- | ---: |"]
     lines += [f"| {k} | {v:.2f} |" for k, v in parts.items()]
     args.out.parent.mkdir(parents=True, exist_ok=True)
