@@ -64,6 +64,7 @@ __all__ = [
     "EXACT_TOL",
     "SPARSE_TOL",
     "check_tolerance",
+    "default_tolerance",
     "inducing_for",
 ]
 
@@ -107,6 +108,11 @@ def check_tolerance(tol: float | None, name: str = "tol") -> float | None:
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0 < tol < 1:
         raise InputError(f"{name}: expected a relative decrease between 0 and 1 (e.g. 1e-5), got {tol!r}")
     return float(tol)
+
+
+def default_tolerance(sparse: bool) -> float:
+    """The stopping rule of a fit without ``tol``: :data:`SPARSE_TOL` for the sparse solver, else :data:`EXACT_TOL`."""
+    return SPARSE_TOL if sparse else EXACT_TOL
 
 
 def observation_kernel(name: str, latent: str | LatentSpace) -> Kernel:
@@ -397,7 +403,7 @@ class GPDM(GPDMPredictions):
         try:
             bounds = obj.bounds(self.noise_floor)
             x0 = np.array([x if lo is None else max(x, lo) for x, (lo, _) in zip(x0, bounds, strict=True)])
-            self.tolerance_ = tol if tol is not None else (SPARSE_TOL if obj.sparse else EXACT_TOL)
+            self.tolerance_ = tol if tol is not None else default_tolerance(obj.sparse)
             options = {"maxiter": max_iter, "ftol": self.tolerance_}
             with obj.evaluating():
                 res = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=cb, options=options)

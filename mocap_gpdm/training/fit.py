@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core import Clip
 from ..errors import InputError
-from ..model.gpdm import EXACT_TOL, GPDM, SPARSE_TOL, check_tolerance, inducing_for, observation_kernel
+from ..model.gpdm import GPDM, check_tolerance, default_tolerance, inducing_for, observation_kernel
 from ..model.latent import make_latent
 from ..model.persistence import MAX_MODEL_FRAMES, MAX_SPARSE_MODEL_FRAMES
 from ..observations import observations_from_clip, stack_observations
@@ -223,7 +223,7 @@ def estimate_fit_seconds(data: TrainingData, model: GPDM, iters: int, tol: float
     sparse = bool(model.inducing_for(data.obs.Y.shape[0]))
     typical = SPARSE_EVALUATIONS if sparse else EXACT_EVALUATIONS
     if tol is not None:
-        typical *= ((SPARSE_TOL if sparse else EXACT_TOL) / tol) ** TOLERANCE_EXPONENT
+        typical *= (default_tolerance(sparse) / tol) ** TOLERANCE_EXPONENT
     return per_eval, per_eval * min(typical, 1.1 * iters)
 
 
