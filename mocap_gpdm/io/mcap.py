@@ -53,8 +53,8 @@ from .. import __version__
 from ..atomic import atomic_path
 from ..core.clip import Clip, Skeleton
 from ..errors import InputError
-from ..geometry.quaternion import _qconj, _qmul, _rotate
-from ..kinematics import local_and_world_poses
+from ..geometry.quaternion import _qmul, _rotate
+from ..kinematics import local_and_world_poses, local_offsets
 from ._checks import check_finite_positions, check_frame_time
 from ._mcap_writer import McapChannel, McapSchema, mcap_file
 from ._ros2 import POINTCLOUD2_MSG, TFMESSAGE_MSG, _CdrReader, _CdrRows, pointcloud_messages, tf_messages
@@ -131,17 +131,20 @@ def tf_frame_names(skeleton: Skeleton) -> tuple[list[str], list[str]]:
     return [world if p < 0 else children[p] for p in skeleton.parents], children
 
 
-def _tf_poses(world_q: np.ndarray, xyz_m: np.ndarray, parents: np.ndarray, up_axis: str
-              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Every joint's pose in its parent's frame (a root's in the z-up world): translations (F, J, 3) m, rotations."""
-    q = _qmul(np.broadcast_to(_Z_UP[up_axis], world_q.shape), world_q)  # world rotations, z up
-    parents = np.asarray(parents)
-    child = np.flatnonzero(parents >= 0)
-    t, r = xyz_m.copy(), q.copy()
-    if child.size:
-        inv = _qconj(q[:, parents[child]])
-        t[:, child] = _rotate(inv, xyz_m[:, child] - xyz_m[:, parents[child]])
-        r[:, child] = _qmul(inv, q[:, child])
+def _tf_poses(local_q: np.ndarray, world_q: np.ndarray, xyz_m: np.ndarray, offsets_m: np.ndarray,
+              skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Every joint's pose in its parent's frame (a root's in the z-up world): translations (F, J, 3) m, rotations.
+
+    A child's pose relative to its parent is what the forward kinematics composed: its local
+    rotation, and its offset (metres), in the parent's frame already or, for offsets in the
+    joint's own frame (ASF), turned by the local rotation. Only the roots need the z-up world.
+    """
+    t, r = offsets_m.copy(), local_q.copy()
+    if skeleton.offset_frame == "joint":
+        t = _rotate(local_q, t)
+    roots = np.flatnonzero(np.asarray(skeleton.parents) < 0)
+    t[:, roots] = xyz_m[:, roots]
+    r[:, roots] = _qmul(np.broadcast_to(_Z_UP[skeleton.up_axis], world_q[:, roots].shape), world_q[:, roots])
     return t, r
 
 
@@ -179,7 +182,8 @@ def save_mcap(clip: Clip, path: str | os.PathLike[str], *, start_ns: int = EPOCH
     stamps = start_ns + np.rint(times * 1e9).astype(np.int64)  # round half to even, as round() does
     parent_frames, child_frames = tf_frame_names(sk)
     world = parent_frames[roots[0]] if len(roots) else WORLD_FRAME  # (another name if a joint is "world")
-    translations, tf_rotations = _tf_poses(world_q, xyz, sk.parents, sk.up_axis)
+    offsets = local_offsets(clip) * sk.metres_per_unit
+    translations, tf_rotations = _tf_poses(rotations, world_q, xyz, offsets, sk)
     pieces = mcap_file(
         profile="ros2", library=f"mocap_gpdm {__version__}",
         schemas=[McapSchema(FRAME_SCHEMA, "ros2msg", FRAME_MSG.encode()),

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from mocap_gpdm.io import load_clip, save_mcap
 from mocap_gpdm.io._ros2 import POINTCLOUD2_MSG, TFMESSAGE_MSG
 from mocap_gpdm.io.mcap import EPOCH_NS, FRAME_TOPIC, JOINTS_TOPIC, TF_TOPIC, WORLD_FRAME, tf_frame_names
-from mocap_gpdm.kinematics import joint_positions
+from mocap_gpdm.kinematics import forward_kinematics, joint_positions
 from tests.io.clips import mcap_through_rerun, real_clips
 
 SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample_walk.bvh"
@@ -26,8 +26,17 @@ def _z_up_positions(clip) -> np.ndarray:
     return {"y": np.stack([x, -z, y], -1), "x": np.stack([-z, y, x], -1), "z": xyz}[clip.skeleton.up_axis]
 
 
-def _composed(messages, skeleton) -> np.ndarray:
-    """World positions (frames, J, 3) composed from the transforms, by scipy's rotations."""
+def _z_up_rotations(clip) -> Rotation:
+    """The forward kinematics' world rotations (frames × J), turned so that the file's up axis is z."""
+    q = forward_kinematics(clip)[0].reshape(-1, 4)
+    up = {"y": Rotation.from_euler("x", 90, degrees=True), "x": Rotation.from_euler("y", -90, degrees=True),
+          "z": Rotation.identity()}[clip.skeleton.up_axis]  # fmt: skip
+    return up * Rotation.from_quat(q[:, [1, 2, 3, 0]])
+
+
+def _composed(messages, skeleton, rotations: list | None = None) -> np.ndarray:
+    """World positions (frames, J, 3) composed from the transforms, by scipy's rotations (and the
+    rotations, frame by frame and joint by joint, appended to ``rotations``)."""
     names = {f: j for j, f in enumerate(tf_frame_names(skeleton)[1])}
     out = np.empty((len(messages), skeleton.n_joints, 3))
     for k, msg in enumerate(messages):
@@ -40,6 +49,8 @@ def _composed(messages, skeleton) -> np.ndarray:
                 r, p = rp * r, pp + rp.apply(p)
             world[t.child_frame_id] = (r, p)
             out[k, names[t.child_frame_id]] = p
+        if rotations is not None:
+            rotations += [world[f][0] for f in tf_frame_names(skeleton)[1]]
     return out
 
 
@@ -61,10 +72,14 @@ def test_every_channel_decodes_and_the_transform_tree_is_the_forward_kinematics(
         assert [t.header.frame_id for t in tfs[0].transforms] == parents and all(parents) and all(children)
         assert [t.child_frame_id for t in tfs[0].transforms] == children
         truth = _z_up_positions(clip)
-        got = _composed(tfs, clip.skeleton)
+        rotations: list[Rotation] = []
+        got = _composed(tfs, clip.skeleton, rotations)
         finite = np.isfinite(truth)  # missing markers stay missing
         assert np.array_equal(finite, np.isfinite(got)), path
         np.testing.assert_allclose(got[finite], truth[finite], atol=1e-9 * max(1.0, np.abs(truth[finite]).max()))
+        # every joint's world rotation too, the leaves' included (they place no child)
+        angle = (Rotation.concatenate(rotations).inv() * _z_up_rotations(clip)).magnitude()
+        assert np.all(angle[np.isfinite(angle)] < 1e-9), path
         cloud = by_topic[JOINTS_TOPIC][0].ros_msg
         assert cloud.header.frame_id == WORLD_FRAME and cloud.width == clip.skeleton.n_joints
 
