@@ -5,7 +5,8 @@
 
 * ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``jobs`` workers;
 * ``"dask"``: a ``distributed.LocalCluster`` of ``jobs`` worker processes with one thread
-  each (Dask's nannies start their workers with one BLAS thread);
+  each (Dask's nannies start their workers with one BLAS thread), without the heap
+  trimming that the nannies otherwise switch on (:data:`LOCAL_CLUSTER_CONFIG`);
 * ``"tcp://HOST:PORT"`` (any address ``distributed.Client`` takes): an existing Dask
   scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster.
 
@@ -39,13 +40,32 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["DASK_INSTALL", "SCHEDULERS", "WorkerLost", "check_scheduler", "dask_batch", "executor", "run_jobs"]
+__all__ = [
+    "DASK_INSTALL",
+    "LOCAL_CLUSTER_CONFIG",
+    "SCHEDULERS",
+    "WorkerLost",
+    "check_scheduler",
+    "dask_batch",
+    "executor",
+    "run_jobs",
+]
 
 #: The named schedulers (besides a scheduler address such as ``tcp://HOST:PORT``).
 SCHEDULERS = ("processes", "dask")
 #: What to install for the Dask schedulers.
 DASK_INSTALL = 'pip install "mocap-gpdm[dask]"  (or: pip install distributed)'
 _ADDRESS_PREFIXES = ("tcp://", "tls://", "ucx://", "inproc://", "ws://", "wss://")
+#: Dask settings of the local cluster. Its nannies start their workers with glibc's
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which hands freed memory back to the system at once and,
+#: being set, turns off glibc's adaptive threshold for large blocks: every array of more than
+#: 128 KiB is then a fresh mapping whose pages fault in again. A conversion allocates a few of
+#: those per file and ran 10-15 % slower so (BVH -> MCAP, 200 files: 21.8 against 19.0 ms per file
+#: in one process started with and without the variable; on the local cluster 10 % faster). Its
+#: short-lived jobs hold little memory for long; the value None leaves the variable unset, so
+#: glibc's default applies (or what the user's own environment says). A scheduler address's
+#: workers keep their own settings.
+LOCAL_CLUSTER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 class WorkerLost(RuntimeError):
@@ -85,8 +105,11 @@ def executor(scheduler: str, jobs: int, *, initializer: Callable[[], None] | Non
     cluster = None
     try:
         if scheduler == "dask":
-            cluster = distributed.LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
-                                               dashboard_address=":0", silence_logs=40)  # fmt: skip
+            import dask
+
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):  # read when the nannies are made
+                cluster = distributed.LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
+                                                   dashboard_address=":0", silence_logs=40)  # fmt: skip
             client = distributed.Client(cluster)
         else:
             try:

@@ -13,3 +13,8 @@ def square_or_die(x: int, die_on: int | None = None) -> int:
     if x < 0:
         raise ValueError(f"negative: {x}")
     return x * x
+
+
+def environment_variable(name: str) -> str | None:
+    """The worker process's value of the environment variable ``name`` (None when unset)."""
+    return os.environ.get(name)

@@ -9,7 +9,7 @@ import pytest
 
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
-from tests.jobs_for_tests import square_or_die
+from tests.jobs_for_tests import environment_variable, square_or_die
 
 
 def _collect(args, **kwargs):
@@ -84,7 +84,14 @@ def test_dask_batches_jobs_and_a_lost_worker_still_fails_only_its_job(dask_clust
     assert isinstance(out[40][1], ValueError) and "negative" in str(out[40][1])  # the job's own error, in-band
 
 
-def test_a_local_dask_cluster_starts_and_stops_for_the_jobs():
+def test_a_local_dask_cluster_starts_and_stops_for_the_jobs(monkeypatch):
     pytest.importorskip("distributed", reason="the optional [dask] extra is not installed")
+    # as in a fresh command: the module's own cluster has set the nannies' variable in this process
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     out = _collect([(x,) for x in range(4)], scheduler="dask", jobs=2)
     assert out == {i: (i * i, None) for i in range(4)}
+    # its workers run without the nannies' heap trimming (10-15 % of a conversion's time)
+    trim = {}
+    run_jobs(environment_variable, [("MALLOC_TRIM_THRESHOLD_",)] * 2, lambda i, r, e: trim.__setitem__(i, (r, e)),
+             scheduler="dask", jobs=2)  # fmt: skip
+    assert trim == {0: (None, None), 1: (None, None)}
