@@ -52,6 +52,7 @@ from .atomic import atomic_path, can_defer_sync, deferred_sync, remove_stale_tem
 from .core.clip import Clip
 from .errors import InputError
 from .executors import check_scheduler, run_jobs
+from .heap import reuse_freed_memory
 from .io import load_clip, save_bvh, save_parquet, write_index
 from .io.bvh import BVH_UNITS
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
@@ -193,11 +194,13 @@ def _dependencies(source: Path, skeleton: Path | None) -> list[Path]:
 
 
 def _worker_init() -> None:
-    """In each worker process: exit when the parent does, instead of converting on as an orphan.
+    """In each worker process: keep freed memory for the next file (:func:`~mocap_gpdm.heap.reuse_freed_memory`),
+    and exit when the parent does, instead of converting on as an orphan.
 
     Linux delivers SIGTERM to the worker when its parent dies (``PR_SET_PDEATHSIG``);
     elsewhere, and if the parent died before this ran, a daemon thread polls the parent.
     """
+    reuse_freed_memory()
     parent = os.getppid()
     if sys.platform.startswith("linux"):
         try:

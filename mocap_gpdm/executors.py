@@ -5,8 +5,8 @@
 
 * ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``jobs`` workers;
 * ``"dask"``: a ``distributed.LocalCluster`` of ``jobs`` worker processes with one thread
-  each (Dask's nannies start their workers with one BLAS thread), without the heap
-  trimming that the nannies otherwise switch on (:data:`LOCAL_CLUSTER_CONFIG`);
+  each (Dask's nannies start their workers with one BLAS thread), whose heaps keep freed
+  memory for reuse (:data:`LOCAL_CLUSTER_CONFIG`);
 * ``"tcp://HOST:PORT"`` (any address ``distributed.Client`` takes): an existing Dask
   scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster.
 
@@ -39,6 +39,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from .errors import InputError
+from .heap import REUSE_THRESHOLDS
 
 __all__ = [
     "DASK_INSTALL",
@@ -56,16 +57,18 @@ SCHEDULERS = ("processes", "dask")
 #: What to install for the Dask schedulers.
 DASK_INSTALL = 'pip install "mocap-gpdm[dask]"  (or: pip install distributed)'
 _ADDRESS_PREFIXES = ("tcp://", "tls://", "ucx://", "inproc://", "ws://", "wss://")
-#: Dask settings of the local cluster. Its nannies start their workers with glibc's
-#: ``MALLOC_TRIM_THRESHOLD_=65536``, which hands freed memory back to the system at once and,
-#: being set, turns off glibc's adaptive threshold for large blocks: every array of more than
-#: 128 KiB is then a fresh mapping whose pages fault in again. A conversion allocates a few of
-#: those per file and ran 10-15 % slower so (BVH -> MCAP, 200 files: 21.8 against 19.0 ms per file
-#: in one process started with and without the variable; on the local cluster 10 % faster). Its
-#: short-lived jobs hold little memory for long; the value None leaves the variable unset, so
-#: glibc's default applies (or what the user's own environment says). A scheduler address's
-#: workers keep their own settings.
-LOCAL_CLUSTER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: Dask settings of the local cluster: its workers keep freed memory for reuse, as this
+#: package's own worker processes do (:mod:`~mocap_gpdm.heap`). Dask's nannies otherwise start
+#: them with ``MALLOC_TRIM_THRESHOLD_=65536``, which hands freed memory back to the system at
+#: once and, being set, turns off glibc's adaptive mmap threshold: every array of more than
+#: 128 KiB is then a fresh mapping whose pages fault in again. A conversion ran 10-15 % slower
+#: so (BVH -> MCAP, 200 files: 21.8 against 19.0 ms per file in one process started with and
+#: without it). A variable the user's environment sets wins; a scheduler address's workers
+#: keep their own settings.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": REUSE_THRESHOLDS[0],
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": REUSE_THRESHOLDS[1],
+}
 
 
 class WorkerLost(RuntimeError):

@@ -9,6 +9,7 @@ import pytest
 
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
+from mocap_gpdm.heap import REUSE_THRESHOLDS
 from tests.jobs_for_tests import environment_variable, square_or_die
 
 
@@ -90,8 +91,8 @@ def test_a_local_dask_cluster_starts_and_stops_for_the_jobs(monkeypatch):
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     out = _collect([(x,) for x in range(4)], scheduler="dask", jobs=2)
     assert out == {i: (i * i, None) for i in range(4)}
-    # its workers run without the nannies' heap trimming (10-15 % of a conversion's time)
+    # its workers keep freed memory for reuse, not the nannies' trimming (10-15 % of a conversion's time)
     trim = {}
     run_jobs(environment_variable, [("MALLOC_TRIM_THRESHOLD_",)] * 2, lambda i, r, e: trim.__setitem__(i, (r, e)),
              scheduler="dask", jobs=2)  # fmt: skip
-    assert trim == {0: (None, None), 1: (None, None)}
+    assert trim == {i: (str(REUSE_THRESHOLDS[1]), None) for i in range(2)}

@@ -4,7 +4,7 @@ Read from the source with :mod:`ast` (every ``import`` and ``from ... import``, 
 level, inside functions and under ``TYPE_CHECKING`` alike: an import inside a function to
 dodge a cycle is still a dependency). The layers follow the data flow of DESIGN.md §2:
 
-    errors, atomic, runlock, executors → geometry → core (Clip, Skeleton) → io, kinematics →
+    errors, atomic, runlock, executors, heap → geometry → core (Clip, Skeleton) → io, kinematics →
     observations → model → predictions, calibration, paper, presentation → viz → training, convert,
     manifest →
     cli, cli_predict, cli_fill, cli_names, rerun_loader
@@ -22,7 +22,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "mocap_gpdm"
 
 LAYERS = [
-    {"errors", "atomic", "runlock", "executors"},
+    {"errors", "atomic", "runlock", "executors", "heap"},
     {"geometry"},
     {"core"},
     {"io", "kinematics"},

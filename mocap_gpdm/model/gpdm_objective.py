@@ -38,6 +38,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
+from ..heap import reusing_freed_memory
 from .gp_term import GPTerm, gp_term, observation_term
 from .kernels import Kernel
 from .latent import LatentSpace
@@ -376,13 +377,15 @@ class GPDMObjective:
         """The setting for a run of evaluations (a fit, a benchmark): use as ``with objective.evaluating():``.
 
         BLAS runs on one thread while the matrices are small or the terms run side by side
-        (:func:`~mocap_gpdm.model.linalg.blas_threads_for`); with :attr:`parallel` the
+        (:func:`~mocap_gpdm.model.linalg.blas_threads_for`), and the C heap keeps the memory
+        an evaluation frees for the next one (:func:`~mocap_gpdm.heap.reusing_freed_memory`:
+        a sparse fit at N = 1000 ran a fifth faster so); with :attr:`parallel` the
         observation term runs in a worker process (:mod:`~mocap_gpdm.model.term_worker`)
         until the context ends: on a thread while the worker starts (about half a second),
         and where it cannot start or dies (said once, as a ``RuntimeWarning``). Outside the
         context, :attr:`parallel` uses a thread.
         """
-        with blas_threads_for(self.N, self.parallel):
+        with blas_threads_for(self.N, self.parallel), reusing_freed_memory():
             if not self.parallel:
                 yield self
                 return

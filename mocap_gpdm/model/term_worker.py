@@ -14,7 +14,8 @@ dynamics term and the work around both, and handing the worker the dynamics term
 The child is a fresh interpreter running :func:`main`: not a fork (this process has BLAS and
 other threads, which a fork would copy in whatever state they are in), nor multiprocessing's
 spawn (which imports the user's main script again, and runs it where it has no
-``if __name__ == "__main__"`` guard). It runs BLAS on one thread and ignores Ctrl-C (the
+``if __name__ == "__main__"`` guard). It runs BLAS on one thread, keeps freed memory for reuse
+(:func:`~mocap_gpdm.heap.reuse_freed_memory`) and ignores Ctrl-C (the
 parent stops it). Requests and answers are pickled on its stdin and stdout, between two
 processes of this package and nothing else: the observations once (answered by "ready", on
 a thread of the parent, which evaluates on a thread meanwhile: the child takes about half a
@@ -42,6 +43,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..heap import reuse_freed_memory
 from .gp_term import GPTerm, observation_term
 from .kernels import Kernel
 from .missing import ColumnGroup
@@ -228,6 +230,7 @@ def _serve(requests, answers) -> None:
 def main() -> None:
     """The child process: serve requests on stdin until it closes (see the module docstring)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and closes the pipes
+    reuse_freed_memory()  # this process only evaluates the term, fit after fit
     answers = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # a stray print must not corrupt the answers
     _serve(sys.stdin.buffer, answers)

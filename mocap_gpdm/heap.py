@@ -1,0 +1,119 @@
+"""The C heap's settings for work that allocates large arrays over and over (glibc only).
+
+A fit evaluates its objective hundreds of times, and every evaluation allocates and frees
+the same few dozen arrays of 1-20 MB (N × M cross-covariances, their gradients); a
+conversion does the same per file with its frames' arrays. glibc's allocator serves blocks
+above its *mmap threshold* with a fresh mapping and returns free memory above its *trim
+threshold* at the top of the heap to the system, so those arrays' pages fault in again
+(and are zeroed by the kernel) on every use. Its adaptive rule raises both thresholds once
+a large block is freed, but the trim threshold only to twice that block: an evaluation's
+arrays together exceed it, and the heap is trimmed and grown again each time. Measured on
+this project's 2-core machine (one process, interleaved runs):
+
+* sparse se3 fit, N = 1000, M = 200: 15.1-17.0 s against 12.2-12.7 s with
+  :data:`REUSE_THRESHOLDS` (the same 576 iterations and the same objective);
+  the exact fit 57.1 against 54.3 s;
+* BVH → MCAP conversion: 19.0-20.7 against 16.0-16.9 ms per file; parsing alone is not
+  affected (9.0-9.4 ms either way).
+
+:func:`reusing_freed_memory` sets both thresholds high for the work in its block (the
+objective's :meth:`~mocap_gpdm.model.gpdm_objective.GPDMObjective.evaluating`, and for
+good in the worker processes this package starts itself); on leaving it the heap keeps
+:data:`AFTER_THRESHOLDS`, the values glibc's adaptive rule reaches for blocks of 32 MiB (the
+largest it adapts to), and ``malloc_trim`` gives what the work had kept back to the system.
+Setting a threshold turns glibc's adaptive rule off for the rest of the process, as the
+``MALLOC_MMAP_THRESHOLD_`` and ``MALLOC_TRIM_THRESHOLD_`` environment variables do; a process
+started with one of them, ``MALLOC_TOP_PAD_`` or a ``glibc.malloc`` tunable (its owner's
+choice) is left alone. Elsewhere (macOS, Windows,
+musl) nothing changes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+__all__ = ["AFTER_THRESHOLDS", "REUSE_THRESHOLDS", "reuse_freed_memory", "reusing_freed_memory"]
+
+#: glibc's ``mallopt`` parameter numbers (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MIB = 2**20
+#: ``(mmap threshold, trim threshold)`` in bytes while the work runs: blocks up to 32 MiB (the
+#: most glibc allows on 64-bit systems) come from the heap, and up to 256 MiB of freed memory
+#: stays there for the next evaluation or file.
+REUSE_THRESHOLDS = (32 * _MIB, 256 * _MIB)
+#: ``(mmap threshold, trim threshold)`` after it: what glibc's adaptive rule reaches for 32 MiB blocks.
+AFTER_THRESHOLDS = (32 * _MIB, 64 * _MIB)
+_OWNER_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
+
+_lock = threading.Lock()
+_depth = 0
+
+
+def _glibc() -> ctypes.CDLL | None:
+    """This process's C library when it is glibc (None elsewhere)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(None)
+    except OSError:
+        return None
+    # only glibc has gnu_get_libc_version (musl's mallopt does nothing)
+    if not all(hasattr(libc, name) for name in ("gnu_get_libc_version", "mallopt", "malloc_trim")):
+        return None
+    return libc
+
+
+def _settable() -> ctypes.CDLL | None:
+    """glibc, when the process's owner did not set its heap thresholds in the environment."""
+    if any(v in os.environ for v in _OWNER_VARIABLES) or "glibc.malloc" in os.environ.get("GLIBC_TUNABLES", ""):
+        return None
+    return _glibc()
+
+
+def _set(libc: ctypes.CDLL, thresholds: tuple[int, int]) -> bool:
+    mmap, trim = thresholds
+    return bool(libc.mallopt(_M_MMAP_THRESHOLD, ctypes.c_int(mmap))) and bool(
+        libc.mallopt(_M_TRIM_THRESHOLD, ctypes.c_int(trim))
+    )
+
+
+def reuse_freed_memory() -> bool:
+    """Keep freed memory for reuse for the rest of this process (:data:`REUSE_THRESHOLDS`).
+
+    For a worker process that this package starts and that does nothing else (the GPDM
+    objective's observation term, a conversion's workers). Returns whether the heap took
+    the setting (False off glibc, or when the process's environment sets the thresholds).
+    """
+    libc = _settable()
+    return libc is not None and _set(libc, REUSE_THRESHOLDS)
+
+
+@contextmanager
+def reusing_freed_memory() -> Iterator[bool]:
+    """Within this block freed memory is kept for reuse (see the module docstring); yields whether it is.
+
+    Blocks may nest and run on several threads: the thresholds are set when the first
+    block is entered and relaxed to :data:`AFTER_THRESHOLDS`, with the kept memory returned
+    (``malloc_trim``), when the last one is left.
+    """
+    global _depth
+    libc = _settable()
+    if libc is None:
+        yield False
+        return
+    with _lock:
+        _depth += 1
+        applied = _set(libc, REUSE_THRESHOLDS) if _depth == 1 else True
+    try:
+        yield applied
+    finally:
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                _set(libc, AFTER_THRESHOLDS)
+                libc.malloc_trim(ctypes.c_size_t(0))
