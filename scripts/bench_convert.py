@@ -5,7 +5,8 @@ clips (every BVH and ASF/AMC clip of ``--data``, cut into windows of 100 to 300 
 random, seeded, written with ``mocap_gpdm.io.save_bvh``), then
 
 * **floor**: every file read and parsed by ``mocap_gpdm.io.load_clip`` and nothing else, in
-  this process and on a process pool of ``--jobs`` workers;
+  this process and on a process pool of ``--jobs`` workers, with the heap
+  settings of a conversion's workers (:mod:`mocap_gpdm.heap`; parsing alone does not gain from them);
 * **BVH → MCAP** and **BVH → Parquet** with ``mocap_gpdm.convert.convert_files`` on the
   process pool with 1 and ``--jobs`` workers, on a local Dask cluster of ``--jobs``
   single-threaded workers that the run starts and stops (``--scheduler dask``, its start
@@ -52,6 +53,7 @@ import numpy as np
 
 from mocap_gpdm.atomic import atomic_write_text
 from mocap_gpdm.convert import convert_files, plan_conversion
+from mocap_gpdm.heap import reuse_freed_memory, reusing_freed_memory
 from mocap_gpdm.io import load_clip, save_bvh
 
 
@@ -89,9 +91,10 @@ def floor(folder: Path, jobs: int = 1) -> tuple[float, int]:
     os.sync()  # the last conversion's writeback is not this run's
     t0 = time.perf_counter()
     if jobs == 1:
-        frames = sum(map(_frames_of, files))
+        with reusing_freed_memory():  # the heap of a conversion's worker (parsing alone does not gain from it)
+            frames = sum(map(_frames_of, files))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=reuse_freed_memory) as pool:
             frames = sum(pool.map(_frames_of, files, chunksize=8))
     return time.perf_counter() - t0, frames
 
@@ -112,11 +115,12 @@ def writer_parts(folder: Path, out: Path, n: int = 200) -> dict[str, float]:
         "save_parquet (all of it)": lambda: [save_parquet(c, out / "a.parquet") for c in clips],
     }
     times = {}
-    for name, fn in parts.items():
-        fn()  # warm-up
-        t0 = time.perf_counter()
-        fn()
-        times[name] = 1e3 * (time.perf_counter() - t0) / len(files)
+    with reusing_freed_memory():  # as a conversion's worker runs them
+        for name, fn in parts.items():
+            fn()  # warm-up
+            t0 = time.perf_counter()
+            fn()
+            times[name] = 1e3 * (time.perf_counter() - t0) / len(files)
     return times
 
 
@@ -225,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
              "over the rounds of the cost against the floor measured right before it (the range over the rounds "
              "in brackets); *× fastest floor*: the median cost against the fastest floor of its worker count in "
              "the run (the least flattering reading). *running dask*: a local cluster started, and its workers' "
-             "imports done, before the timing (a user's own cluster, `--scheduler tcp://…`); *dask*: the run starts "
+             "imports done, before the timing (a user's own cluster, `--scheduler tcp://…`, with Dask's own worker "
+             "settings); *dask*: the run starts "
              "and stops its cluster.", "",
              "| conversion | scheduler | workers | wall s (median) | frames/s | frames/s per worker | ms per file per "
              "worker | floor ms per file | × floor | × fastest floor |",
