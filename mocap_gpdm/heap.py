@@ -10,7 +10,7 @@ a large block is freed, but the trim threshold only to twice that block: an eval
 arrays together exceed it, and the heap is trimmed and grown again each time. Measured on
 this project's 2-core machine (one process, interleaved runs):
 
-* sparse se3 fit, N = 1000, M = 200: 15.1-17.0 s against 12.2-12.7 s with
+* sparse se3 fit, N = 1000, M = 200: 15.1-17.0 s against 12.2-14.0 s with
   :data:`REUSE_THRESHOLDS` (the same 576 iterations and the same objective);
   the exact fit 57.1 against 54.3 s;
 * BVH → MCAP conversion: 19.0-20.7 against 16.0-16.9 ms per file; parsing alone is not
@@ -24,8 +24,7 @@ largest it adapts to), and ``malloc_trim`` gives what the work had kept back to 
 Setting a threshold turns glibc's adaptive rule off for the rest of the process, as the
 ``MALLOC_MMAP_THRESHOLD_`` and ``MALLOC_TRIM_THRESHOLD_`` environment variables do; a process
 started with one of them, ``MALLOC_TOP_PAD_`` or a ``glibc.malloc`` tunable (its owner's
-choice) is left alone. Elsewhere (macOS, Windows,
-musl) nothing changes.
+choice) is left alone. Elsewhere (macOS, Windows, musl) nothing changes.
 """
 
 from __future__ import annotations
