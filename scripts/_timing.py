@@ -347,11 +347,25 @@ def command_line(script: str, argv: Sequence[str] | None = None) -> str:
     return " ".join([*prefix, "python", f"scripts/{script}", *map(shlex.quote, args)])
 
 
+def cpu_model() -> str:
+    """The processor's name (Linux's ``/proc/cpuinfo``, else ``platform.processor()``): machines of one
+    kind differ in it, and with it in their BLAS kernels and timings."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown processor"
+
+
 def machine_description() -> str:
     import numpy
 
     return (
-        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {numpy.__version__}"
+        f"{platform.machine()} ({cpu_model()}), {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {numpy.__version__}"
     )
 
 

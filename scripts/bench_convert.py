@@ -49,6 +49,7 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import _timing as T
 import numpy as np
 
 from mocap_gpdm.atomic import atomic_write_text
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
                             check=False).stdout.strip()  # fmt: skip
     lines = ["# Converting a collection against reading it", "",
              f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
-             f"{platform.platform()}, {os.cpu_count()} cores.", "",
+             f"{platform.platform()} ({T.cpu_model()}), {os.cpu_count()} cores.", "",
              f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file), "
              f"{args.rounds} round(s) of every conversion. Floor: read and parse every file ({floor_s:.2f} s in one "
              f"process at the start, {frames / floor_s:,.0f} frames/s), on as many worker processes as the "
