@@ -57,7 +57,7 @@ from .io import load_clip, save_bvh, save_parquet, write_index
 from .io.bvh import BVH_UNITS
 from .io.formats import CLIP_FORMATS, ClipFormat, clip_format
 from .io.parquet import CLIPS_FOLDER, index_row
-from .manifest import JOURNAL_SYNC_SECONDS, Manifest, file_record
+from .manifest import JOURNAL_SYNC_SECONDS, Manifest, file_record, unchanged
 from .observations import FeatureSpec, observations_from_clip
 from .presentation import clip_scene
 from .viz import write_recording
@@ -241,20 +241,11 @@ def _convert_one(source: str, target: str, to: str, skeleton: str | None, name: 
         status, message, row = _convert(source, target, to, skeleton, name, unit)
         if status != "written":
             return status, message, row, None
-        changed = [r["path"] for r in records if not _unchanged(r)]
+        changed = [r["path"] for r in records if not unchanged(r)]
         if changed:
             Path(target).unlink(missing_ok=True)
             return "failed", f"{changed[0]} changed while it was converted (run again to convert it)", None, None
         return status, message, row, records
-
-
-def _unchanged(record: dict[str, Any]) -> bool:
-    """Whether a file still has the size and modification time of its :func:`~mocap_gpdm.manifest.file_record`."""
-    try:
-        st = os.stat(record["path"])
-    except OSError:
-        return False
-    return st.st_size == record["size"] and st.st_mtime_ns == record["mtime_ns"]
 
 
 def _convert(source: str, target: str, to: str, skeleton: str | None, name: str, unit: str

@@ -50,7 +50,8 @@ AFTER_THRESHOLDS = (32 * _MIB, 64 * _MIB)
 _OWNER_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
 
 _lock = threading.Lock()
-_depth = 0
+_depth = 0  # blocks of reusing_freed_memory entered and not left
+_applied = False  # whether the outermost one's setting took
 
 
 def _glibc() -> ctypes.CDLL | None:
@@ -100,14 +101,16 @@ def reusing_freed_memory() -> Iterator[bool]:
     block is entered and relaxed to :data:`AFTER_THRESHOLDS`, with the kept memory returned
     (``malloc_trim``), when the last one is left.
     """
-    global _depth
+    global _depth, _applied
     libc = _settable()
     if libc is None:
         yield False
         return
     with _lock:
         _depth += 1
-        applied = _set(libc, REUSE_THRESHOLDS) if _depth == 1 else True
+        if _depth == 1:
+            _applied = _set(libc, REUSE_THRESHOLDS)
+        applied = _applied
     try:
         yield applied
     finally:

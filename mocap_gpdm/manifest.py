@@ -35,7 +35,7 @@ from typing import Any
 from . import __version__
 from .atomic import atomic_write_text
 
-__all__ = ["JOURNAL_SYNC_SECONDS", "MANIFEST_NAME", "Manifest", "file_record"]
+__all__ = ["JOURNAL_SYNC_SECONDS", "MANIFEST_NAME", "Manifest", "file_record", "unchanged"]
 
 MANIFEST_NAME = "manifest.json"
 _JOURNAL_NAME = ".manifest.journal"
@@ -51,13 +51,26 @@ def file_record(path: str | os.PathLike[str], known: dict[str, Any] | None = Non
     path = Path(path)
     st = path.stat()
     record = {"path": str(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
-    if known and known.get("size") == st.st_size and known.get("mtime_ns") == st.st_mtime_ns and "sha256" in known:
+    if known and _same_stat(st, known) and "sha256" in known:
         return {**record, "sha256": known["sha256"]}
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while chunk := fh.read(_CHUNK):
             h.update(chunk)
     return {**record, "sha256": h.hexdigest()}
+
+
+def unchanged(record: dict[str, Any]) -> bool:
+    """Whether the file of a :func:`file_record` still has the size and modification time recorded."""
+    try:
+        return _same_stat(os.stat(record["path"]), record)
+    except OSError:
+        return False
+
+
+def _same_stat(st: os.stat_result, record: dict[str, Any]) -> bool:
+    """The size and modification time of ``st`` are the record's (equal: times are never ordered)."""
+    return record.get("size") == st.st_size and record.get("mtime_ns") == st.st_mtime_ns
 
 
 class Manifest:

@@ -41,7 +41,6 @@ import argparse
 import os
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -214,11 +213,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"BVH → {r['to']:7s} {r['scheduler']:12s} × {r['jobs']}: {r['ratio']:.2f} × the floor (rounds "
               f"{r['ratio_min']:.2f}-{r['ratio_max']:.2f}), {r['ratio_fastest']:.2f} × the fastest floor of "
               f"{best[r['jobs']]:.2f} ms per file per worker")  # fmt: skip
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            check=False).stdout.strip()  # fmt: skip
     lines = ["# Converting a collection against reading it", "",
-             f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` at {commit} on "
-             f"{platform.platform()} ({T.cpu_model()}), {os.cpu_count()} cores.", "",
+             f"`python scripts/bench_convert.py {' '.join(argv if argv is not None else sys.argv[1:])}` on "
+             f"{platform.platform()}: {T.machine_description()}. Code: {T.code_description()}.", "",
              f"{args.files} BVH files generated from the shared clips ({frames} frames, 100-300 per file), "
              f"{args.rounds} round(s) of every conversion. Floor: read and parse every file ({floor_s:.2f} s in one "
              f"process at the start, {frames / floor_s:,.0f} frames/s), on as many worker processes as the "
