@@ -8,7 +8,9 @@
   each (Dask's nannies start their workers with one BLAS thread), whose heaps keep freed
   memory for reuse (:data:`LOCAL_CLUSTER_CONFIG`);
 * ``"tcp://HOST:PORT"`` (any address ``distributed.Client`` takes): an existing Dask
-  scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster.
+  scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster; its workers keep
+  their heap settings between tasks, and a task reuses the memory it frees until it ends
+  (:func:`_in_band`).
 
 Dask is optional (``pip install "mocap-gpdm[dask]"`` installs ``distributed``); without it
 the two Dask schedulers are a clear error that says how to install it.
@@ -39,7 +41,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from .errors import InputError
-from .heap import REUSE_THRESHOLDS
+from .heap import REUSE_THRESHOLDS, reusing_freed_memory
 
 __all__ = [
     "DASK_INSTALL",
@@ -64,7 +66,7 @@ _ADDRESS_PREFIXES = ("tcp://", "tls://", "ucx://", "inproc://", "ws://", "wss://
 #: 128 KiB is then a fresh mapping whose pages fault in again. A conversion ran 10-15 % slower
 #: so (BVH -> MCAP, 200 files: 21.8 against 19.0 ms per file in one process started with and
 #: without it). A variable the user's environment sets wins; a scheduler address's workers
-#: keep their own settings.
+#: keep their own settings between tasks, and each task borrows the heap (:func:`_in_band`).
 LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": REUSE_THRESHOLDS[0],
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": REUSE_THRESHOLDS[1],
@@ -215,13 +217,19 @@ def _run_on_dask(ex: Executor, fn, jobs_args, todo: list[int], on_done, batch: i
 
 
 def _in_band(fn: Callable[..., Any], jobs_args: Sequence[tuple[Any, ...]]) -> list[tuple[Any, BaseException | None]]:
-    """Per job ``(fn(*args), None)``, or ``(None, the exception it raised)``: the jobs' errors as results."""
+    """Per job ``(fn(*args), None)``, or ``(None, the exception it raised)``: the jobs' errors as results.
+
+    The task borrows the worker's heap (:func:`~mocap_gpdm.heap.reusing_freed_memory` with
+    ``borrow=True``): its jobs reuse the memory they free, and at its end the memory goes
+    back and the worker's own thresholds (its nanny's ``MALLOC_TRIM_THRESHOLD_``) return.
+    """
     out: list[tuple[Any, BaseException | None]] = []
-    for args in jobs_args:
-        try:
-            out.append((fn(*args), None))
-        except Exception as exc:  # noqa: BLE001 - returned to the caller, who reports it for this job
-            out.append((None, exc))
+    with reusing_freed_memory(borrow=True):
+        for args in jobs_args:
+            try:
+                out.append((fn(*args), None))
+            except Exception as exc:  # noqa: BLE001 - returned to the caller, who reports it for this job
+                out.append((None, exc))
     return out
 
 

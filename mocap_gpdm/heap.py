@@ -25,6 +25,14 @@ Setting a threshold turns glibc's adaptive rule off for the rest of the process,
 ``MALLOC_MMAP_THRESHOLD_`` and ``MALLOC_TRIM_THRESHOLD_`` environment variables do; a process
 started with one of them, ``MALLOC_TOP_PAD_`` or a ``glibc.malloc`` tunable (its owner's
 choice) is left alone. Elsewhere (macOS, Windows, musl) nothing changes.
+
+A Dask worker is such a process: its nanny starts it with ``MALLOC_TRIM_THRESHOLD_=65536``,
+so that freed memory goes back to the system at once. The tasks this package runs there
+(:mod:`~mocap_gpdm.executors`) borrow the heap instead (``reusing_freed_memory(borrow=True)``):
+within a task freed memory is kept, and at its end it is given back and the thresholds the
+environment set are restored, so that between tasks the worker's heap is what its nanny asked
+for. Conversions on such a worker ran 20-30 % faster so (BVH -> MCAP, 200 files, two workers
+of a running local cluster: 22.5-27.0 against 29.0-34.4 ms per file per worker).
 """
 
 from __future__ import annotations
@@ -48,10 +56,14 @@ REUSE_THRESHOLDS = (32 * _MIB, 256 * _MIB)
 #: ``(mmap threshold, trim threshold)`` after it: what glibc's adaptive rule reaches for 32 MiB blocks.
 AFTER_THRESHOLDS = (32 * _MIB, 64 * _MIB)
 _OWNER_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
+#: glibc's default thresholds (``DEFAULT_MMAP_THRESHOLD_MIN``, ``DEFAULT_TRIM_THRESHOLD``), which a
+#: process keeps for a threshold its environment does not set once the other one is set.
+_GLIBC_DEFAULTS = (128 * 1024, 128 * 1024)
 
 _lock = threading.Lock()
 _depth = 0  # blocks of reusing_freed_memory entered and not left
 _applied = False  # whether the outermost one's setting took
+_after = AFTER_THRESHOLDS  # the thresholds the outermost one restores
 
 
 def _glibc() -> ctypes.CDLL | None:
@@ -75,6 +87,24 @@ def _settable() -> ctypes.CDLL | None:
     return _glibc()
 
 
+def _environment_thresholds() -> tuple[int, int] | None:
+    """``(mmap, trim)`` thresholds as the environment sets them, for a heap to return to after a
+    borrowed block; None when it sets neither, sets something else too (``MALLOC_TOP_PAD_``, a
+    ``glibc.malloc`` tunable) or a value that is not a plain number of bytes."""
+    names = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
+    if "MALLOC_TOP_PAD_" in os.environ or "glibc.malloc" in os.environ.get("GLIBC_TUNABLES", ""):
+        return None
+    if not any(v in os.environ for v in names):
+        return None
+    values = []
+    for name, default in zip(names, _GLIBC_DEFAULTS, strict=True):
+        text = os.environ.get(name, str(default)).strip()
+        if not text.isdigit() or int(text) >= 2**31:
+            return None
+        values.append(int(text))
+    return values[0], values[1]
+
+
 def _set(libc: ctypes.CDLL, thresholds: tuple[int, int]) -> bool:
     mmap, trim = thresholds
     return bool(libc.mallopt(_M_MMAP_THRESHOLD, ctypes.c_int(mmap))) and bool(
@@ -94,22 +124,31 @@ def reuse_freed_memory() -> bool:
 
 
 @contextmanager
-def reusing_freed_memory() -> Iterator[bool]:
+def reusing_freed_memory(*, borrow: bool = False) -> Iterator[bool]:
     """Within this block freed memory is kept for reuse (see the module docstring); yields whether it is.
 
     Blocks may nest and run on several threads: the thresholds are set when the first
-    block is entered and relaxed to :data:`AFTER_THRESHOLDS`, with the kept memory returned
-    (``malloc_trim``), when the last one is left.
+    block is entered and, when the last one is left, relaxed to :data:`AFTER_THRESHOLDS`,
+    with the kept memory returned (``malloc_trim``).
+
+    ``borrow=True``: also in a process whose environment sets the thresholds (a Dask
+    worker's nanny sets ``MALLOC_TRIM_THRESHOLD_``), which gets them back, as the
+    environment set them, instead of :data:`AFTER_THRESHOLDS` (the outermost block decides).
+    A process whose environment sets ``MALLOC_TOP_PAD_`` or a ``glibc.malloc`` tunable is
+    still left alone.
     """
-    global _depth, _applied
-    libc = _settable()
+    global _depth, _applied, _after
+    libc, after = _settable(), AFTER_THRESHOLDS
+    if libc is None and borrow:
+        env = _environment_thresholds()
+        libc, after = (_glibc(), env) if env is not None else (None, after)
     if libc is None:
         yield False
         return
     with _lock:
         _depth += 1
         if _depth == 1:
-            _applied = _set(libc, REUSE_THRESHOLDS)
+            _applied, _after = _set(libc, REUSE_THRESHOLDS), after
         applied = _applied
     try:
         yield applied
@@ -117,5 +156,5 @@ def reusing_freed_memory() -> Iterator[bool]:
         with _lock:
             _depth -= 1
             if _depth == 0:
-                _set(libc, AFTER_THRESHOLDS)
+                _set(libc, _after)
                 libc.malloc_trim(ctypes.c_size_t(0))

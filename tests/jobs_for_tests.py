@@ -18,3 +18,21 @@ def square_or_die(x: int, die_on: int | None = None) -> int:
 def environment_variable(name: str) -> str | None:
     """The worker process's value of the environment variable ``name`` (None when unset)."""
     return os.environ.get(name)
+
+
+def page_faults_of_freed_arrays() -> int:
+    """Minor page faults of 20 rounds of eight 1 MB arrays allocated and freed, after one round that
+    fills the heap: near 0 when freed memory is reused, ~40,000 when every array is a fresh mapping."""
+    import resource
+
+    import numpy as np
+
+    def work() -> None:
+        for _ in range(20):
+            arrays = [np.ones(125_000) for _ in range(8)]
+            del arrays
+
+    work()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    work()
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before

@@ -9,8 +9,8 @@ import pytest
 
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
-from mocap_gpdm.heap import REUSE_THRESHOLDS
-from tests.jobs_for_tests import environment_variable, square_or_die
+from mocap_gpdm.heap import REUSE_THRESHOLDS, _glibc
+from tests.jobs_for_tests import environment_variable, page_faults_of_freed_arrays, square_or_die
 
 
 def _collect(args, **kwargs):
@@ -83,6 +83,22 @@ def test_dask_batches_jobs_and_a_lost_worker_still_fails_only_its_job(dask_clust
     assert {i: r for i, (r, e) in out.items() if e is None} == {i: i * i for i in range(40) if i != 7}
     assert isinstance(out[7][1], WorkerLost)
     assert isinstance(out[40][1], ValueError) and "negative" in str(out[40][1])  # the job's own error, in-band
+
+
+@pytest.mark.skipif(_glibc() is None, reason="the heap settings are glibc's (Linux)")
+def test_a_task_borrows_a_dask_workers_heap_and_gives_it_back(dask_cluster):
+    """The module's cluster has Dask's own worker settings (the nannies' MALLOC_TRIM_THRESHOLD_=65536):
+    freed arrays fault in again outside our tasks, and are reused inside them."""
+    import distributed
+
+    pages = 8 * 1_000_000 // 4096
+    out = {}
+    run_jobs(page_faults_of_freed_arrays, [()] * 2, lambda i, r, e: out.__setitem__(i, (r, e)),
+             scheduler=dask_cluster.scheduler_address, jobs=2)  # fmt: skip
+    assert all(e is None and r < pages // 10 for r, e in out.values()), out
+    with distributed.Client(dask_cluster.scheduler_address, timeout="10s") as client:
+        outside = client.run(page_faults_of_freed_arrays)  # on every worker, after the tasks
+    assert all(faults > 10 * pages for faults in outside.values()), outside
 
 
 def test_a_local_dask_cluster_starts_and_stops_for_the_jobs(monkeypatch):

@@ -32,29 +32,32 @@ _FAULTS = textwrap.dedent(
         return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
 
     work()  # glibc's adaptive thresholds settle on the first frees
-    if sys.argv[1] == "reuse":
-        with reusing_freed_memory() as applied:
+    if sys.argv[1] in ("reuse", "borrow"):
+        with reusing_freed_memory(borrow=sys.argv[1] == "borrow") as applied:
             work()  # the first round in the block fills the heap
             print(applied, faults())
+        print(faults())  # after the block
     else:
         print(None, faults())
     """
 )
 
 
-def _faults(mode: str) -> tuple[str, int]:
-    # as a user starts it: without heap variables (a Dask cluster's nannies set them in this process)
+def _faults(mode: str, **variables: str) -> tuple[str, int, int | None]:
+    """Whether the block took, the page faults in it and (for a block) after it, in a fresh process
+    whose environment sets the heap ``variables`` and no others (a user's process: this one's may
+    have a Dask cluster's nannies' variables)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
-    run = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True, env=env)
-    out = run.stdout
-    applied, faults = out.split()
-    return applied, int(faults)
+    run = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True,
+                         env=env | variables)  # fmt: skip
+    applied, faults, *after = run.stdout.split()
+    return applied, int(faults), int(after[0]) if after else None
 
 
 @glibc_only
 def test_freed_arrays_are_reused_instead_of_faulting_in_again():
-    applied, reused = _faults("reuse")
-    _, default = _faults("default")
+    applied, reused, _ = _faults("reuse")
+    _, default, _ = _faults("default")
     pages = 8 * 1_000_000 // 4096  # the eight arrays' pages, once
     assert applied == "True"
     assert default > 10 * pages  # glibc's own thresholds: the heap is trimmed and grown again every round
@@ -91,3 +94,54 @@ def test_a_process_whose_owner_set_the_heap_is_left_alone(monkeypatch, no_heap_v
     with heap.reusing_freed_memory() as applied:
         assert applied is False
     assert heap.reuse_freed_memory() is False and calls == []
+
+
+@glibc_only
+def test_a_borrowed_block_reuses_freed_memory_and_gives_back_the_environments_heap():
+    """A Dask worker's nanny sets MALLOC_TRIM_THRESHOLD_=65536: every 1 MB array is a fresh mapping.
+    A plain block leaves that alone; a borrowed one (a task of ours) reuses, then restores it."""
+    pages = 8 * 1_000_000 // 4096
+    nanny = {"MALLOC_TRIM_THRESHOLD_": "65536"}
+    applied, plain, _ = _faults("reuse", **nanny)
+    assert applied == "False" and plain > 10 * pages
+    applied, borrowed, after = _faults("borrow", **nanny)
+    assert applied == "True" and borrowed < pages // 10
+    assert after > 10 * pages  # the nanny's setting is back: freed memory goes to the system at once
+
+
+@pytest.mark.parametrize(
+    "variables, restored",
+    [({"MALLOC_TRIM_THRESHOLD_": "65536"}, (128 * 1024, 65536)),
+     ({"MALLOC_MMAP_THRESHOLD_": "1048576", "MALLOC_TRIM_THRESHOLD_": "4194304"}, (1048576, 4194304)),
+     ({"MALLOC_MMAP_THRESHOLD_": "262144"}, (262144, 128 * 1024)),
+     ({"MALLOC_TRIM_THRESHOLD_": "64k"}, None),  # not a plain number: left alone
+     ({"MALLOC_TRIM_THRESHOLD_": "65536", "MALLOC_TOP_PAD_": "0"}, None),
+     ({"MALLOC_TRIM_THRESHOLD_": "65536", "GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}, None),
+     ({}, "default")],
+)  # fmt: skip
+def test_a_borrowed_block_restores_the_thresholds_the_environment_set(monkeypatch, no_heap_variables, variables,
+                                                                        restored):  # fmt: skip
+    for name, value in variables.items():
+        monkeypatch.setenv(name, value)
+    calls = []
+    monkeypatch.setattr(heap, "_glibc", lambda: _FakeGlibc(calls))
+    monkeypatch.setattr(heap, "_set", lambda libc, thresholds: calls.append(thresholds) or True)
+    with heap.reusing_freed_memory(borrow=True) as applied:
+        with heap.reusing_freed_memory(borrow=True) as inner:  # nested: the outermost one restores
+            assert inner is applied
+    if restored is None:
+        assert applied is False and calls == []
+    else:
+        after = heap.AFTER_THRESHOLDS if restored == "default" else restored
+        assert applied is True and calls == [heap.REUSE_THRESHOLDS, after, "trim"]
+
+
+class _FakeGlibc:
+    """Stands for glibc where the test only checks which thresholds are set."""
+
+    def __init__(self, calls: list) -> None:
+        self.calls = calls
+
+    def malloc_trim(self, pad) -> int:
+        self.calls.append("trim")
+        return 1
