@@ -44,7 +44,7 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["AFTER_THRESHOLDS", "REUSE_THRESHOLDS", "reuse_freed_memory", "reusing_freed_memory"]
+__all__ = ["AFTER_THRESHOLDS", "REUSE_THRESHOLDS", "borrowed_environment", "reuse_freed_memory", "reusing_freed_memory"]
 
 #: glibc's ``mallopt`` parameter numbers (malloc.h).
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
@@ -64,6 +64,7 @@ _lock = threading.Lock()
 _depth = 0  # blocks of reusing_freed_memory entered and not left
 _applied = False  # whether the outermost one's setting took
 _after = AFTER_THRESHOLDS  # the thresholds the outermost one restores
+_borrowed = False  # whether the outermost one borrowed the heap from the environment's setting
 
 
 def _glibc() -> ctypes.CDLL | None:
@@ -137,11 +138,11 @@ def reusing_freed_memory(*, borrow: bool = False) -> Iterator[bool]:
     A process whose environment sets ``MALLOC_TOP_PAD_`` or a ``glibc.malloc`` tunable is
     still left alone.
     """
-    global _depth, _applied, _after
-    libc, after = _settable(), AFTER_THRESHOLDS
+    global _depth, _applied, _after, _borrowed
+    libc, after, borrowed = _settable(), AFTER_THRESHOLDS, False
     if libc is None and borrow:
         env = _environment_thresholds()
-        libc, after = (_glibc(), env) if env is not None else (None, after)
+        libc, after, borrowed = (_glibc(), env, True) if env is not None else (None, after, False)
     if libc is None:
         yield False
         return
@@ -149,6 +150,7 @@ def reusing_freed_memory(*, borrow: bool = False) -> Iterator[bool]:
         _depth += 1
         if _depth == 1:
             _applied, _after = _set(libc, REUSE_THRESHOLDS), after
+            _borrowed = _applied and borrowed
         applied = _applied
     try:
         yield applied
@@ -158,3 +160,18 @@ def reusing_freed_memory(*, borrow: bool = False) -> Iterator[bool]:
             if _depth == 0:
                 _set(libc, _after)
                 libc.malloc_trim(ctypes.c_size_t(0))
+
+
+def borrowed_environment() -> dict[str, str]:
+    """Heap variables for a child process this one starts for its work (the objective's term worker).
+
+    Inside a borrowed block (:func:`reusing_freed_memory` with ``borrow=True``, e.g. a fit in a
+    task on a Dask worker), :data:`REUSE_THRESHOLDS` as ``MALLOC_MMAP_THRESHOLD_`` and
+    ``MALLOC_TRIM_THRESHOLD_``, which override the environment's while the child lives: it
+    inherits the environment's thresholds, and would keep them. Otherwise nothing: the child
+    inherits the environment as it is, and sets its heap itself where that is its owner's choice.
+    """
+    with _lock:
+        if not (_depth and _borrowed):
+            return {}
+    return {"MALLOC_MMAP_THRESHOLD_": str(REUSE_THRESHOLDS[0]), "MALLOC_TRIM_THRESHOLD_": str(REUSE_THRESHOLDS[1])}

@@ -15,7 +15,8 @@ The child is a fresh interpreter running :func:`main`: not a fork (this process 
 other threads, which a fork would copy in whatever state they are in), nor multiprocessing's
 spawn (which imports the user's main script again, and runs it where it has no
 ``if __name__ == "__main__"`` guard). It runs BLAS on one thread, keeps freed memory for reuse
-(:func:`~mocap_gpdm.heap.reuse_freed_memory`) and ignores Ctrl-C (the
+(:func:`~mocap_gpdm.heap.reuse_freed_memory`; inside a task on a Dask worker, whose nanny set
+the heap, as the task does: :func:`~mocap_gpdm.heap.borrowed_environment`) and ignores Ctrl-C (the
 parent stops it). Requests and answers are pickled on its stdin and stdout, between two
 processes of this package and nothing else: the observations once (answered by "ready", on
 a thread of the parent, which evaluates on a thread meanwhile: the child takes about half a
@@ -43,7 +44,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..heap import reuse_freed_memory
+from ..heap import borrowed_environment, reuse_freed_memory
 from .gp_term import GPTerm, observation_term
 from .kernels import Kernel
 from .missing import ColumnGroup
@@ -80,7 +81,7 @@ class TermWorker:
         # the child imports this package from where this process did, whatever its sys.path
         root = str(Path(__file__).resolve().parents[2])
         path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
-        env = {**os.environ, **_ONE_THREAD, "PYTHONPATH": path}
+        env = {**os.environ, **_ONE_THREAD, "PYTHONPATH": path, **borrowed_environment()}
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, "-c", f"from {__name__} import main; main()"],

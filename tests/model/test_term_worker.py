@@ -3,10 +3,14 @@ thread when the worker is gone, and no process left behind."""
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import mocap_gpdm.model.gpdm_objective as objective_module
+from mocap_gpdm import heap
 from mocap_gpdm.model import GPDM
 from mocap_gpdm.model.gpdm_objective import GPDMObjective
 from mocap_gpdm.model.kernels import make_kernel
@@ -37,6 +41,31 @@ def test_the_worker_gives_the_numbers_of_one_process(inducing, rng):
             np.testing.assert_allclose(value_2, value, rtol=1e-12)
             np.testing.assert_allclose(grad_2, grad, rtol=1e-9, atol=1e-12 * np.abs(grad).max())
     assert obj._term_worker is None and not worker.alive  # stopped with the context
+
+
+@pytest.mark.skipif(heap._glibc() is None or not os.path.exists("/proc/self/environ"), reason="glibc and /proc")
+def test_a_fit_in_a_borrowed_heap_gives_its_worker_the_same_heap(monkeypatch, rng):
+    """On a Dask worker (its nanny set MALLOC_TRIM_THRESHOLD_) a task borrows the heap; the term
+    worker it starts inherits the nanny's variable, so the fit hands it the reuse thresholds."""
+    for name in [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]:
+        monkeypatch.delenv(name)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    monkeypatch.setattr(heap, "_set", lambda libc, thresholds: True)  # this process's own heap stays as it is
+    obj, x = problem("se3-se3", rng, order=2)
+    obj.parallel = True
+
+    def child_heap() -> dict[str, str]:
+        with obj.evaluating():
+            environ = Path(f"/proc/{obj._term_worker._proc.pid}/environ").read_bytes().split(b"\0")
+        pairs = (entry.decode().split("=", 1) for entry in environ if entry.startswith(b"MALLOC_"))
+        return dict(pairs)
+
+    assert child_heap() == {"MALLOC_TRIM_THRESHOLD_": "65536"}  # not borrowed: the environment's, as it is
+    with heap.reusing_freed_memory(borrow=True) as borrowed:
+        assert borrowed
+        assert child_heap() == {"MALLOC_MMAP_THRESHOLD_": str(heap.REUSE_THRESHOLDS[0]),
+                                "MALLOC_TRIM_THRESHOLD_": str(heap.REUSE_THRESHOLDS[1])}  # fmt: skip
+    assert heap.borrowed_environment() == {}
 
 
 def test_missing_entries_go_to_the_worker_as_column_groups(rng):
