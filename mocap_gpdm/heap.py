@@ -31,8 +31,11 @@ so that freed memory goes back to the system at once. The tasks this package run
 (:mod:`~mocap_gpdm.executors`) borrow the heap instead (``reusing_freed_memory(borrow=True)``):
 within a task freed memory is kept, and at its end it is given back and the thresholds the
 environment set are restored, so that between tasks the worker's heap is what its nanny asked
-for. Conversions on such a worker ran 20-30 % faster so (BVH -> MCAP, 200 files, two workers
-of a running local cluster: 22.5-27.0 against 29.0-34.4 ms per file per worker).
+for. Converting on such a worker, once tasks borrowed the heap, cost what it costs on this
+package's process pool (BVH -> MCAP, 200 files, two workers of a running local cluster with
+Dask's settings: 20.7-25.2 ms per file per worker against 22.1-25.0 on the process pool in the
+same runs; 29.0-42.5 against 23.0-26.3 before; ``scripts/bench_convert.py``, 1000 files: 2.30
+against 2.98 times the parse floor).
 """
 
 from __future__ import annotations
