@@ -4,6 +4,7 @@ cluster, a scheduler address, and clear errors."""
 from __future__ import annotations
 
 import builtins
+import os
 
 import pytest
 
@@ -58,12 +59,17 @@ def test_without_distributed_the_dask_schedulers_say_how_to_install_it(monkeypat
 
 @pytest.fixture(scope="module")
 def dask_cluster():
-    """A local Dask cluster of two single-threaded worker processes, shared by the module's tests."""
+    """A local Dask cluster of two single-threaded worker processes, shared by the module's tests, with
+    Dask's own worker settings (the nannies set their variables in this process too: an earlier
+    module's cluster leaves them for the workers here to inherit, which the module clears meanwhile)."""
     distributed = pytest.importorskip("distributed", reason="the optional [dask] extra is not installed")
     import dask
 
     # give up on a job after 2 deaths, not 4, and on a dead worker's results after 5 s, not 30: faster
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.comm.timeouts.connect": "5s"}):
+    quick = {"distributed.scheduler.allowed-failures": 1, "distributed.comm.timeouts.connect": "5s"}
+    with pytest.MonkeyPatch.context() as mp, dask.config.set(quick):
+        for name in [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]:
+            mp.delenv(name)
         cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                            silence_logs=40)  # fmt: skip
         yield cluster
