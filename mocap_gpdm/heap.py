@@ -58,7 +58,8 @@ _MIB = 2**20
 REUSE_THRESHOLDS = (32 * _MIB, 256 * _MIB)
 #: ``(mmap threshold, trim threshold)`` after it: what glibc's adaptive rule reaches for 32 MiB blocks.
 AFTER_THRESHOLDS = (32 * _MIB, 64 * _MIB)
-_OWNER_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
+#: The environment variables of the two thresholds, in the order of :data:`REUSE_THRESHOLDS`.
+_THRESHOLD_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
 #: glibc's default thresholds (``DEFAULT_MMAP_THRESHOLD_MIN``, ``DEFAULT_TRIM_THRESHOLD``), which a
 #: process keeps for a threshold its environment does not set once the other one is set.
 _GLIBC_DEFAULTS = (128 * 1024, 128 * 1024)
@@ -84,9 +85,14 @@ def _glibc() -> ctypes.CDLL | None:
     return libc
 
 
+def _other_heap_settings() -> bool:
+    """Whether the environment sets the heap beyond the two thresholds (``MALLOC_TOP_PAD_``, a tunable)."""
+    return "MALLOC_TOP_PAD_" in os.environ or "glibc.malloc" in os.environ.get("GLIBC_TUNABLES", "")
+
+
 def _settable() -> ctypes.CDLL | None:
     """glibc, when the process's owner did not set its heap thresholds in the environment."""
-    if any(v in os.environ for v in _OWNER_VARIABLES) or "glibc.malloc" in os.environ.get("GLIBC_TUNABLES", ""):
+    if any(v in os.environ for v in _THRESHOLD_VARIABLES) or _other_heap_settings():
         return None
     return _glibc()
 
@@ -95,13 +101,10 @@ def _environment_thresholds() -> tuple[int, int] | None:
     """``(mmap, trim)`` thresholds as the environment sets them, for a heap to return to after a
     borrowed block; None when it sets neither, sets something else too (``MALLOC_TOP_PAD_``, a
     ``glibc.malloc`` tunable) or a value that is not a plain number of bytes."""
-    names = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
-    if "MALLOC_TOP_PAD_" in os.environ or "glibc.malloc" in os.environ.get("GLIBC_TUNABLES", ""):
-        return None
-    if not any(v in os.environ for v in names):
+    if _other_heap_settings() or not any(v in os.environ for v in _THRESHOLD_VARIABLES):
         return None
     values = []
-    for name, default in zip(names, _GLIBC_DEFAULTS, strict=True):
+    for name, default in zip(_THRESHOLD_VARIABLES, _GLIBC_DEFAULTS, strict=True):
         text = os.environ.get(name, str(default)).strip()
         if not text.isdigit() or int(text) >= 2**31:
             return None
@@ -142,10 +145,10 @@ def reusing_freed_memory(*, borrow: bool = False) -> Iterator[bool]:
     still left alone.
     """
     global _depth, _applied, _after, _borrowed
-    libc, after, borrowed = _settable(), AFTER_THRESHOLDS, False
-    if libc is None and borrow:
-        env = _environment_thresholds()
-        libc, after, borrowed = (_glibc(), env, True) if env is not None else (None, after, False)
+    libc, after = _settable(), AFTER_THRESHOLDS
+    borrowed = libc is None and borrow and (env := _environment_thresholds()) is not None
+    if borrowed:
+        libc, after = _glibc(), env
     if libc is None:
         yield False
         return
@@ -177,4 +180,4 @@ def borrowed_environment() -> dict[str, str]:
     with _lock:
         if not (_depth and _borrowed):
             return {}
-    return {"MALLOC_MMAP_THRESHOLD_": str(REUSE_THRESHOLDS[0]), "MALLOC_TRIM_THRESHOLD_": str(REUSE_THRESHOLDS[1])}
+    return {name: str(value) for name, value in zip(_THRESHOLD_VARIABLES, REUSE_THRESHOLDS, strict=True)}
