@@ -33,6 +33,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -45,7 +46,7 @@ from .latent import LatentSpace
 from .linalg import blas_threads_for
 from .missing import ColumnGroup, column_groups
 from .term_worker import TermWorker, WorkerError
-from .transitions import Transitions, dynamics_space
+from .transitions import Pullbacks, Transitions, dynamics_space
 
 __all__ = [
     "GPDMObjective",
@@ -55,6 +56,7 @@ __all__ = [
 ]
 
 Array = npt.NDArray[np.float64]
+_T = TypeVar("_T")
 
 
 @dataclass
@@ -216,12 +218,11 @@ class GPDMObjective:
             U_X = np.concatenate([U_X, self.latent.history(P[tr.before[rows_X]], U_X)], axis=1)
         return P[rows_Y].copy(), U_X
 
-    def _inducing_vjp(self, U_Y: Array, U_X: Array, g_Y: Array, g_X: Array) -> tuple[Array, Array]:
+    def _inducing_X_vjp(self, U_X: Array, g_X: Array) -> Array:
+        """Pull a gradient on the dynamics GP's inducing inputs (M_X, dim + h) back to their parameters."""
         pd, d = self.latent.param_dim, self.latent.kernel_space.dim
         g_UX = self.latent.points_vjp(U_X[:, :pd], g_X[:, :d])
-        if self._history_dim:
-            g_UX = np.concatenate([g_UX, g_X[:, d:]], axis=1)
-        return self.latent.points_vjp(U_Y, g_Y), g_UX
+        return np.concatenate([g_UX, g_X[:, d:]], axis=1) if self._history_dim else g_UX
 
     # ------------------------------------------------------------------ layout
     @property
@@ -314,22 +315,27 @@ class GPDMObjective:
         noise_X = float(np.exp(u["log_noise_X"][0])) if self.learn_noise_X else self.noise_X
         w = np.exp(u["log_scales"]) if self.learn_scales else self.scales
         grads = {name: np.zeros(size) for name, size in self.sizes()}
-        gX = np.zeros((self.N, self.latent.kernel_space.dim))
-
         Z_Y, Z_X = inducing_points(self.latent, u["inducing_Y"], u["inducing_X"]) if self.sparse else (None, None)
+        X = self.latent.points(P)
+        tr, lam = self.transitions, self.weight
+
+        def dynamics() -> tuple[GPTerm, Pullbacks]:
+            """The dynamics term and what can be pulled back of its gradient before the observation term's is known."""
+            X_in, V = tr.inputs(self.latent, P, X)
+            dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
+            if self.sparse:
+                grads["inducing_X"] = self._inducing_X_vjp(u["inducing_X"], lam * dyn.inducing).reshape(-1)
+            return dyn, tr.pullbacks(self.latent, P, lam * dyn.inputs, lam * dyn.targets)
 
         # The two GP terms are independent until their gradients meet on the latents: with
         # `parallel`, the observation term runs in the worker process of `evaluating`, or on a
-        # second thread (numpy's products and model._lapack's calls release the GIL there).
-        X = self.latent.points(P)
-        tr = self.transitions
-        X_in, V = tr.inputs(self.latent, P, X)
+        # second thread (numpy's products and model._lapack's calls release the GIL there),
+        # while this thread does the dynamics term and pulls its gradient back.
         if self.parallel:
-            obs, dyn = self._observation_term_beside(k_Y, X, w, noise_Y, Z_Y,
-                                                     lambda: gp_term(k_X, X_in, V, noise_X, Z_X))  # fmt: skip
+            obs, (dyn, pullbacks) = self._observation_term_beside(k_Y, X, w, noise_Y, Z_Y, dynamics)
         else:
             obs = self._observation_term(k_Y, X, self.Y * w, noise_Y, Z_Y)
-            dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
+            dyn, pullbacks = dynamics()
 
         # observation term: D/2 ln|K_Y| + ½ tr(K_Y⁻¹ Y W² Yᵀ) - N Σ ln w (or its inducing-point bound);
         # with missing entries a sum over the column groups, and each w_d counted once per observed row
@@ -339,17 +345,15 @@ class GPDMObjective:
             grads["log_noise_Y"] = np.array([obs.log_noise])
         if self.learn_scales:
             grads["log_scales"] = obs.target_products - self.n_observed
-        gX += obs.inputs
+        gP = pullbacks.apply(self.latent, P, np.array(obs.inputs))  # with the dynamics term's
+        if self.sparse:
+            grads["inducing_Y"] = self.latent.points_vjp(u["inducing_Y"], obs.inducing).reshape(-1)
 
         # dynamics term: λ (m/2 ln|K_X| + ½ tr(K_X⁻¹ V Vᵀ)) (or its inducing-point bound)
-        L_dyn, lam = dyn.value, self.weight
+        L_dyn = dyn.value
         grads["theta_X"] = lam * dyn.theta
         if self.learn_noise_X:
             grads["log_noise_X"] = np.array([lam * dyn.log_noise])
-        gP = tr.inputs_vjp(self.latent, P, gX, lam * dyn.inputs, lam * dyn.targets)
-        if self.sparse:
-            g_UY, g_UX = self._inducing_vjp(u["inducing_Y"], u["inducing_X"], obs.inducing, lam * dyn.inducing)
-            grads["inducing_Y"], grads["inducing_X"] = g_UY.reshape(-1), g_UX.reshape(-1)
 
         # prior on the first state of every sequence
         L_first = 0.0
@@ -399,8 +403,8 @@ class GPDMObjective:
                 self._drop_worker()
 
     def _observation_term_beside(self, k_Y: Kernel, X: Array, w: Array, noise: float, Z: Array | None,
-                                 dynamics: Callable[[], GPTerm]) -> tuple[GPTerm, GPTerm]:  # fmt: skip
-        """Both GP terms side by side: the observation term in the worker process (or on a thread)."""
+                                 dynamics: Callable[[], _T]) -> tuple[GPTerm, _T]:  # fmt: skip
+        """The observation term in the worker process (or on a thread) while ``dynamics()`` runs here."""
         worker, dyn = self._term_worker, None
         if worker is not None and worker.failure is not None:  # it could not start
             self._drop_worker()

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from .latent import LatentSpace
 from .spaces import Space, StateHistory
 
-__all__ = ["Transitions", "dynamics_space", "transition_indices"]
+__all__ = ["Pullbacks", "Transitions", "dynamics_space", "transition_indices"]
 
 Array = npt.NDArray[np.float64]
 
@@ -89,14 +89,16 @@ class Transitions:
     def inputs_vjp(self, latent: LatentSpace, P: Array, gX: Array, g_inputs: Array, g_targets: Array) -> Array:
         """Gradient on ``P`` of the gradients ``gX`` on all kernel inputs, ``g_inputs`` on the
         dynamics inputs and ``g_targets`` on the targets (``gX`` is updated in place)."""
-        d = gX.shape[1]
-        gX[self.this] += g_inputs[:, :d]
-        gP = latent.points_vjp(P, gX)
+        return self.pullbacks(latent, P, g_inputs, g_targets).apply(latent, P, gX)
+
+    def pullbacks(self, latent: LatentSpace, P: Array, g_inputs: Array, g_targets: Array) -> Pullbacks:
+        """What :meth:`inputs_vjp` adds to the gradient on ``P`` besides the kernel inputs' own,
+        computed before ``gX`` is known (the GPDM's objective does it while the observation
+        term is still running); :meth:`Pullbacks.apply` finishes it."""
+        d = latent.kernel_space.dim
         if self.steps is None:
             g_this, g_next = latent.targets_vjp(P[self.this], P[self.next], g_targets)
-            gP[self.this] += g_this
-            gP[self.next] += g_next
-            return gP
+            return Pullbacks(self.this, g_inputs[:, :d], [(self.this, g_this), (self.next, g_next)])
         at_this, at_before = self._step_of
         g_steps = np.zeros((self.steps.size, g_targets.shape[1]))
         g_steps[at_this] = g_targets
@@ -109,11 +111,31 @@ class Transitions:
             else:
                 pulls.append(getattr(latent, f"{name}_vjp")(P[self.before], P[self.this], g))
         g_a, g_b = latent.targets_vjp(P[self.steps], P[self.steps + 1], g_steps)
-        gP[self.steps] += g_a
-        gP[self.steps + 1] += g_b
+        adds = [(self.steps, g_a), (self.steps + 1, g_b)]
         for g_before, g_this in pulls:
-            gP[self.before] += g_before
-            gP[self.this] += g_this
+            adds += [(self.before, g_before), (self.this, g_this)]
+        return Pullbacks(self.this, g_inputs[:, :d], adds)
+
+
+@dataclass(frozen=True)
+class Pullbacks:
+    """The dynamics term's gradient on the latents, but for the pull-back of the kernel inputs.
+
+    ``g_this`` (n, dim) is the gradient on the inputs' states ``x_this`` (rows ``this``),
+    ``adds`` the gradients on rows of ``P`` of the targets and histories, in the order
+    :meth:`apply` adds them.
+    """
+
+    this: np.ndarray
+    g_this: Array
+    adds: list[tuple[np.ndarray, Array]]
+
+    def apply(self, latent: LatentSpace, P: Array, gX: Array) -> Array:
+        """The gradient on ``P`` with ``gX`` (N, dim), the other gradient on the kernel inputs (updated in place)."""
+        gX[self.this] += self.g_this
+        gP = latent.points_vjp(P, gX)
+        for rows, g in self.adds:
+            gP[rows] += g
         return gP
 
 
