@@ -345,7 +345,7 @@ class GPDMObjective:
             grads["log_noise_Y"] = np.array([obs.log_noise])
         if self.learn_scales:
             grads["log_scales"] = obs.target_products - self.n_observed
-        gP = pullbacks.apply(self.latent, P, np.array(obs.inputs))  # with the dynamics term's
+        gP = pullbacks.apply(self.latent, P, np.array(obs.inputs))  # both terms on the kernel inputs, and the rest
         if self.sparse:
             grads["inducing_Y"] = self.latent.points_vjp(u["inducing_Y"], obs.inducing).reshape(-1)
 

@@ -119,11 +119,13 @@ class Transitions:
 
 @dataclass(frozen=True)
 class Pullbacks:
-    """The dynamics term's gradient on the latents, but for the pull-back of the kernel inputs.
+    """The dynamics term's gradient on the latents, pulled back but for the kernel inputs' share.
 
-    ``g_this`` (n, dim) is the gradient on the inputs' states ``x_this`` (rows ``this``),
-    ``adds`` the gradients on rows of ``P`` of the targets and histories, in the order
-    :meth:`apply` adds them.
+    That share goes through ``latent.points_vjp`` once, with the observation term's gradient on
+    the same inputs (:meth:`apply`). ``g_this`` (n, dim) is the gradient on the states
+    ``x_this`` of the dynamics inputs (rows ``this``); ``adds`` are the gradients on rows of
+    ``P`` of the targets and histories, in the order :meth:`apply` adds them (the order of
+    the sums is that of a single pull-back, so the result is the same to the last bit).
     """
 
     this: np.ndarray
