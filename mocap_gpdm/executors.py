@@ -6,7 +6,7 @@
 * ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``jobs`` workers;
 * ``"dask"``: a ``distributed.LocalCluster`` of ``jobs`` worker processes with one thread
   each (Dask's nannies start their workers with one BLAS thread), whose heaps keep freed
-  memory for reuse (:data:`LOCAL_CLUSTER_CONFIG`);
+  memory for reuse and which run without Dask's profiler (:data:`LOCAL_CLUSTER_CONFIG`);
 * ``"tcp://HOST:PORT"`` (any address ``distributed.Client`` takes): an existing Dask
   scheduler, e.g. one that ``dask-jobqueue`` started on a SLURM cluster; its workers keep
   their heap settings between tasks, and a task reuses the memory it frees until it ends
@@ -67,9 +67,16 @@ _ADDRESS_PREFIXES = ("tcp://", "tls://", "ucx://", "inproc://", "ws://", "wss://
 #: so (BVH -> MCAP, 200 files: 21.8 against 19.0 ms per file in one process started with and
 #: without it). A variable the user's environment sets wins; a scheduler address's workers
 #: keep their own settings between tasks, and each task borrows the heap (:func:`_in_band`).
+#:
+#: Its workers also run without Dask's statistical profiler, which samples the task thread's
+#: stack every 10 ms for the dashboard's profile page: on two cores, BVH -> Parquet of 200 files
+#: on two workers took 0.96× the time without it (median ratio of six interleaved rounds,
+#: 0.86-0.98, every round faster; the workers' CPU time 0.93×). A user's own cluster keeps its
+#: settings.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": REUSE_THRESHOLDS[0],
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": REUSE_THRESHOLDS[1],
+    "distributed.worker.profile.enabled": False,
 }
 
 

@@ -20,6 +20,13 @@ def environment_variable(name: str) -> str | None:
     return os.environ.get(name)
 
 
+def dask_setting(key: str):
+    """The worker process's value of the Dask configuration ``key``."""
+    import dask
+
+    return dask.config.get(key)
+
+
 def page_faults_of_freed_arrays() -> int:
     """Minor page faults of 20 rounds of eight 1 MB arrays allocated and freed, after one round that
     fills the heap: near 0 when freed memory is reused, ~40,000 when every array is a fresh mapping."""
