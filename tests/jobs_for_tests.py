@@ -15,16 +15,12 @@ def square_or_die(x: int, die_on: int | None = None) -> int:
     return x * x
 
 
-def environment_variable(name: str) -> str | None:
-    """The worker process's value of the environment variable ``name`` (None when unset)."""
-    return os.environ.get(name)
-
-
-def dask_setting(key: str):
-    """The worker process's value of the Dask configuration ``key``."""
+def environment_and_dask_setting(name: str, key: str) -> tuple[str | None, object]:
+    """The worker process's value of the environment variable ``name`` (None when unset) and of
+    the Dask configuration ``key``."""
     import dask
 
-    return dask.config.get(key)
+    return os.environ.get(name), dask.config.get(key)
 
 
 def page_faults_of_freed_arrays() -> int:

@@ -11,7 +11,7 @@ import pytest
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
 from mocap_gpdm.heap import REUSE_THRESHOLDS, _glibc
-from tests.jobs_for_tests import dask_setting, environment_variable, page_faults_of_freed_arrays, square_or_die
+from tests.jobs_for_tests import environment_and_dask_setting, page_faults_of_freed_arrays, square_or_die
 
 
 def _collect(args, **kwargs):
@@ -113,13 +113,9 @@ def test_a_local_dask_cluster_starts_and_stops_for_the_jobs(monkeypatch):
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     out = _collect([(x,) for x in range(4)], scheduler="dask", jobs=2)
     assert out == {i: (i * i, None) for i in range(4)}
-    # its workers keep freed memory for reuse, not the nannies' trimming (10-15 % of a conversion's time)
-    trim = {}
-    run_jobs(environment_variable, [("MALLOC_TRIM_THRESHOLD_",)] * 2, lambda i, r, e: trim.__setitem__(i, (r, e)),
-             scheduler="dask", jobs=2)  # fmt: skip
-    assert trim == {i: (str(REUSE_THRESHOLDS[1]), None) for i in range(2)}
-    # and run without Dask's profiler (4 % of a conversion's time on two cores), which a plain Dask worker runs
-    profile = {}
-    run_jobs(dask_setting, [("distributed.worker.profile.enabled",)] * 2,
-             lambda i, r, e: profile.__setitem__(i, (r, e)), scheduler="dask", jobs=2)  # fmt: skip
-    assert profile == {i: (False, None) for i in range(2)}
+    # its workers keep freed memory for reuse, not the nannies' trimming (10-15 % of a conversion's time),
+    # and run without the profiler a plain Dask worker runs (4 % of a conversion's time on two cores)
+    settings = {}
+    run_jobs(environment_and_dask_setting, [("MALLOC_TRIM_THRESHOLD_", "distributed.worker.profile.enabled")] * 2,
+             lambda i, r, e: settings.__setitem__(i, (r, e)), scheduler="dask", jobs=2)  # fmt: skip
+    assert settings == {i: ((str(REUSE_THRESHOLDS[1]), False), None) for i in range(2)}
