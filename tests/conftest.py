@@ -1,4 +1,4 @@
-"""Shared fixtures: seeded random generators and the real mocap data folder."""
+"""Shared fixtures: seeded random generators, the real mocap data folder, a heap-neutral environment."""
 
 from __future__ import annotations
 
@@ -12,6 +12,19 @@ import pytest
 
 #: Environment variable that points the tests at ``shared/data/mocap``; ``.ci/run`` sets it.
 DATA_ENV = "MOCAP_GPDM_DATA"
+
+
+def heap_variables() -> list[str]:
+    """The glibc heap variables this process's environment sets (``MALLOC_*``, ``GLIBC_TUNABLES``):
+    a Dask cluster's nannies set theirs here too, and a later test would inherit them."""
+    return [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]
+
+
+@pytest.fixture
+def no_heap_variables(monkeypatch):
+    """This process's environment without heap variables (:func:`heap_variables`)."""
+    for name in heap_variables():
+        monkeypatch.delenv(name)
 
 
 @pytest.fixture

@@ -4,13 +4,13 @@ cluster, a scheduler address, and clear errors."""
 from __future__ import annotations
 
 import builtins
-import os
 
 import pytest
 
 from mocap_gpdm.errors import InputError
 from mocap_gpdm.executors import DASK_MAX_BATCH, WorkerLost, check_scheduler, dask_batch, run_jobs
 from mocap_gpdm.heap import REUSE_THRESHOLDS, _glibc
+from tests.conftest import heap_variables
 from tests.jobs_for_tests import environment_and_dask_setting, page_faults_of_freed_arrays, square_or_die
 
 
@@ -68,7 +68,7 @@ def dask_cluster():
     # give up on a job after 2 deaths, not 4, and on a dead worker's results after 5 s, not 30: faster
     quick = {"distributed.scheduler.allowed-failures": 1, "distributed.comm.timeouts.connect": "5s"}
     with pytest.MonkeyPatch.context() as mp, dask.config.set(quick):
-        for name in [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]:
+        for name in heap_variables():
             mp.delenv(name)
         cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                            silence_logs=40)  # fmt: skip

@@ -10,6 +10,7 @@ import textwrap
 import pytest
 
 from mocap_gpdm import heap
+from tests.conftest import heap_variables
 
 glibc_only = pytest.mark.skipif(heap._glibc() is None, reason="the heap settings are glibc's (Linux)")
 
@@ -47,7 +48,8 @@ def _faults(mode: str, **variables: str) -> tuple[str, int, int | None]:
     """Whether the block took, the page faults in it and (for a block) after it, in a fresh process
     whose environment sets the heap ``variables`` and no others (a user's process: this one's may
     have a Dask cluster's nannies' variables)."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
+    heap_set = set(heap_variables())
+    env = {k: v for k, v in os.environ.items() if k not in heap_set}
     run = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True,
                          env=env | variables)  # fmt: skip
     applied, faults, *after = run.stdout.split()
@@ -62,13 +64,6 @@ def test_freed_arrays_are_reused_instead_of_faulting_in_again():
     assert applied == "True"
     assert default > 10 * pages  # glibc's own thresholds: the heap is trimmed and grown again every round
     assert reused < pages // 10  # kept: no round faults them in again
-
-
-@pytest.fixture
-def no_heap_variables(monkeypatch):
-    """This process's environment without heap variables (a Dask cluster's nannies set them here)."""
-    for name in [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]:
-        monkeypatch.delenv(name)
 
 
 @glibc_only

@@ -44,11 +44,9 @@ def test_the_worker_gives_the_numbers_of_one_process(inducing, rng):
 
 
 @pytest.mark.skipif(heap._glibc() is None or not os.path.exists("/proc/self/environ"), reason="glibc and /proc")
-def test_a_fit_in_a_borrowed_heap_gives_its_worker_the_same_heap(monkeypatch, rng):
+def test_a_fit_in_a_borrowed_heap_gives_its_worker_the_same_heap(monkeypatch, no_heap_variables, rng):
     """On a Dask worker (its nanny set MALLOC_TRIM_THRESHOLD_) a task borrows the heap; the term
     worker it starts inherits the nanny's variable, so the fit hands it the reuse thresholds."""
-    for name in [k for k in os.environ if k.startswith("MALLOC_") or k == "GLIBC_TUNABLES"]:
-        monkeypatch.delenv(name)
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     monkeypatch.setattr(heap, "_set", lambda libc, thresholds: True)  # this process's own heap stays as it is
     obj, x = problem("se3-se3", rng, order=2)
