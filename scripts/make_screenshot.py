@@ -13,14 +13,16 @@ with its settings, catalog and cache in a temporary folder (your own viewer sett
 not touched), and drives it with :class:`rerun.Viewer`: the notification toasts off (the
 viewer setting ``show_notification_toasts``, rerun-io/rerun#12354), the UI zoomed to 2 (a
 1600x900 layout rendered at twice the resolution, then downsampled), and the time cursor
-on a forecast frame (``--frame``; default: the middle of the model's forecast, of
-``world/forecast/joints``, or of the predicted frames, ``world/predicted/joints``). The top
+on ``--frame`` (default: the middle of the model's forecast, of ``world/forecast/joints``,
+or of the predicted frames, ``world/predicted/joints``; a model's training frames show its
+reconstruction). The top
 bar stays as the viewer draws it (without a GPU it shows a "Software rasterizer" badge, in
 a container a "Docker" one). It checks that every panel of the layout is drawn, by pixels
 of each panel's colours, and shoots again if not:
 
 * a model (:func:`panels_drawn`): the grey observed skeleton, the orange forecast without
-  the blue reconstruction, the latent trajectory, both error lines, the settings text;
+  the blue reconstruction (at a training frame the other way round), the latent
+  trajectory, both error lines, the settings text;
 * a sampled forecast (:func:`forecast_panels_drawn`): the orange forecast skeleton and the
   translucent blue band in the skeleton view (the left 3/5), the grey learned trajectory,
   the orange forecast and the blue samples in the latent view (the right 2/5), the blue and
@@ -43,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import io
 import os
 import shutil
@@ -110,22 +113,28 @@ def _masks(img: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def panels_drawn(img: np.ndarray) -> dict[str, bool]:
-    """Which panels of the model layout (:mod:`mocap_gpdm.viz.blueprint`) are drawn, at a forecast frame.
+def panels_drawn(img: np.ndarray, at_forecast: bool = True) -> dict[str, bool]:
+    """Which panels of the model layout (:mod:`mocap_gpdm.viz.blueprint`) are drawn.
 
     ``img``: RGB, shape (height, width, 3), of the whole viewer. The layout: three 3-D views
     over the top 2/3 (observed, model, latent), below them the error plot, the objective
-    and the settings.
+    and the settings. ``at_forecast``: the time cursor is on a forecast frame (the model
+    view shows the orange forecast alone), else on a training frame (the blue
+    reconstruction alone).
     """
     h, w, _ = img.shape
     m = _masks(img)
     grey, dim_grey, blue, orange = m["grey"], m["dim grey"], m["blue"], m["orange"]
     top, bottom = slice(int(0.08 * h), int(0.72 * h)), slice(int(0.78 * h), int(0.95 * h))
     left, middle, right = slice(0, w // 3), slice(w // 3, 2 * w // 3), slice(2 * w // 3, w)
+    shown, hidden = (orange, blue) if at_forecast else (blue, orange)
+    model_view = ("forecast skeleton (orange)", "no reconstruction beside the forecast (blue)")
+    if not at_forecast:
+        model_view = ("reconstructed skeleton (blue)", "no forecast beside the reconstruction (orange)")
     return {
         "observed skeleton (grey)": grey[top, left].mean() > 0.002,
-        "forecast skeleton (orange)": orange[top, middle].mean() > 0.002,
-        "no reconstruction beside the forecast (blue)": blue[top, middle].mean() < 0.0002,
+        model_view[0]: shown[top, middle].mean() > 0.002,
+        model_view[1]: hidden[top, middle].mean() < 0.0002,
         "latent trajectory (grey) and prediction (orange)": dim_grey[top, right].mean() > 0.0005
         and orange[top, right].mean() > 0.0005,
         "error plot (blue and orange lines)": blue[bottom, left].mean() > 0.0003
@@ -284,6 +293,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.frame is None and not frames:
             p.error(f"{recording}: no forecast in this recording; give --frame")
         frame = args.frame if args.frame is not None else frames[len(frames) // 2]
+        check = PANEL_CHECKS[layout]
+        if frame not in frames:
+            if layout != "model":
+                span = f"frames {frames[0]}-{frames[-1]}" if frames else "no frames"
+                p.error(f"--frame {frame}: a sampled forecast's recording is drawn at its forecast ({span})")
+            check = functools.partial(panels_drawn, at_forecast=False)  # a training frame: the reconstruction
         (tmp / "viewer").mkdir()
         with headless_viewer(rerun, (2 * width, 2 * height), tmp / "viewer") as viewer:
             viewer.set_settings({"show_notification_toasts": False})
@@ -294,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
             for attempt in range(1, args.tries + 1):
                 time.sleep(1.0 + attempt)  # let the views load and settle
                 img = Image.open(io.BytesIO(viewer.take_screenshot())).convert("RGB")
-                drawn = PANEL_CHECKS[layout](np.asarray(img))
+                drawn = check(np.asarray(img))
                 if all(drawn.values()):
                     args.out.parent.mkdir(parents=True, exist_ok=True)
                     save_small(img, args.out, width)
