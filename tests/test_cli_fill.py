@@ -23,7 +23,8 @@ def walk_bvh(tmp_path_factory):
 def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsys):
     out = tmp_path / "filled.bvh"
     rrd = tmp_path / "filled.rrd"
-    argv = ["fill", str(walk_bvh), "--joints", "rfemur, rtibia", "--gap", "60:75", "--out", str(out), "--rrd", str(rrd)]
+    argv = ["fill", str(walk_bvh), "--joints", "rfemur, rtibia", "--gap", "60:75", "--iters", "300", "--out", str(out),
+            "--rrd", str(rrd)]  # fmt: skip
     assert main(argv) == 0
     assert rrd.stat().st_size > 0  # the filled joints in their own colour: tests/viz/test_recording.py
     original, filled = load_clip(walk_bvh), load_clip(out)
@@ -33,6 +34,7 @@ def test_fill_writes_the_completed_clip_and_its_report(walk_bvh, tmp_path, capsy
     assert f"filled {n} samples (rfemur, rtibia in frames 60:75 (0.25 s))" in line and str(out) in line
     report = json.loads(out.with_name("filled.bvh.report.json").read_text())
     assert report["n_filled_samples"] == len(report["samples"]) == n
+    assert report["iterations"] <= 300  # --iters reaches the fit
     mask = np.zeros(original.values.shape, dtype=bool)
     for s in report["samples"]:
         j = original.skeleton.joint_index(s["joint"])

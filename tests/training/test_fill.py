@@ -14,6 +14,11 @@ from mocap_gpdm.training.fill import Gap, fill_clip, fill_with_model, parse_fram
 from mocap_gpdm.training.fit import fit_gpdm, make_gpdm, prepare_training
 
 RIGHT_LEG = ("rhipjoint", "rfemur", "rtibia", "rfoot", "rtoes")
+#: The fits' iteration cap here: what a fill does is the same at any cap, and the errors
+#: against linear interpolation hold from 300 iterations to the default 2000 (measured at
+#: 300 / 400 / 500 / 2000: leg 0.23 / 0.27 / 0.34 / 0.52 of linear's error, whole frames
+#: 0.48 / 0.42 / 0.77 / 0.73), in half the time; scripts/evaluate_fill.py measures the defaults.
+ITERS = 400
 
 
 @pytest.fixture(scope="module")
@@ -36,12 +41,12 @@ def _linear(clip, filled):
 
 
 def test_a_lost_leg_is_filled_better_than_by_linear_interpolation(clip):
-    result = fill_clip(clip, Gap(RIGHT_LEG, (60, 75)))  # 0.25 s
+    result = fill_clip(clip, Gap(RIGHT_LEG, (60, 75)), iters=ITERS)  # 0.25 s
     assert np.array_equal(result.clip.values[~result.filled], clip.values[~result.filled])  # bit for bit
     assert result.filled.sum() == 15 * sum(len(clip.skeleton.channels[clip.skeleton.joint_index(j)]) for j in RIGHT_LEG)
     gpdm = _joint_error(clip, result.clip, RIGHT_LEG, 60, 75)
     linear = _joint_error(clip, _linear(clip, result.filled), RIGHT_LEG, 60, 75)
-    assert gpdm < 0.75 * linear  # measured: 0.28 against 0.53 (16 against 30 mm)
+    assert gpdm < 0.75 * linear  # measured: 0.15 against 0.53 (9 against 30 mm)
     sd = result.std[result.filled]
     assert np.all(np.isfinite(sd)) and np.all(sd > 0)  # every filled channel of a non-root joint is a model feature
     samples = result.samples()
@@ -52,12 +57,12 @@ def test_a_lost_leg_is_filled_better_than_by_linear_interpolation(clip):
 
 
 def test_whole_frames_are_filled_and_the_root_meets_the_clip_again(clip):
-    result = fill_clip(clip, Gap((), (60, 75)))
+    result = fill_clip(clip, Gap((), (60, 75)), iters=ITERS)
     assert np.array_equal(result.clip.values[~result.filled], clip.values[~result.filled])
     joints = [n for n, p in zip(clip.skeleton.joint_names, clip.skeleton.parents, strict=True) if p >= 0]
     gpdm = _joint_error(clip, result.clip, joints, 60, 75)
     linear = _joint_error(clip, _linear(clip, result.filled), joints, 60, 75)
-    assert gpdm < linear  # measured: 0.24 against 0.66
+    assert gpdm < linear  # measured: 0.28 against 0.66
     # the bridged root position moves on smoothly into the frame after the gap
     pos = clip.skeleton.channel_columns(0, "position")
     step_in = np.abs(result.clip.values[75, pos] - result.clip.values[74, pos])
