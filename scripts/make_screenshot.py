@@ -15,9 +15,8 @@ viewer setting ``show_notification_toasts``, rerun-io/rerun#12354), the UI zoome
 1600x900 layout rendered at twice the resolution, then downsampled), and the time cursor
 on ``--frame`` (default: the middle of the model's forecast, of ``world/forecast/joints``,
 or of the predicted frames, ``world/predicted/joints``; a model's training frames show its
-reconstruction). The top
-bar stays as the viewer draws it (without a GPU it shows a "Software rasterizer" badge, in
-a container a "Docker" one). It checks that every panel of the layout is drawn, by pixels
+reconstruction). The top bar stays as the viewer draws it (without a GPU it shows a
+"Software rasterizer" badge, in a container a "Docker" one). It checks that every panel of the layout is drawn, by pixels
 of each panel's colours, and shoots again if not:
 
 * a model (:func:`panels_drawn`): the grey observed skeleton, the orange forecast without
@@ -127,14 +126,17 @@ def panels_drawn(img: np.ndarray, at_forecast: bool = True) -> dict[str, bool]:
     grey, dim_grey, blue, orange = m["grey"], m["dim grey"], m["blue"], m["orange"]
     top, bottom = slice(int(0.08 * h), int(0.72 * h)), slice(int(0.78 * h), int(0.95 * h))
     left, middle, right = slice(0, w // 3), slice(w // 3, 2 * w // 3), slice(2 * w // 3, w)
-    shown, hidden = (orange, blue) if at_forecast else (blue, orange)
-    model_view = ("forecast skeleton (orange)", "no reconstruction beside the forecast (blue)")
-    if not at_forecast:
-        model_view = ("reconstructed skeleton (blue)", "no forecast beside the reconstruction (orange)")
+    if at_forecast:
+        shown, hidden = ("forecast skeleton (orange)", orange), ("no reconstruction beside the forecast (blue)", blue)
+    else:
+        shown, hidden = (
+            ("reconstructed skeleton (blue)", blue),
+            ("no forecast beside the reconstruction (orange)", orange),
+        )
     return {
         "observed skeleton (grey)": grey[top, left].mean() > 0.002,
-        model_view[0]: shown[top, middle].mean() > 0.002,
-        model_view[1]: hidden[top, middle].mean() < 0.0002,
+        shown[0]: shown[1][top, middle].mean() > 0.002,
+        hidden[0]: hidden[1][top, middle].mean() < 0.0002,
         "latent trajectory (grey) and prediction (orange)": dim_grey[top, right].mean() > 0.0005
         and orange[top, right].mean() > 0.0005,
         "error plot (blue and orange lines)": blue[bottom, left].mean() > 0.0003
@@ -294,6 +296,10 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"{recording}: no forecast in this recording; give --frame")
         frame = args.frame if args.frame is not None else frames[len(frames) // 2]
         check = PANEL_CHECKS[layout]
+        if frame < 0:
+            p.error(f"--frame: expected a frame number >= 0, got {frame}")
+        if frames and frame > frames[-1]:
+            p.error(f"--frame {frame}: after the recording's last frame, {frames[-1]}")
         if frame not in frames:
             if layout != "model":
                 span = f"frames {frames[0]}-{frames[-1]}" if frames else "no frames"
