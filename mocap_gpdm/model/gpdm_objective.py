@@ -320,7 +320,8 @@ class GPDMObjective:
         tr, lam = self.transitions, self.weight
 
         def dynamics() -> tuple[GPTerm, Pullbacks]:
-            """The dynamics term and what can be pulled back of its gradient before the observation term's is known."""
+            """The dynamics term and what can be pulled back of its gradient before the observation term's is known
+            (with inducing inputs, their gradient goes into ``grads`` here too)."""
             X_in, V = tr.inputs(self.latent, P, X)
             dyn = gp_term(k_X, X_in, V, noise_X, Z_X)
             if self.sparse:
